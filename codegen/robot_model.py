@@ -150,6 +150,22 @@ def controller_model(spec: RobotSpec, model: pin.Model) -> pin.Model:
     return model
 
 
+def check_planar(spec: RobotSpec, model: pin.Model, joints: list[JointInfo], samples: int = 5) -> None:
+    """[contact].planar promises motion in the sole's x-z plane: every revolute axis along y and every
+    prismatic axis in x-z, in the root frame, at random configurations."""
+    data = model.createData()
+    rng = np.random.default_rng(0)
+    for _ in range(samples):
+        pin.forwardKinematics(model, data, rng.uniform(-1.0, 1.0, model.nq))
+        for i, j in enumerate(joints, start=1):
+            a = data.oMi[i].rotation @ j.axis
+            off = np.hypot(a[0], a[2]) if j.kind == "revolute" else abs(a[1])
+            if off > 1e-9:
+                raise SpecError(spec.spec_path, "[contact].planar",
+                                f"the model is not planar: joint '{j.name}' has {j.kind} axis {np.round(a, 6).tolist()} "
+                                "in the root frame (a planar robot turns about y and slides in x-z)")
+
+
 def load_robot(spec: RobotSpec) -> RobotModel:
     """Load the URDF and check every spec field that refers to it."""
     model = controller_model(spec, load_pin_model(spec))
@@ -181,6 +197,8 @@ def load_robot(spec: RobotSpec) -> RobotModel:
                             "must be > 0 to serve as the torque bound (or set [torque].u_max in the spec)")
     else:
         u_max = np.array(spec.u_max, dtype=float)
+    if spec.contact is not None and spec.contact.planar:
+        check_planar(spec, model, joints)
     if spec.walking is not None:
         check_relabel(spec, model)
     I0 = model.inertias[0]

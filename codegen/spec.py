@@ -107,6 +107,10 @@ class ContactSpec:
     frame's x-y plane; the ZMP is kept ``margin`` inside it; the normal force
     is at least ``fz_min`` (N); the tangential force lies in the pyramid
     |f_x|, |f_y| <= mu/sqrt(2) f_z inscribed in the friction cone of ``friction`` mu.
+    ``planar``: the robot moves in the root frame's x-z plane (checked against
+    the model by codegen/robot_model.py): only the ZMP x rows and
+    |f_x| <= mu f_z, with fz_min; y_min, y_max are the sole's width for a
+    plant's collision box and enter no row (codegen/contact.py).
     """
 
     x_min: float
@@ -116,10 +120,11 @@ class ContactSpec:
     margin: float
     friction: float
     fz_min: float
+    planar: bool = False
 
     @property
     def rows(self) -> int:
-        return 9
+        return 5 if self.planar else 9
 
 
 @dataclass(frozen=True)
@@ -494,7 +499,7 @@ def load_spec(robot_or_path: str | Path) -> RobotSpec:
         contact = ContactSpec(
             x_min=con.number("x_min"), x_max=con.number("x_max"), y_min=con.number("y_min"), y_max=con.number("y_max"),
             margin=con.number("margin", 0.0, lo=0.0), friction=con.number("friction", lo=0.0, lo_open=True),
-            fz_min=con.number("fz_min", 0.0, lo=0.0))
+            fz_min=con.number("fz_min", 0.0, lo=0.0), planar=_boolean(con, "planar", False))
         con.reject_unknown()
         if not (contact.x_min + 2 * contact.margin < contact.x_max and contact.y_min + 2 * contact.margin < contact.y_max):
             raise SpecError(spec_path, "[contact]", "the sole rectangle minus its margin is empty")
