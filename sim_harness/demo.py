@@ -25,6 +25,8 @@ from pathlib import Path
 
 import numpy as np
 
+from codegen.contact import zmp_margin
+
 from .closed_loop import run_step
 from .experiments import compare_in_loop, run_c, run_reference, setup
 from .library import CController
@@ -53,7 +55,7 @@ def contact_summary(s, z: np.ndarray | None) -> dict:
     if z is None:
         return {}
     c = s.robot.spec.contact
-    margin = np.minimum.reduce([z[:, 0] - c.x_min, c.x_max - z[:, 0], z[:, 1] - c.y_min, c.y_max - z[:, 1]])
+    margin = zmp_margin(c, z)
     return {"zmp_x_range": [float(z[:, 0].min()), float(z[:, 0].max())],
             "zmp_y_range": [float(z[:, 1].min()), float(z[:, 1].max())],
             "min_zmp_margin_to_sole_edge": float(np.min(margin)),

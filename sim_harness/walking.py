@@ -27,7 +27,7 @@ import numpy as np
 import pinocchio as pin
 
 from codegen.robot_model import RobotModel
-from codegen.contact import zmp
+from codegen.contact import zmp, zmp_margin
 
 from .closed_loop import Hil, Trace, run_step
 from .impact import ImpactMap, ImpactResult
@@ -195,8 +195,7 @@ class Walker:
         if self.flat and len(tr.t):
             c = self.robot.spec.contact
             z = contact_history(self.pin, tr)
-            m = np.minimum.reduce([z[:, 0] - c.x_min, c.x_max - z[:, 0], z[:, 1] - c.y_min, c.y_max - z[:, 1]])
-            margin, fz = float(m.min()), float(z[:, 2].min())
+            margin, fz = float(zmp_margin(c, z).min()), float(z[:, 2].min())
         length = None
         if nxt is not None:
             length = float(np.linalg.norm((nxt.p - pose.p)[:2]))
