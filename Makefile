@@ -171,7 +171,7 @@ hil: $(VENV)/.installed build
 	$(PY) -m sim_harness.hil_study $(ROBOT) $(if $(STEPS),--steps $(STEPS))
 
 # The suite runs against the robots' builds; it builds them first.
-TEST_ROBOTS ?= biped2d biped3d jvrc1
+TEST_ROBOTS ?= biped2d biped3d jvrc1 biped2d_flat
 
 test: $(VENV)/.installed
 	for r in $(TEST_ROBOTS); do $(MAKE) --no-print-directory build ROBOT=$$r FLOAT=0 BUILD=build/$$r || exit 1; done

@@ -58,7 +58,7 @@ def sole_fixed_dynamics(mf, df, sole, joint_q, joint_v, q, v, a):
     return (tau - J.T @ lam)[joint_v], lam
 
 
-@pytest.mark.parametrize("robot_name", ["biped3d", "jvrc1"])
+@pytest.mark.parametrize("robot_name", ["biped3d", "jvrc1", "biped2d_flat"])
 def test_rerooted_model_matches_the_floating_base_model(robot_name):
     spec = load_spec(robot_name)
     robot = load_robot(spec)
