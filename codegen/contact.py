@@ -12,15 +12,15 @@ condition is linear in w once multiplied by f_z > 0:
     +-f_x - mu' f_z <= 0,  +-f_y - mu' f_z <= 0,   mu' = mu / sqrt(2)
 
 (the pyramid inscribed in the friction cone). The moment about the normal is
-not limited.
+not limited. The wrench is affine in qddot, so in u through
+qddot = D^-1 (u - h): these are the rows A_ZMP u <= b_ZMP of the paper's
+case 2, stacked under the torque bounds.
 
 A planar robot (``[contact].planar``: every joint turns about the sole's y
 axis, so f_y, n_x and n_z vanish) keeps only the sagittal rows: f_z >=
 fz_min, the two ZMP x rows, and |f_x| <= mu f_z (the cone's own section in
 the plane, no pyramid factor); y_min and y_max are then the sole's width for
-a plant's collision box and enter no row. The wrench is affine in qddot, so in u through
-qddot = D^-1 (u - h): these are the rows A_ZMP u <= b_ZMP of the paper's
-case 2, stacked under the torque bounds.
+a plant's collision box and enter no row.
 """
 
 from __future__ import annotations
