@@ -4,9 +4,10 @@ On a flat foot the stance ankle's torque is carried by the sole, so the
 step's ZMP must stay on it. biped2d's COM at constant velocity, or the
 linear inverted pendulum, would not do here: the swing leg (a third of the
 mass) swings 0.6 m in 0.4 s low under the COM, and its acceleration moves
-the ZMP of exact tracking from 0.30 m ahead to 0.27 m behind the ankle (the
-pendulum) or from 0.12 to -0.08 m (constant velocity): off a sole that spans
-[-0.05, 0.15] m. This script fits the COM instead:
+the ZMP of exact tracking (with the rest of the nominal step as robot.toml
+has it) from 0.38 m ahead to 0.29 m behind the ankle (the pendulum, COM from
+-0.10 to 0.20 m about a ZMP at 0.05 m) or from 0.18 to -0.08 m (constant
+velocity): off a sole that spans [-0.05, 0.15] m. This script fits the COM instead:
 
     x(t) = -d0 + L t / T + a t (t - T/2) (t - T) + b t^2 (t - T)^2,
 
