@@ -1,13 +1,27 @@
 # feasctrl: codegen (Python) -> generated/ (emitted C) + c_runtime/ (hand-written C)
 #           -> build/<robot>/ (libfeasctrl.{a,so} + include/) -> sim_harness (cffi) -> tests
 #
-#   make demo  [ROBOT=biped2d] [STEPS=N]  environment, generate, build; the single-step comparison
-#                                and an N-step walk (default: the scenario's), plots, summaries
-#   make test                    environment, the whole test suite
-#   make generate ROBOT=...      generated/<robot>/ from codegen/robots/<robot>/
-#   make build ROBOT=... [FLOAT=1]  build/<robot>/ (build/<robot>-float/ with FLOAT=1)
-#   make env                     the Python environment in .venv
-#   make clean                   remove build/, generated/<robot>/ and results/
+# mk/sysdeps.sh checks (as root: installs) the system packages each of env, build, demo
+# and test needs before anything else runs. `make help` prints this table:
+#
+## feasctrl: make TARGET [ROBOT=biped2d|biped3d|jvrc1]   (README.md: Requirements, Make targets)
+##
+##   make demo [ROBOT=r] [STEPS=N]      system packages, env, generate, build; the paper's event and
+##                                      an N-step walk, plots and summaries in results/r/
+##   make test                          system packages, env, the builds of TEST_ROBOTS, the whole suite
+##   make env                           .venv with the pinned Python dependencies
+##   make generate ROBOT=r              generated/r/ from codegen/robots/r/
+##   make build ROBOT=r [FLOAT=1] [PROFILE=1]
+##                                      build/r/ (-float, -prof): lib/libfeasctrl.{a,so}, include/,
+##                                      lib/pkgconfig/feasctrl.pc, lib/cmake/feasctrl/
+##   make hil [ROBOT=r] [STEPS=N]       HIL-style study: noise, delay, rate, saturation (results/r/hil.json)
+##   make bench ROBOT=r                 tick, reset, QP, LP against the reference and peers (bench/results/)
+##   make firmware ROBOT=r              Cortex-M7/M4F cross builds, QEMU replays, footprint
+##   make icount ROBOT=r                x86-64 instructions per tick under callgrind
+##   make sanitize / memcheck ROBOT=r   the C driver under ASan+UBSan (clang) / valgrind memcheck
+##   make fuzz / fuzz-regress / fuzz-coverage ROBOT=r   libFuzzer on feasctrl_init/feasctrl_step
+##   make sysdeps [SYSDEPS_GROUPS=test] only check/install the system packages (mk/sysdeps.sh)
+##   make clean                         remove build/, generated/<robot>/ and results/
 
 ROBOT ?= biped2d
 FLOAT ?= 0
@@ -59,12 +73,25 @@ RUNTIME_SRCS := $(wildcard c_runtime/src/*.c)
 RUNTIME_HDRS := $(wildcard c_runtime/include/*.h c_runtime/src/*.h)
 
 .DELETE_ON_ERROR:
-.PHONY: all env generate build libs build-static demo hil test clean
+.PHONY: all help env generate build libs build-static demo hil test clean
 
 all: build
 
+# The system packages a target needs (mk/sysdeps.sh: installs them as root, else names the command).
+SYSDEPS = FEASCTRL_SYSDEPS_TARGET='make $@' bash mk/sysdeps.sh
+
+# The targets table: the lines of this file that start with "##".
+help:
+	@sed -n 's/^## \{0,1\}//p' $(firstword $(MAKEFILE_LIST))
+
+SYSDEPS_GROUPS ?= test
+.PHONY: sysdeps
+sysdeps:
+	@$(SYSDEPS) $(SYSDEPS_GROUPS)
+
 # ---- Python environment ---------------------------------------------------
 $(VENV)/.installed: pyproject.toml
+	@$(SYSDEPS) env
 	test -x $(PY) || $(PYTHON3) -m venv $(VENV)
 	$(PY) -m pip install --quiet --upgrade pip
 	$(PY) -m pip install --quiet -e '.[dev]'
@@ -146,11 +173,19 @@ $(BUILD)/lib/libfeasctrl-$(ROBOT).so.0: $(BUILD)/lib/libfeasctrl.so
 	ln -sf libfeasctrl.so $@
 
 # Two passes: the list of generated sources is known only once generation ran.
-build: $(VENV)/.installed
+build:
+	@$(SYSDEPS) build env
+	$(MAKE) --no-print-directory $(VENV)/.installed
 	$(MAKE) --no-print-directory $(GEN)/MANIFEST.json
 	$(MAKE) --no-print-directory libs
 
-libs: $(BUILD)/lib/libfeasctrl.a $(BUILD)/lib/libfeasctrl.so $(BUILD)/lib/libfeasctrl-$(ROBOT).so.0
+# pkg-config and CMake descriptions of the tree (mk/linkconfig.sh; README: Linking into firmware).
+VERSION := $(shell sed -n 's/^version = "\(.*\)"/\1/p' pyproject.toml)
+$(BUILD)/lib/pkgconfig/feasctrl.pc: mk/linkconfig.sh pyproject.toml $(BUILD)/.config
+	sh mk/linkconfig.sh $(BUILD) $(ROBOT) $(VERSION)
+
+libs: $(BUILD)/lib/libfeasctrl.a $(BUILD)/lib/libfeasctrl.so $(BUILD)/lib/libfeasctrl-$(ROBOT).so.0 \
+      $(BUILD)/lib/pkgconfig/feasctrl.pc
 
 # The static library alone (cross builds: override CC, AR, LD, OBJCOPY, PIC=, EXTRA_CFLAGS, BUILD).
 build-static: $(VENV)/.installed
@@ -160,7 +195,9 @@ build-static: $(VENV)/.installed
 # ---- runs -------------------------------------------------------------------
 # STEPS: the walk's number of steps (empty: the robot's scenario.toml [walking].steps).
 STEPS ?=
-demo: $(VENV)/.installed build
+demo:
+	@$(SYSDEPS) demo
+	$(MAKE) --no-print-directory build
 	$(PY) -m sim_harness.demo $(ROBOT)
 	if $(PY) -c 'import sys, tomllib; sys.exit("walking" not in tomllib.load(open("$(ROBOT_DIR)/scenario.toml", "rb")))'; \
 	then $(PY) -m sim_harness.walk_demo $(ROBOT) $(if $(STEPS),--steps $(STEPS)); \
@@ -173,7 +210,9 @@ hil: $(VENV)/.installed build
 # The suite runs against the robots' builds; it builds them first.
 TEST_ROBOTS ?= biped2d biped3d jvrc1
 
-test: $(VENV)/.installed
+test:
+	@$(SYSDEPS) test
+	$(MAKE) --no-print-directory $(VENV)/.installed
 	for r in $(TEST_ROBOTS); do $(MAKE) --no-print-directory build ROBOT=$$r FLOAT=0 BUILD=build/$$r || exit 1; done
 	$(PY) -m pytest -q
 
