@@ -6,7 +6,7 @@ Three files:
 * ``feasctrl_robot.h``: the generated functions and solver workspaces under
   the generic ``FEASCTRL_GEN_*`` names, scalar constants as macros;
 * ``feasctrl_<robot>_data.c``: the constant tables (torque bounds, nominal
-  alpha, state sanity bounds), all ``const``.
+  alpha and state, state sanity bounds), all ``const``.
 """
 
 from __future__ import annotations
@@ -49,7 +49,8 @@ def state_abs_max(robot: RobotModel) -> np.ndarray:
 
 
 def emit_robot_files(robot: RobotModel, banner: str, work_sizes: dict, alpha_nominal: np.ndarray,
-                     qps: dict[str, EmittedQp], clf: ResClf, layout: QcqpLayout) -> dict[str, str]:
+                     qps: dict[str, EmittedQp], clf: ResClf, layout: QcqpLayout,
+                     x_nominal: np.ndarray) -> dict[str, str]:
     spec = robot.spec
     name = spec.name
     n, m = robot.n, spec.n_outputs
@@ -147,11 +148,13 @@ typedef {qp.type_name}_t feasctrl_qp_tick_ws_t;
 /* Constants from the spec. */
 extern const feasctrl_real {pre}_u_max[FEASCTRL_NU];
 extern const feasctrl_real {pre}_alpha_nominal[FEASCTRL_NALPHA];
+extern const feasctrl_real {pre}_x_nominal[FEASCTRL_NX];
 extern const feasctrl_real {pre}_x_abs_max[FEASCTRL_NX];
 extern const feasctrl_real {pre}_p_eps[FEASCTRL_NETA * FEASCTRL_NETA];
 {contact_decl}{relabel_decl}
 #define FEASCTRL_U_MAX {pre}_u_max
 #define FEASCTRL_ALPHA_NOMINAL {pre}_alpha_nominal
+#define FEASCTRL_X_NOMINAL {pre}_x_nominal
 #define FEASCTRL_X_ABS_MAX {pre}_x_abs_max
 #define FEASCTRL_P_EPS {pre}_p_eps
 #define FEASCTRL_C3_OVER_EPS {c_real(clf.c3 / clf.epsilon)}
@@ -179,6 +182,10 @@ extern const feasctrl_real {pre}_p_eps[FEASCTRL_NETA * FEASCTRL_NETA];
 
 /* The nominal alpha of (35), output-major: alpha[i * (deg + 1) + j] = alpha_ij. */
 {c_table(f"{pre}_alpha_nominal", alpha_nominal)}
+
+/* The nominal post-impact state x0 = (q0, q0dot) on the nominal trajectory at t = 0
+ * (codegen/nominal_state.py): eta = 0 there. */
+{c_table(f"{pre}_x_nominal", x_nominal)}
 
 /* |x_i| beyond these is refused as absurd sensor data (codegen/emit_robot.py: state_abs_max). */
 {c_table(f"{pre}_x_abs_max", state_abs_max(robot))}

@@ -37,6 +37,7 @@ from .qcqp import Lqr, QcqpLayout, lqr, qcqp_functions, sqp_qp_problem
 from .robot_model import RobotModel, load_robot
 from .spec import RobotSpec, load_spec
 from .tick_qp import tick_qp_problem
+from .nominal_state import SCENARIO_NAME, nominal_state, q_guess
 from .trajectory import desired_outputs, nominal_alpha
 
 GENERATOR = "feasctrl codegen"
@@ -67,6 +68,7 @@ def canonical_inputs(spec: RobotSpec) -> dict:
         "urdf_sha256": hashlib.sha256(spec.urdf_path.read_bytes()).hexdigest(),
         "tools": tool_versions(),
         "generator_sources": generator_sources,
+        "nominal_state_q_guess": list(q_guess(spec)),   # scenario.toml [initial].q_guess: the IK branch
     }
 
 
@@ -170,7 +172,9 @@ def generate_into(spec: RobotSpec, folder: Path) -> tuple[str, dict[str, str]]:
         texts[f"{qp.type_name}.h"] = qp.header
         qps[key] = qp
 
-    texts.update(emit_robot_files(robot, ban, emitted.work_sizes, nominal_alpha(spec), qps, clf, layout))
+    alpha0 = nominal_alpha(spec)
+    x0 = nominal_state(functions[0], alpha0, spec.degree, q_guess(spec), spec.folder / SCENARIO_NAME)
+    texts.update(emit_robot_files(robot, ban, emitted.work_sizes, alpha0, qps, clf, layout, x0))
     texts["inputs.json"] = json.dumps(inputs, sort_keys=True, indent=1) + "\n"
 
     for rel, text in texts.items():

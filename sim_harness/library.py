@@ -90,6 +90,12 @@ class Library:
         self.lib.feasctrl_nominal_alpha(a)
         return self.to_numpy(a, self.nalpha)
 
+    def nominal_state(self) -> np.ndarray:
+        """The robot's nominal post-impact state x0 (feasctrl_nominal_state), emitted by codegen."""
+        a = self.array(self.nx)
+        self.lib.feasctrl_nominal_state(a)
+        return self.to_numpy(a, self.nx)
+
     def status_message(self, status: int) -> str:
         return self.ffi.string(self.lib.feasctrl_status_message(status)).decode()
 

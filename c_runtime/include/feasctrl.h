@@ -66,7 +66,8 @@ typedef struct {
 typedef struct {
     int status;                /* same as the return value of feasctrl_step                        */
     feasctrl_real width;       /* signed width (11) of the QP's feasible set (the row w >= 0 left
-                                  out: < 0 says by how much the set is empty); +INFINITY: unbounded */
+                                  out: < 0 says by how much the set is empty); +INFINITY: unbounded;
+                                  NaN on an error tick (status < 0: no width was computed)           */
     int reset;                 /* 1 when this tick re-solved alpha                                   */
     feasctrl_real V;           /* CLF value V = eta' P_eps eta                                       */
     int qp_iter;               /* ADMM iterations of the tick's QP                                   */
@@ -81,7 +82,7 @@ typedef struct {
     int sqp_status;            /* enum feasctrl_reset_status of this tick's reset (-1: none)         */
     int sqp_iter;              /* SQP iterations of this tick's reset                                */
     feasctrl_real qcqp_w;      /* the margin w the QCQP (24) reached (0 without a reset)             */
-    feasctrl_real width_before;/* the width before this tick's reset (= width without one)           */
+    feasctrl_real width_before;/* the width before this tick's reset (= width without one; NaN on error) */
     feasctrl_real mu[FEASCTRL_NY];  /* the virtual input mu of (15)                                  */
 } feasctrl_info_t;
 
@@ -148,6 +149,11 @@ feasctrl_real feasctrl_t_max(void);
 /* Copy the torque bounds u_max (FEASCTRL_NU) / the nominal alpha (FEASCTRL_NALPHA). */
 void feasctrl_u_max(feasctrl_real *u_max);
 void feasctrl_nominal_alpha(feasctrl_real *alpha);
+/* Copy the robot's nominal post-impact state x0 = (q0, q0dot) (FEASCTRL_NX): the state on the
+ * nominal trajectory at t = 0 (y^a(q0) = y^d(0), J q0dot = ydot^d(0), so eta = 0 and V = 0), from
+ * codegen (the IK branch of scenario.toml's [initial].q_guess). A first tick needs no Python:
+ * feasctrl_nominal_state(x); feasctrl_step(c, 0, x, u, &info) gives FEASCTRL_OK with V = 0. */
+void feasctrl_nominal_state(feasctrl_real *x);
 
 /* Fill *cfg with the defaults: nominal alpha, the robot's omega* and torque bounds, reset enabled. */
 void feasctrl_default_config(feasctrl_config_t *cfg);

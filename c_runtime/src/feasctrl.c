@@ -90,6 +90,10 @@ void feasctrl_nominal_alpha(feasctrl_real *alpha) {
     if (alpha) memcpy(alpha, FEASCTRL_ALPHA_NOMINAL, sizeof(feasctrl_real) * FEASCTRL_NALPHA);
 }
 
+void feasctrl_nominal_state(feasctrl_real *x) {
+    if (x) memcpy(x, FEASCTRL_X_NOMINAL, sizeof(feasctrl_real) * FEASCTRL_NX);
+}
+
 /* ---- context integrity --------------------------------------------------- */
 
 /* FNV-1a, 32-bit words, over bytes. */
@@ -340,6 +344,8 @@ static int fail(const feasctrl_t *c, int status, feasctrl_real *u, feasctrl_info
         memset(info, 0, sizeof(*info));
         info->status = status;
         info->sqp_status = FEASCTRL_RESET_NONE;
+        /* no width was computed: NaN, not a zero width that reads as "on the edge" */
+        info->width = info->width_before = (feasctrl_real)NAN;
     }
     return status;
 }

@@ -96,12 +96,14 @@ int feasctrl_width_lp(int nr, int m, const feasctrl_real *A, const feasctrl_real
         feasctrl_real s = 1;
         if (scales) {
             if (!(scales[i] > LP_TOL_PIVOT * (smax > 1 ? smax : 1))) {
-                if (b[i] < 0) {
+                /* b_i within rounding of 0 counts as 0: at eta = 0 (a first tick at the nominal
+                 * state) the CLF row is 1e-13 mu <= -1e-26, satisfied by mu = 0 to rounding */
+                if (b[i] < -LP_TOL_FEAS) {
                     *width = -INFINITY;
                     if (iters) *iters = 0;
                     return FEASCTRL_LP_EMPTY;
                 }
-                continue; /* 0 mu <= b_i, b_i >= 0: no constraint on w */
+                continue; /* 0 mu <= b_i, b_i >= 0 (to rounding): no constraint on w */
             }
             s = 1 / scales[i];
         }
