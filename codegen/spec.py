@@ -13,6 +13,7 @@ raise the same :class:`~codegen.errors.SpecError` naming the field.
 
 from __future__ import annotations
 
+import difflib
 import math
 import re
 import tomllib
@@ -31,6 +32,11 @@ RPY_AXES = ("roll", "pitch", "yaw")
 TRAJECTORY_SHAPES = ("constant", "linear", "parabola", "smooth", "pendulum", "poly")
 WIDTH_MODES = ("paper", "normalized")
 _IDENT = re.compile(r"^[a-z][a-z0-9_]*$")
+# The sections of robot.toml.
+SECTIONS = ("robot", "outputs", "clf", "trajectory", "torque", "feasibility", "solver", "model", "contact", "walking")
+# How close a stray key must be to a known one to be called its misspelling (difflib's ratio:
+# 'epsilonn' ~ 'epsilon' 0.93, 'clff' ~ 'clf' 0.86; 'x_min' ~ 'x_max' only 0.6).
+_CLOSE = 0.8
 
 
 @dataclass(frozen=True)
@@ -219,12 +225,13 @@ class RobotSpec:
 class _Reader:
     """Typed access to a TOML table that names the field in every error."""
 
-    def __init__(self, path: Path, table: dict[str, Any], where: str):
+    def __init__(self, path: Path, table: dict[str, Any], where: str, known: tuple[str, ...] = ()):
         self.path, self.table, self.where = path, table, where
         self.used: set[str] = set()
+        self.known = set(known)   # keys read later (not misspellings of one read now)
 
     def _field(self, key: str) -> str:
-        return f"[{self.where}].{key}" if self.where else key
+        return f"[{self.where}].{key}" if self.where else f"[{key}]"
 
     def fail(self, key: str, message: str):
         raise SpecError(self.path, self._field(key), message)
@@ -233,9 +240,21 @@ class _Reader:
         self.used.add(key)
         if key not in self.table:
             if required or default is ...:
-                self.fail(key, "is missing")
+                self.missing(key)
             return default
         return self.table[key]
+
+    def missing(self, key: str):
+        """A required key is absent: a stray key close to it is its misspelling, named first."""
+        stray = [k for k in self.table if k not in self.used and k not in self.known]
+        close = difflib.get_close_matches(key, stray, n=1, cutoff=_CLOSE)
+        if close:
+            what = "unknown section" if not self.where else "unknown key"
+            self.fail(close[0], f"{what}; did you mean {self._name(key)}?")
+        self.fail(key, "is missing")
+
+    def _name(self, key: str) -> str:
+        return f"[{key}]" if not self.where else repr(key)
 
     def string(self, key: str, default: Any = ..., choices: tuple[str, ...] | None = None) -> str:
         v = self.get(key, default)
@@ -291,7 +310,11 @@ class _Reader:
     def reject_unknown(self) -> None:
         unknown = sorted(set(self.table) - self.used)
         if unknown:
-            raise SpecError(self.path, self._field(unknown[0]), f"unknown field (known: {', '.join(sorted(self.used))})")
+            known = sorted(self.used | self.known)
+            close = difflib.get_close_matches(unknown[0], known, n=1, cutoff=_CLOSE)
+            hint = f"did you mean {self._name(close[0])}? " if close else ""
+            what = "unknown section" if not self.where else "unknown key"
+            raise SpecError(self.path, self._field(unknown[0]), f"{what}; {hint}(known: {', '.join(known)})")
 
 
 def _boolean(r: _Reader, key: str, default: bool) -> bool:
@@ -377,7 +400,7 @@ def load_spec(robot_or_path: str | Path) -> RobotSpec:
     except tomllib.TOMLDecodeError as e:
         raise SpecError(spec_path, "(syntax)", f"not valid TOML: {e}") from None
     folder = spec_path.parent
-    top = _Reader(spec_path, data, "")
+    top = _Reader(spec_path, data, "", known=SECTIONS)
 
     robot = _Reader(spec_path, top.table_of("robot"), "robot")
     name = _identifier(robot, "name")
@@ -424,7 +447,10 @@ def load_spec(robot_or_path: str | Path) -> RobotSpec:
     traj.reject_unknown()
     for key in nominal_t:
         if key not in names:
-            raise SpecError(spec_path, f"[trajectory.nominal.{key}]", f"is not an output (outputs: {', '.join(names)})")
+            close = difflib.get_close_matches(key, names, n=1, cutoff=_CLOSE)
+            hint = f"did you mean [trajectory.nominal.{close[0]}]? " if close else ""
+            raise SpecError(spec_path, f"[trajectory.nominal.{key}]",
+                            f"is not an output; {hint}(outputs: {', '.join(names)})")
     nominal = []
     for o in outputs:
         if o.name not in nominal_t:
@@ -490,7 +516,8 @@ def load_spec(robot_or_path: str | Path) -> RobotSpec:
 
     contact = None
     if "contact" in top.table:
-        con = _Reader(spec_path, top.table_of("contact"), "contact")
+        con = _Reader(spec_path, top.table_of("contact"), "contact",
+                      known=("x_min", "x_max", "y_min", "y_max", "margin", "friction", "fz_min"))
         contact = ContactSpec(
             x_min=con.number("x_min"), x_max=con.number("x_max"), y_min=con.number("y_min"), y_max=con.number("y_max"),
             margin=con.number("margin", 0.0, lo=0.0), friction=con.number("friction", lo=0.0, lo_open=True),
@@ -518,8 +545,7 @@ def load_spec(robot_or_path: str | Path) -> RobotSpec:
         if degree < 4:
             raise SpecError(spec_path, "[walking]", "re-fitting each step's trajectory needs [trajectory].degree >= 4")
 
-    top.used.update({"robot", "outputs", "clf", "trajectory", "torque", "feasibility", "solver", "model", "contact",
-                     "walking"})
+    top.used.update(SECTIONS)
     top.reject_unknown()
 
     return RobotSpec(

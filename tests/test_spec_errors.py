@@ -88,3 +88,46 @@ def test_a_failure_midway_leaves_no_half_written_output(tmp_path, monkeypatch):
         pipeline.generate("biped2d", tmp_path)
     assert snapshot(tmp_path) == before
     assert sorted(p.name for p in tmp_path.iterdir()) == ["biped2d"]
+
+
+# A misspelling names the stray key (or section) and the closest known one, not only what is missing.
+MISSPELT = [
+    ("required_key", "epsilon = 0.1", "epsilonn = 0.1", "[clf].epsilonn: unknown key; did you mean 'epsilon'?"),
+    ("required_section", "[clf]", "[clff]", "[clff]: unknown section; did you mean [clf]?"),
+    ("required_key_feasibility", "omega_star = 20.0", "omega_sta = 20.0",
+     "[feasibility].omega_sta: unknown key; did you mean 'omega_star'?"),
+    ("optional_key", "lqr_r = 0.01", "lqr_rr = 0.01", "[clf].lqr_rr: unknown key; did you mean 'lqr_r'?"),
+    ("optional_section", "[torque]", "[torqe]", "[torqe]: unknown section; did you mean [torque]?"),
+    ("nominal_output", "[trajectory.nominal.torso_pitch]", "[trajectory.nominal.torso_pich]",
+     "[trajectory.nominal.torso_pich]: is not an output; did you mean [trajectory.nominal.torso_pitch]?"),
+]
+
+
+@pytest.mark.parametrize("case", MISSPELT, ids=[c[0] for c in MISSPELT])
+def test_a_misspelling_names_the_stray_key_and_the_closest_known(tmp_path, case):
+    from codegen.errors import SpecError
+    from codegen.spec import load_spec
+
+    _, old, new, message = case
+    robot = tmp_path / "biped2d"
+    shutil.copytree(SRC, robot)
+    text = (robot / "robot.toml").read_text()
+    assert text.count(old) == 1, f"the mutation does not apply: {old!r}"
+    (robot / "robot.toml").write_text(text.replace(old, new))
+    with pytest.raises(SpecError) as e:
+        load_spec(robot)
+    assert str(e.value).startswith(f"{robot / 'robot.toml'}: {message}"), str(e.value)
+
+
+def test_a_missing_key_without_a_look_alike_still_says_missing(tmp_path):
+    """Not every absence is a misspelling: a far-off stray key does not hide the missing one."""
+    from codegen.errors import SpecError
+    from codegen.spec import load_spec
+
+    robot = tmp_path / "biped2d"
+    shutil.copytree(SRC, robot)
+    text = (robot / "robot.toml").read_text()
+    (robot / "robot.toml").write_text(text.replace("epsilon = 0.1\n", "zzz = 1\n", 1))
+    with pytest.raises(SpecError) as e:
+        load_spec(robot)
+    assert str(e.value) == f"{robot / 'robot.toml'}: [clf].epsilon: is missing"
