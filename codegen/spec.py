@@ -559,18 +559,14 @@ def load_spec(robot_or_path: str | Path) -> RobotSpec:
 
 
 def _resolve_urdf(robot: _Reader, folder: Path, source: str) -> Path:
-    """A path in the robot folder, or package://<python package>/<path> of an installed PyPI package."""
+    """A path in the robot folder, or package://<pkg>/<path> of an installed package (codegen/package_path.py)."""
     if source.startswith("package://"):
-        rest = source[len("package://"):]
-        pkg, _, rel = rest.partition("/")
-        import importlib.util
-        try:
-            found = importlib.util.find_spec(pkg)
-        except (ImportError, ValueError):
-            found = None
-        if found is None or not found.submodule_search_locations:
-            robot.fail("urdf", f"the Python package {pkg!r} is not installed (pip install it, or ship the URDF)")
-        path = Path(list(found.submodule_search_locations)[0]) / rel
+        from .package_path import resolve
+
+        pkg, _, rel = source[len("package://"):].partition("/")
+        path, message = resolve(pkg, rel)
+        if path is None:
+            robot.fail("urdf", message)
     else:
         path = (folder / source).resolve()
     if not path.is_file():
