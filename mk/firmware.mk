@@ -52,6 +52,7 @@ FW_CALLGRIND := $(if $(wildcard /usr/include/valgrind/callgrind.h),-DFEASCTRL_FW
 .PHONY: firmware firmware-libs firmware-images firmware-tools icount
 
 firmware-tools: $(VENV)/.installed
+	@$(SYSDEPS) firmware
 	@$(PY) firmware/fwtools.py check-tools
 
 # One cross build: $(1) build dir, $(2) FLOAT, $(3) compiler flags, $(4) extra
@@ -112,6 +113,7 @@ firmware: firmware-images
 	$(PY) firmware/fwtools.py footprint $(ROBOT)
 
 icount: $(VENV)/.installed
+	@$(SYSDEPS) memcheck
 	@command -v valgrind >/dev/null || { echo "make icount needs valgrind (apt-get install valgrind)" >&2; exit 1; }
 	@test -n "$(FW_CALLGRIND)" || { echo "make icount needs /usr/include/valgrind/callgrind.h (apt-get install valgrind)" >&2; exit 1; }
 	$(fw_host_build)

@@ -41,6 +41,7 @@ FUZZ_COMMON = -max_len=$(FUZZ_MAX_LEN) -timeout=$(FUZZ_TIMEOUT) -print_final_sta
 .PHONY: fuzz fuzz-build fuzz-runs fuzz-regress fuzz-tools
 
 fuzz-tools:
+	@$(SYSDEPS) sanitize
 	@$(call require_tool,$(FUZZ_CC),clang libclang-rt-14-dev,fuzz)
 	@printf '#include <stddef.h>\n#include <stdint.h>\nint LLVMFuzzerTestOneInput(const uint8_t *d, size_t n);\nint LLVMFuzzerTestOneInput(const uint8_t *d, size_t n) { (void)d; (void)n; return 0; }\n' \
 	  > $(or $(TMPDIR),/tmp)/feasctrl-fuzz-probe.c

@@ -35,6 +35,7 @@ require_tool = command -v $(1) >/dev/null 2>&1 || { echo "make $(3): '$(1)' not 
 .PHONY: sanitize memcheck driver driver-data sanitize-tools
 
 sanitize-tools:
+	@$(SYSDEPS) sanitize
 	@$(call require_tool,$(SAN_CC),clang libclang-rt-14-dev,sanitize)
 	@printf 'int main(void){return 0;}\n' > $(or $(TMPDIR),/tmp)/feasctrl-san-probe.c
 	@$(SAN_CC) $(SAN_FLAGS) $(or $(TMPDIR),/tmp)/feasctrl-san-probe.c -o $(or $(TMPDIR),/tmp)/feasctrl-san-probe 2>/dev/null || \
@@ -80,6 +81,7 @@ sanitize: $(VENV)/.installed sanitize-tools
 	ASAN_OPTIONS=$(ASAN_OPTIONS_RUN) UBSAN_OPTIONS=$(UBSAN_OPTIONS_RUN) $(SAN_BUILD)/bin/feasctrl_driver_shared $(DRIVER_DATA) $(DRIVER_SHARED_ARGS)
 
 memcheck: $(VENV)/.installed
+	@$(SYSDEPS) memcheck
 	@$(call require_tool,$(VALGRIND),valgrind,memcheck)
 	$(MAKE) --no-print-directory driver-data ROBOT=$(ROBOT)
 	$(MAKE) --no-print-directory driver ROBOT=$(ROBOT)
