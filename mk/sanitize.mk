@@ -85,4 +85,9 @@ memcheck: $(VENV)/.installed
 	@$(call require_tool,$(VALGRIND),valgrind,memcheck)
 	$(MAKE) --no-print-directory driver-data ROBOT=$(ROBOT)
 	$(MAKE) --no-print-directory driver ROBOT=$(ROBOT)
-	$(VALGRIND) $(VALGRIND_FLAGS) $(TESTS_BUILD)/feasctrl_driver $(DRIVER_DATA) $(MEMCHECK_ARGS)
+	@echo '$(VALGRIND) $(VALGRIND_FLAGS) $(TESTS_BUILD)/feasctrl_driver $(DRIVER_DATA) $(MEMCHECK_ARGS)'
+	@$(VALGRIND) $(VALGRIND_FLAGS) $(TESTS_BUILD)/feasctrl_driver $(DRIVER_DATA) $(MEMCHECK_ARGS) > $(TESTS_BUILD)/memcheck.txt 2>&1; \
+	  st=$$?; cat $(TESTS_BUILD)/memcheck.txt; [ $$st = 0 ] || exit $$st; \
+	  n=$$(sed -n 's/^OK: no violations[^:]*: \([0-9]*\) cases.*/\1/p' $(TESTS_BUILD)/memcheck.txt); \
+	  echo "memcheck: valgrind memcheck found no invalid access, no use of uninitialised memory and no leak in $$n cases" \
+	       "of the C driver (tests/c/feasctrl_driver.c $(MEMCHECK_ARGS)) against $(REF_BUILD)/lib/libfeasctrl.a"

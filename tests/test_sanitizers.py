@@ -118,7 +118,7 @@ def test_sanitize_driver_runs_clean(sanitize):
     assert sanitize.returncode == 0, out[-6000:]
     for marker in ("ERROR: AddressSanitizer", "ERROR: LeakSanitizer", "runtime error:", "UndefinedBehaviorSanitizer"):
         assert marker not in out, marker
-    runs = out.split("OK: no violations beyond the known bugs")
+    runs = re.split(r"^OK: no violations.*$", out, flags=re.M)
     assert len(runs) == 3, "both drivers (static and shared library) must finish clean"
     check_driver_output(runs[0], full=True)
     check_driver_output(runs[1], full=False)
@@ -149,7 +149,9 @@ def memcheck(data):
 def test_memcheck_driver_runs_clean(memcheck):
     out = memcheck.stdout + memcheck.stderr
     assert memcheck.returncode == 0, out[-6000:]
-    assert "OK: no violations beyond the known bugs" in out
+    assert re.search(r"^OK: no violations: \d+ cases in \d+ categories checked, no known bugs listed$", out, re.M)
+    assert re.search(r"^memcheck: valgrind memcheck found no invalid access, no use of uninitialised memory "
+                     r"and no leak in \d+ cases", out, re.M), out[-2000:]
     assert not re.search(r"==\d+== (Invalid|Conditional|Use of uninitialised|.*definitely lost)", out), out[-4000:]
     check_driver_output(out, full=False)
 
@@ -243,5 +245,5 @@ def test_driver_runs_clean_on_biped3d(tmp_path):
                        timeout=600)
     out = r.stdout + r.stderr
     assert r.returncode == 0, out[-6000:]
-    assert "OK: no violations beyond the known bugs" in out
+    assert re.search(r"^OK: no violations: \d+ cases", out, re.M)
     check_driver_output(out, full=False)

@@ -1558,6 +1558,12 @@ int main(int argc, char **argv) {
         }
     }
     if (n_fail) printf("FAILED: %ld violations\n", n_fail);
-    else if (!bad_exit) printf("OK: no violations beyond the known bugs\n");
+    else if (!bad_exit) {
+        long cases = 0;
+        for (i = 0; i < n_cats; ++i) cases += cats[i].tried;
+        /* what was checked, in one line (the table above has the categories) */
+        if (N_KNOWN == 0) printf("OK: no violations: %ld cases in %d categories checked, no known bugs listed\n", cases, n_cats);
+        else printf("OK: no violations beyond the %d known bugs: %ld cases in %d categories checked\n", N_KNOWN, cases, n_cats);
+    }
     return (n_fail || bad_exit) ? 1 : 0;
 }
