@@ -93,8 +93,11 @@ sysdeps:
 $(VENV)/.installed: pyproject.toml
 	@$(SYSDEPS) env
 	test -x $(PY) || $(PYTHON3) -m venv $(VENV)
-	$(PY) -m pip install --quiet --upgrade pip
-	$(PY) -m pip install --quiet -e '.[dev]'
+	$(PY) -m pip install --quiet --upgrade pip 'tqdm>=4.66'
+	$(PY) mk/progress.py --silent --unit pkg --desc 'make env: pip install -e .[dev]' --count '^(Collecting|Requirement already|Obtaining)' \
+	  --quiet 'is ignored: it is neither a file nor a directory' \
+	  --done '$(VENV)/: the pinned Python dependencies and feasctrl (editable); python: $(PY)' \
+	  -- $(PY) -m pip install --progress-bar off -e '.[dev]'
 	touch $@
 
 env: $(VENV)/.installed
@@ -173,11 +176,15 @@ $(BUILD)/lib/libfeasctrl-$(ROBOT).so.0: $(BUILD)/lib/libfeasctrl.so
 	ln -sf libfeasctrl.so $@
 
 # Two passes: the list of generated sources is known only once generation ran.
+# The libraries' step under a progress bar over its compile commands (mk/progress.py).
 build:
 	@$(SYSDEPS) build env
 	$(MAKE) --no-print-directory $(VENV)/.installed
 	$(MAKE) --no-print-directory $(GEN)/MANIFEST.json
-	$(MAKE) --no-print-directory libs
+	@n=$$($(MAKE) -n --no-print-directory libs 2>/dev/null | grep -c -- ' -c '); \
+	  $(PY) mk/progress.py --unit object --desc 'build $(BUILD)' --count ' -c ' --total $$n \
+	    --done '$(BUILD)/: lib/libfeasctrl.a, lib/libfeasctrl.so, include/, lib/pkgconfig/feasctrl.pc, lib/cmake/feasctrl/' \
+	    -- $(MAKE) --no-print-directory libs
 
 # pkg-config and CMake descriptions of the tree (mk/linkconfig.sh; README: Linking into firmware).
 VERSION := $(shell sed -n 's/^version = "\(.*\)"/\1/p' pyproject.toml)

@@ -32,12 +32,13 @@ from .emit_casadi import dense_function, emit_functions
 from .emit_osqp import copy_osqp_sources, emit_qp
 from .emit_robot import emit_robot_files
 from .errors import SpecError
+from .nominal_state import SCENARIO_NAME, nominal_state, q_guess
 from .outputs import output_expressions
+from .progress import bar
 from .qcqp import Lqr, QcqpLayout, lqr, qcqp_functions, sqp_qp_problem
 from .robot_model import RobotModel, load_robot
 from .spec import RobotSpec, load_spec
 from .tick_qp import tick_qp_problem
-from .nominal_state import SCENARIO_NAME, nominal_state, q_guess
 from .trajectory import desired_outputs, nominal_alpha
 
 GENERATOR = "feasctrl codegen"
@@ -153,39 +154,58 @@ def derive_all(robot: RobotModel) -> tuple[list[ca.Function], ResClf, Lqr, QcqpL
 
 def generate_into(spec: RobotSpec, folder: Path) -> tuple[str, dict[str, str]]:
     """Write every generated file of the robot into ``folder`` (which must be empty)."""
-    robot = load_robot(spec)
-    inputs = canonical_inputs(spec)
-    digest = inputs_hash(inputs)
-    ban = banner(spec, digest)
-    texts: dict[str, str] = {}
+    with bar(total=6, desc=f"generate {spec.name}", unit="stage",
+             bar_format="{desc}: {n}/{total} stages |{bar}| {elapsed}{postfix}") as pb:
+        def stage(name: str) -> None:
+            pb.set_postfix_str(name)
 
-    functions, clf, lq, layout = derive_all(robot)
-    stem = f"feasctrl_{spec.name}_casadi"
-    emitted = emit_functions(stem, functions, ban)
-    texts[f"{stem}.c"] = emitted.source
-    texts[f"{stem}.h"] = emitted.header
+        stage("the model (Pinocchio)")
+        robot = load_robot(spec)
+        inputs = canonical_inputs(spec)
+        digest = inputs_hash(inputs)
+        ban = banner(spec, digest)
+        texts: dict[str, str] = {}
+        pb.update()
 
-    qps = {}
-    for key, problem in (("tick", tick_qp_problem(robot)), ("sqp", sqp_qp_problem(layout, spec.solver.sqp_qp_max_iter))):
-        qp = emit_qp(problem, f"feasctrl_{spec.name}_osqp_{key}", ban)
-        texts[f"{qp.type_name}.c"] = qp.source
-        texts[f"{qp.type_name}.h"] = qp.header
-        qps[key] = qp
+        stage("the derivation (CasADi: model, CLF, QCQP)")
+        functions, clf, lq, layout = derive_all(robot)
+        pb.update()
+        stage("the C of the CasADi functions")
+        stem = f"feasctrl_{spec.name}_casadi"
+        emitted = emit_functions(stem, functions, ban)
+        texts[f"{stem}.c"] = emitted.source
+        texts[f"{stem}.h"] = emitted.header
+        pb.update()
 
-    alpha0 = nominal_alpha(spec)
-    x0 = nominal_state(functions[0], alpha0, spec.degree, q_guess(spec), spec.folder / SCENARIO_NAME)
-    texts.update(emit_robot_files(robot, ban, emitted.work_sizes, alpha0, qps, clf, layout, x0))
-    texts["inputs.json"] = json.dumps(inputs, sort_keys=True, indent=1) + "\n"
+        stage("the OSQP workspaces")
+        qps = {}
+        for key, problem in (("tick", tick_qp_problem(robot)),
+                             ("sqp", sqp_qp_problem(layout, spec.solver.sqp_qp_max_iter))):
+            qp = emit_qp(problem, f"feasctrl_{spec.name}_osqp_{key}", ban)
+            texts[f"{qp.type_name}.c"] = qp.source
+            texts[f"{qp.type_name}.h"] = qp.header
+            qps[key] = qp
+        pb.update()
 
-    for rel, text in texts.items():
-        (folder / rel).write_text(text)
-    for p in copy_osqp_sources(folder, ban):
-        texts[str(p.relative_to(folder))] = p.read_text()
-    files = {rel: hashlib.sha256((folder / rel).read_bytes()).hexdigest() for rel in sorted(texts)}
-    manifest = {"generator": GENERATOR, "versions": tool_versions(), "robot": spec.name,
-                "inputs_sha256": digest, "files": files}
-    # Written last: its presence marks a complete folder.
-    (folder / "MANIFEST.json").write_text(json.dumps(manifest, sort_keys=True, indent=1) + "\n")
+        stage("the constants and the nominal state")
+        alpha0 = nominal_alpha(spec)
+        x0 = nominal_state(functions[0], alpha0, spec.degree, q_guess(spec), spec.folder / SCENARIO_NAME)
+        texts.update(emit_robot_files(robot, ban, emitted.work_sizes, alpha0, qps, clf, layout, x0))
+        texts["inputs.json"] = json.dumps(inputs, sort_keys=True, indent=1) + "\n"
+        pb.update()
+
+        stage("writing")
+        for rel, text in texts.items():
+            (folder / rel).write_text(text)
+        for p in copy_osqp_sources(folder, ban):
+            texts[str(p.relative_to(folder))] = p.read_text()
+        files = {rel: hashlib.sha256((folder / rel).read_bytes()).hexdigest() for rel in sorted(texts)}
+        manifest = {"generator": GENERATOR, "versions": tool_versions(), "robot": spec.name,
+                    "inputs_sha256": digest, "files": files}
+        # Written last: its presence marks a complete folder.
+        (folder / "MANIFEST.json").write_text(json.dumps(manifest, sort_keys=True, indent=1) + "\n")
+        stage("done")
+        pb.update()
     return digest, files
 
 
