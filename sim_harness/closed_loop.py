@@ -22,6 +22,7 @@ from typing import Any, Callable, Protocol
 
 import numpy as np
 
+from codegen.progress import bar
 from codegen.robot_model import RobotModel
 
 from .plant import Plant
@@ -77,13 +78,25 @@ def run_step(controller: Controller, robot: RobotModel, scenario: Scenario, x0: 
              t_max: float | None = None, on_tick: Callable[[float, np.ndarray, np.ndarray, Any], None] | None = None,
              extra_fields: tuple[str, ...] = (), hil: Hil | None = None,
              ground: Callable[[np.ndarray], float] | None = None,
-             external: Callable[[float, np.ndarray], np.ndarray | None] | None = None) -> Trace:
+             external: Callable[[float, np.ndarray], np.ndarray | None] | None = None,
+             progress: str | None = None) -> Trace:
     """Run one step from x0; ``on_tick(t, x_measured, u, info)`` sees every tick (for side-by-side checks).
 
     Trace.x holds the plant's true state at each tick; ``ground(p)`` is the
     ground height (m, the stance foot's frame) under the swing frame at p
-    (default 0); ``external(t, x)`` a generalised force the plant adds."""
+    (default 0); ``external(t, x)`` a generalised force the plant adds; ``progress``: a tick bar
+    with that description (codegen/progress.py)."""
     spec = robot.spec
+    pb = None
+    if progress:
+        pb = bar(total=int(round((spec.t_max if t_max is None else t_max) / scenario.control_dt)) + 1,
+                 desc=progress, unit="tick", leave=False)
+        user_tick = on_tick
+
+        def on_tick(t, x, u, info):  # noqa: F811 (the bar, then the caller's callback)
+            pb.update()
+            if user_tick is not None:
+                user_tick(t, x, u, info)
     hil = hil or Hil()
     rng = np.random.default_rng(hil.seed)
     plant = Plant(robot, scenario.plant_dt)
@@ -161,6 +174,8 @@ def run_step(controller: Controller, robot: RobotModel, scenario: Scenario, x0: 
         k += 1
     if end_reason == "t_max":
         x_end = x
+    if pb is not None:
+        pb.close()
     arr = {key: np.array(v) for key, v in rows.items()}
     return Trace(t=arr.pop("t"), x=arr.pop("x"), u=arr.pop("u"), width=arr.pop("width"), status=arr.pop("status"),
                  reset=arr.pop("reset"), V=arr.pop("V"), step_completed=completed, t_end=float(t_end), x_end=x_end,

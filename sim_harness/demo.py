@@ -25,11 +25,12 @@ from pathlib import Path
 
 import numpy as np
 
+from codegen.progress import bar
+
 from .closed_loop import run_step
 from .experiments import compare_in_loop, run_c, run_reference, setup
 from .library import CController
 from .pin_numerics import PinNumerics
-
 from .plots import plot_outputs, plot_snapshots, plot_torques, plot_width, plot_zmp
 from .reference import omega_target
 from .walking import contact_history as sole_history
@@ -92,16 +93,27 @@ def main(argv: list[str] | None = None) -> int:
     names = [o.name for o in spec.outputs]
 
     # The hybrid run, checked at every tick against the reference.
-    cmp = compare_in_loop(s, enable_reset=1, u_max=u_max, sync_alpha=True)
+    jobs = bar(total=5, desc=f"demo {args.robot}", unit="job")
+    jobs.set_postfix_str("with reset, the reference checked every tick")
+    cmp = compare_in_loop(s, enable_reset=1, u_max=u_max, sync_alpha=True, progress="C with reset + reference")
     tr = cmp.trace
-    ref_tr, ref = run_reference(s, enable_reset=True, u_max=u_max)
+    jobs.update()
+    jobs.set_postfix_str("the reference's own closed loop")
+    ref_tr, ref = run_reference(s, enable_reset=True, u_max=u_max, progress="reference with reset")
+    jobs.update()
     # The same step without the reset.
-    tr0, _ = run_c(s, enable_reset=0, u_max=u_max)
+    jobs.set_postfix_str("without reset")
+    tr0, _ = run_c(s, enable_reset=0, u_max=u_max, progress="C without reset")
+    jobs.update()
 
     # The hybrid run once more, recording the alpha in use at every tick: it must be the same run.
+    jobs.set_postfix_str("with reset again, alpha recorded")
     alphas = []
     ctrl = CController(s.lib, enable_reset=1, u_max=u_max)
-    tr_c = run_step(ctrl, s.robot, s.scenario, s.x0, on_tick=lambda t, x, u, info: alphas.append(ctrl.alpha))
+    tr_c = run_step(ctrl, s.robot, s.scenario, s.x0, on_tick=lambda t, x, u, info: alphas.append(ctrl.alpha),
+                    progress="C with reset, again")
+    jobs.update()
+    jobs.set_postfix_str("plots")
     assert np.array_equal(tr_c.u, tr.u), "the C hybrid run is not reproducible"
     alpha0 = s.lib.nominal_alpha()
     guard_time = first_time(tr.t, tr.reset == 1)
@@ -164,8 +176,30 @@ def main(argv: list[str] | None = None) -> int:
         summary["J_y_condition_number_along_step"] = {"min": float(cond_J.min()), "median": float(np.median(cond_J)),
                                                      "max": float(cond_J.max()), "every_ticks": 10}
     (out / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
-    print(json.dumps(summary, indent=2))
+    jobs.update()
+    jobs.close()
+    written = ["summary.json", "trace.npz", "trace_without_reset.npz", "width.png", "outputs.png", "torques.png",
+               "torques_without_reset.png", "snapshots.png"] + (["zmp.png"] if z is not None else [])
+    print(closing_lines(summary, out, written))
     return 0 if tr.step_completed else 1
+
+
+def closing_lines(s: dict, out: Path, written: list[str]) -> str:
+    """A few lines a reader takes in at once; summary.json has every figure."""
+    def run(r: dict) -> str:
+        end = (f"touchdown at t = {r['t_end']:.3f} s" if r["step_completed"] else f"stopped ({r['end_reason']}) "
+               f"at t = {r['t_end']:.3f} s")
+        return (f"{end}, min width {r['min_width']:.1f}, {r['infeasible_ticks']} infeasible ticks, "
+                f"max |u|/u_max {r['max_u_ratio']:.2f}")
+    lines = [f"{s['robot']}: one step under u_max = {max(s['u_max']):g} N m, omega* = {s['omega_star']:g}",
+             f"  with reset:    {s['resets']} reset(s)"
+             + (f", first at t = {s['guard_time']:.3f} s" if s["guard_time"] is not None else "") + f"; {run(s)}",
+             "  without reset: " + (f"width < 0 from t = {s['t_fail_without_reset']:.3f} s; "
+                                    if s["t_fail_without_reset"] is not None else "") + run(s["without_reset"]),
+             f"  C vs reference (every tick): max |du| {s['c_vs_reference_max_du']:.1e} N m, "
+             f"same statuses: {'yes' if s['c_vs_reference_same_status'] else 'no'}"]
+    lines.append(f"wrote {out}/: {', '.join(written)}")
+    return "\n".join(lines)
 
 
 if __name__ == "__main__":

@@ -52,7 +52,7 @@ class Comparison:
 
 def compare_in_loop(s: Setup, enable_reset: int = 0, omega_star: float | None = None,
                     alpha0: np.ndarray | None = None, u_max: np.ndarray | None = None,
-                    sync_alpha: bool = False) -> Comparison:
+                    sync_alpha: bool = False, progress: str | None = None) -> Comparison:
     """The C controller in the loop, the reference evaluated at every tick's (t, x).
 
     With ``sync_alpha`` the reference starts every tick from the alpha the C
@@ -83,21 +83,21 @@ def compare_in_loop(s: Setup, enable_reset: int = 0, omega_star: float | None = 
         alpha_before[0] = a_c
 
     alpha_before = [ctrl.alpha]
-    trace = run_step(ctrl, s.robot, s.scenario, s.x0, on_tick=check)
+    trace = run_step(ctrl, s.robot, s.scenario, s.x0, on_tick=check, progress=progress)
     return Comparison(trace=trace, du=np.array(du), dwidth=np.array(dw), ref_status=np.array(rs),
                       ref_reset=np.array(rr), reset_dtraj=dtraj)
 
 
 def run_reference(s: Setup, enable_reset: bool = False, omega_star: float | None = None,
-                  u_max: np.ndarray | None = None) -> tuple[Trace, ReferenceController]:
+                  u_max: np.ndarray | None = None, progress: str | None = None) -> tuple[Trace, ReferenceController]:
     ref = ReferenceController(s.robot, omega_star=omega_star, enable_reset=enable_reset, u_max=u_max)
-    return run_step(ref, s.robot, s.scenario, s.x0), ref
+    return run_step(ref, s.robot, s.scenario, s.x0, progress=progress), ref
 
 
 def run_c(s: Setup, enable_reset: int = 0, omega_star: float | None = None, alpha0=None,
-          u_max: np.ndarray | None = None) -> tuple[Trace, CController]:
+          u_max: np.ndarray | None = None, progress: str | None = None) -> tuple[Trace, CController]:
     ctrl = CController(s.lib, alpha0=alpha0, omega_star=omega_star, enable_reset=enable_reset, u_max=u_max)
-    return run_step(ctrl, s.robot, s.scenario, s.x0), ctrl
+    return run_step(ctrl, s.robot, s.scenario, s.x0, progress=progress), ctrl
 
 
 def load(robot_name: str) -> Setup:

@@ -29,6 +29,8 @@ from pathlib import Path
 
 import numpy as np
 
+from codegen.progress import bar
+
 from .experiments import Setup, setup
 from .library import CController
 from .reference import ReferenceController
@@ -127,10 +129,16 @@ def run(robot: str, steps: int | None, out: Path, animation: bool = True) -> dic
     out.mkdir(parents=True, exist_ok=True)
     runs: dict[str, dict[str, Walk]] = {}
 
+    names = ["flat", "push", "ground"] + (["tight"] if s.scenario.u_max is not None else [])
+    jobs = bar(total=2 * len(names) + 3, desc=f"walk {robot}", unit="job")
+
     def both(name, **kw):
         u = kw.pop("u_max", None)
-        runs[name] = {label: walker.walk(g.controller(er, u), g.x0, steps, **kw)
-                      for label, er in (("hybrid", 1), ("plain", 0))}
+        runs[name] = {}
+        for label, er in (("hybrid", 1), ("plain", 0)):
+            jobs.set_postfix_str(f"{name}, {label}")
+            runs[name][label] = walker.walk(g.controller(er, u), g.x0, steps, progress=f"{name} {label}", **kw)
+            jobs.update()
 
     both("flat")
     both("push", pushes=g.pushes())
@@ -141,8 +149,11 @@ def run(robot: str, steps: int | None, out: Path, animation: bool = True) -> dic
 
     flat = runs["flat"]["hybrid"]
     orbit = None
+    jobs.set_postfix_str("periodic orbit")
     if flat.completed == steps and flat.end_reason == "steps":
-        orbit = periodic_orbit(walker, lambda: g.controller(1), flat.x_final)
+        orbit = periodic_orbit(walker, lambda: g.controller(1), flat.x_final, progress="periodic orbit: step maps")
+    jobs.update()
+    jobs.set_postfix_str("plots")
 
     plot_walk_width(out / "walk_width.png", [("hybrid", flat), ("plain", runs["flat"]["plain"])],
                     s.robot.spec.omega_star)
@@ -153,10 +164,14 @@ def run(robot: str, steps: int | None, out: Path, animation: bool = True) -> dic
     spec = s.robot.spec
     joint = 1  # the stance knee (biped2d) / stance ankle pitch (biped3d): the second joint from the stance foot
     plot_phase_portrait(out / "phase_portrait.png", flat, joint, spec.joints[joint])
+    jobs.update()
     frames = 0
+    jobs.set_postfix_str("walk.gif")
     if animation:
-        frames = animate_walk(out / "walk.gif", s.robot, flat,
-                              extra_frames=[spec.walking.swing_frame])
+        frames = animate_walk(out / "walk.gif", s.robot, flat, extra_frames=[spec.walking.swing_frame],
+                              progress="walk.gif frames")
+    jobs.update()
+    jobs.close()
 
     ws = g.ws
     summary = {
@@ -192,6 +207,30 @@ def run(robot: str, steps: int | None, out: Path, animation: bool = True) -> dic
     return summary
 
 
+def closing_lines(s: dict, out: Path) -> str:
+    """One line per experiment and the orbit; summary.json and steps.json have every figure."""
+    lines = [f"{s['robot']}: {s['steps']}-step walks ({s['wall_time_s']:.0f} s)"]
+    for name, pair in s["runs"].items():
+        parts = []
+        for label, r in pair.items():
+            txt = f"{label} {r['steps_completed']}/{s['steps']} steps"
+            if r["steps_completed"] < s["steps"]:
+                txt += f" ({r['end_reason']})"
+            txt += f", {r['average_speed']:.3f} m/s, max |u|/u_max {r['max_u_ratio']:.2f}"
+            parts.append(txt)
+        lines.append(f"  {name:7s} " + "; ".join(parts))
+    o = s["periodic_orbit"]
+    lines.append("  periodic orbit: " + ("not computed (the flat hybrid walk did not complete)" if o is None else
+                                         f"spectral radius {o['spectral_radius']:.4f} "
+                                         f"({'stable' if o['stable'] else 'unstable'}), "
+                                         f"fixed-point residual {o['fixed_point_residual']:.1e}"))
+    files = ["summary.json", "steps.json", "walk_width.png"]
+    files += [f"walk_width_{n}.png" for n in ("push", "ground", "tight") if n in s["runs"]]
+    files += ["phase_portrait.png"] + (["walk.gif"] if s["animation_frames"] else [])
+    lines.append(f"wrote {out}/: {', '.join(files)}")
+    return "\n".join(lines)
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(prog="python -m sim_harness.walk_demo", description=__doc__.splitlines()[0])
     ap.add_argument("robot", nargs="?", default="biped2d")
@@ -201,14 +240,7 @@ def main(argv: list[str] | None = None) -> int:
     args = ap.parse_args(argv)
     out = args.out or ROOT / "results" / args.robot / "walk"
     summary = run(args.robot, args.steps, out, animation=not args.no_animation)
-    brief = {k: summary[k] for k in ("robot", "steps", "periodic_orbit", "wall_time_s")}
-    brief["runs"] = {n: {lab: {k: v for k, v in r.items() if k in ("steps_completed", "end_reason", "average_speed",
-                                                                    "max_u_ratio", "torque_violations",
-                                                                    "min_zmp_margin")}
-                         for lab, r in p.items()} for n, p in summary["runs"].items()}
-    if brief["periodic_orbit"]:
-        brief["periodic_orbit"] = {k: summary["periodic_orbit"][k] for k in ("spectral_radius", "fixed_point_residual")}
-    print(json.dumps(brief, indent=2))
+    print(closing_lines(summary, out))
     flat = summary["runs"]["flat"]["hybrid"]
     return 0 if flat["steps_completed"] == summary["steps"] and flat["torque_violations"] == 0 else 1
 

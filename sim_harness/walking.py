@@ -26,8 +26,9 @@ from typing import Callable
 import numpy as np
 import pinocchio as pin
 
-from codegen.robot_model import RobotModel
 from codegen.contact import zmp
+from codegen.progress import bar
+from codegen.robot_model import RobotModel
 
 from .closed_loop import Hil, Trace, run_step
 from .impact import ImpactMap, ImpactResult
@@ -160,10 +161,15 @@ class Walker:
     # -- many steps -----------------------------------------------------------------------------------
     def walk(self, controller, x0: np.ndarray, steps: int, *, hil: Hil | None = None,
              terrain: Callable[[np.ndarray], float] | None = None, pushes: tuple[Push, ...] = (),
-             begin_first: bool = False, on_tick=None, on_begin_step=None) -> Walk:
+             begin_first: bool = False, on_tick=None, on_begin_step=None, progress: str | None = None) -> Walk:
         """Walk ``steps`` steps from x0 (the first step's initial state). ``begin_first``: call
         begin_step on x0 too (otherwise the controller's configured alpha drives the first step).
-        ``on_tick(t, x, u, info)`` sees every tick, ``on_begin_step(x_post)`` every leg swap."""
+        ``on_tick(t, x, u, info)`` sees every tick, ``on_begin_step(x_post)`` every leg swap;
+        ``progress``: a bar over the steps with that description (codegen/progress.py)."""
+        with bar(total=steps, desc=progress, unit="step", leave=False, **({} if progress else {"disable": True})) as pb:
+            return self._walk(controller, x0, steps, hil, terrain, pushes, begin_first, on_tick, on_begin_step, pb)
+
+    def _walk(self, controller, x0, steps, hil, terrain, pushes, begin_first, on_tick, on_begin_step, pb) -> Walk:
         pose, t_walk, x = Pose(), 0.0, np.array(x0, float)
         records: list[StepRecord] = []
         end = "steps"
@@ -176,6 +182,7 @@ class Walker:
                                      on_tick=on_tick)
             rec = self._record(k, pose, tr, imp, nxt, t_walk, controller)
             records.append(rec)
+            pb.update()
             if imp is None:
                 end = tr.end_reason
                 break
@@ -244,27 +251,38 @@ def step_map(walker: Walker, make_controller: Callable[[], object], x_post: np.n
 
 
 def periodic_orbit(walker: Walker, make_controller: Callable[[], object], x_guess: np.ndarray,
-                   iterations: int = 30, tol: float = 1e-10, h: float = 1e-6) -> Orbit:
+                   iterations: int = 30, tol: float = 1e-10, h: float = 1e-6, progress: str | None = None) -> Orbit:
     """The fixed point of P by iterating it from x_guess (the gait is attractive or this fails),
-    then its Jacobian by central differences of step h."""
+    then its Jacobian by central differences of step h (``progress``: a bar over the step maps)."""
+    N = len(x_guess)
+    with bar(total=iterations + 1 + 2 * N, desc=progress, unit="step", leave=False,
+             **({} if progress else {"disable": True})) as pb:
+        def counted(x):
+            pb.update()
+            return step_map(walker, make_controller, x)
+        return _periodic_orbit(walker, counted, x_guess, iterations, tol, h)
+
+
+def _periodic_orbit(walker, P, x_guess, iterations, tol, h) -> Orbit:
+    """periodic_orbit's work, P(x_post) -> (next x_post, trace) the step map."""
     x = np.array(x_guess, float)
     res = np.inf
     for _ in range(iterations):
-        xn, _ = step_map(walker, make_controller, x)
+        xn, _ = P(x)
         if xn is None:
             raise RuntimeError("the step-to-step map left the gait (a step did not end in touchdown)")
         res = float(np.max(np.abs(xn - x)))
         x = xn
         if res < tol:
             break
-    _, tr = step_map(walker, make_controller, x)
+    _, tr = P(x)
     N = len(x)
     Jm = np.zeros((N, N))
     for i in range(N):
         e = np.zeros(N)
         e[i] = h * max(1.0, abs(x[i]))
-        xp, _ = step_map(walker, make_controller, x + e)
-        xm, _ = step_map(walker, make_controller, x - e)
+        xp, _ = P(x + e)
+        xm, _ = P(x - e)
         if xp is None or xm is None:
             raise RuntimeError("a perturbed step did not end in touchdown")
         Jm[:, i] = (xp - xm) / (2 * e[i])
