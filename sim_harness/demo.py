@@ -31,7 +31,7 @@ from .closed_loop import run_step
 from .experiments import compare_in_loop, run_c, run_reference, setup
 from .library import CController
 from .pin_numerics import PinNumerics
-from .plots import plot_outputs, plot_snapshots, plot_torques, plot_width, plot_zmp
+from .plots import output_unit, plot_outputs, plot_snapshots, plot_torques, plot_width, plot_zmp
 from .reference import omega_target
 from .walking import contact_history as sole_history
 
@@ -128,17 +128,29 @@ def main(argv: list[str] | None = None) -> int:
     deviation = np.max(np.abs(yd_used - yd_orig), axis=0)
 
     z, z0 = contact_history(s, tr), contact_history(s, tr0)
+    um = f"u_max {max(u_max):g} N m" if np.ptp(u_max) == 0 else "the scenario's u_max"
+    head = f"{spec.name}, one step, {um}"
     if z is not None:
-        plot_zmp(out / "zmp.png", [("with reset", tr.t, z), ("without reset", tr0.t, z0)], s.robot.spec.contact)
+        plot_zmp(out / "zmp.png", [("with reset", tr.t, z), ("without reset", tr0.t, z0)], s.robot.spec.contact,
+                 title=f"{head}\nzero-moment point in the stance sole's frame")
         cond = np.array([np.linalg.cond(np.linalg.solve(pn.mass_matrix(x[:n]).T, pn.outputs(x[:n], x[n:]).J.T).T)
                          for x in tr.x[::10]])
         cond_J = np.array([np.linalg.cond(pn.outputs(x[:n], x[n:]).J) for x in tr.x[::10]])
     plot_width(out / "width.png", [("with reset (C)", tr.t, tr.width), ("without reset (C)", tr0.t, tr0.width)],
-               spec.omega_star, reset_times)
-    plot_outputs(out / "outputs.png", tr.t, y, yd_used, names, yd_original=yd_orig)
-    plot_torques(out / "torques.png", tr.t, tr.u, u_max, list(spec.joints))
-    plot_torques(out / "torques_without_reset.png", tr0.t, tr0.u, u_max, list(spec.joints))
-    plot_snapshots(out / "snapshots.png", s.robot, [tr.x[0], tr.x[len(tr.x) // 2], tr.x_end])
+               spec.omega_star, reset_times, width_mode=spec.width_mode,
+               title=f"{head}\nwidth of the feasible set ({spec.width_mode} (11)), with and without the reset")
+    units = [output_unit(o.kind, o.axis) for o in spec.outputs]
+    plot_outputs(out / "outputs.png", tr.t, y, yd_used, names, yd_original=yd_orig, units=units,
+                 reset_times=reset_times, title=f"{head}, with the reset\noutputs $y^a$ against $y^d$")
+    plot_torques(out / "torques.png", tr.t, tr.u, u_max, list(spec.joints), reset_times=reset_times,
+                 title=f"{head}\ntorques WITH the reset (hybrid controller, {len(reset_times)} reset(s))")
+    plot_torques(out / "torques_without_reset.png", tr0.t, tr0.u, u_max, list(spec.joints),
+                 title=f"{head}\ntorques WITHOUT the reset (plain CLF-QP; CLF relaxed where the width < 0)")
+    mid = len(tr.x) // 2
+    plot_snapshots(out / "snapshots.png", s.robot, [tr.x[0], tr.x[mid], tr.x_end],
+                   labels=["t = 0 s (after impact)", f"t = {tr.t[mid]:.3f} s",
+                           f"t = {tr.t_end:.3f} s ({'touchdown' if tr.step_completed else tr.end_reason})"],
+                   title=f"{head}, with the reset\nthe robot at three instants")
     np.savez(out / "trace.npz", **tr.arrays())
     np.savez(out / "trace_without_reset.npz", **tr0.arrays())
 

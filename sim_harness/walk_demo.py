@@ -35,6 +35,7 @@ from .experiments import Setup, setup
 from .library import CController
 from .reference import ReferenceController
 from .scenario import nominal_initial_state
+from .plots import width_label
 from .walk_plots import animate_walk, plot_phase_portrait, plot_walk_width
 from .walking import Push, Walk, Walker, periodic_orbit
 
@@ -155,15 +156,22 @@ def run(robot: str, steps: int | None, out: Path, animation: bool = True) -> dic
     jobs.update()
     jobs.set_postfix_str("plots")
 
+    spec = s.robot.spec
+    wl = width_label(spec.width_mode)
+    um = f"u_max {max(g.u_max):g} N m" if np.ptp(g.u_max) == 0 else "the robot's u_max"
     plot_walk_width(out / "walk_width.png", [("hybrid", flat), ("plain", runs["flat"]["plain"])],
-                    s.robot.spec.omega_star)
+                    spec.omega_star, width_label=wl,
+                    title=f"{robot}, {steps}-step walk on flat ground ({um}): width, hybrid (with reset) and plain")
+    what = {"push": "with a push", "ground": "with a step in the ground",
+            "tight": "under the single step's tight torque bounds"}
     for name in ("push", "ground", "tight"):
         if name in runs:
             plot_walk_width(out / f"walk_width_{name}.png", [("hybrid", runs[name]["hybrid"]),
-                                                             ("plain", runs[name]["plain"])], s.robot.spec.omega_star)
-    spec = s.robot.spec
+                                                             ("plain", runs[name]["plain"])], spec.omega_star,
+                            width_label=wl, title=f"{robot}, {steps}-step walk {what[name]}: width, hybrid and plain")
     joint = 1  # the stance knee (biped2d) / stance ankle pitch (biped3d): the second joint from the stance foot
-    plot_phase_portrait(out / "phase_portrait.png", flat, joint, spec.joints[joint])
+    plot_phase_portrait(out / "phase_portrait.png", flat, joint, spec.joints[joint],
+                        title=f"{robot}, flat hybrid walk: limit cycle of {spec.joints[joint]} over {len(flat.steps)} steps")
     jobs.update()
     frames = 0
     jobs.set_postfix_str("walk.gif")
