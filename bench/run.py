@@ -31,7 +31,10 @@ ROOT = HERE.parent
 sys.path.insert(0, str(ROOT))
 sys.path.insert(0, str(HERE))
 
+from tqdm import tqdm  # noqa: E402
+
 import cbench  # noqa: E402
+from codegen.progress import bar  # noqa: E402
 import peers  # noqa: E402
 import report  # noqa: E402
 
@@ -79,7 +82,8 @@ def quiet_stdout(fds=(1,)):
 
 
 def log(msg: str) -> None:
-    print(f"[bench] {msg}", file=sys.stderr, flush=True)
+    # above the progress bar (tqdm.write), on stderr like the bar
+    tqdm.write(f"[bench] {msg}", file=sys.stderr)
 
 
 # ---- the machine ------------------------------------------------------------------------
@@ -529,7 +533,9 @@ def run(robot: str, plan: Plan, out_dir: Path) -> dict:
                ny=s.lib.ny, nrows=s.lib.nrows, nalpha=s.lib.nalpha, width_mode=s.robot.spec.width_mode,
                machine=machine(robot), plan=plan.__dict__.copy(), tick={})
     blocks = {}
+    pb = bar(total=7, desc=f"bench {robot}", unit="block")
     for name, er in (("hybrid", 1), ("plain", 0)):
+        pb.set_postfix_str(f"tick ({name})")
         b, d = tick_block(s, robot, name, er, u_fig, plan, work)
         b["scenario"] = ("Fig. 1: hybrid feasibility controller (enable_reset = 1)" if er else
                          "plain CLF-QP (enable_reset = 0)") + ", the scenario's torque bounds"
@@ -538,11 +544,16 @@ def run(robot: str, plan: Plan, out_dir: Path) -> dict:
         b["reference"] = reference_block(s, d, er, u_fig, plan)
         res["tick"][name] = b
         blocks[name] = d
-    res["model"] = model_block(robot, blocks["hybrid"], plan, work)
-    res["qp"] = qp_block(s, blocks, plan)
-    res["lp"] = lp_block(s, robot, blocks, plan, work)
-    res["reset"] = reset_block(s, robot, u_fig, plan, work)
-    res["profile"] = profile_block(robot, blocks["hybrid"], u_fig, work)
+        pb.update()
+    for key, fn in (("model", lambda: model_block(robot, blocks["hybrid"], plan, work)),
+                    ("qp", lambda: qp_block(s, blocks, plan)),
+                    ("lp", lambda: lp_block(s, robot, blocks, plan, work)),
+                    ("reset", lambda: reset_block(s, robot, u_fig, plan, work)),
+                    ("profile", lambda: profile_block(robot, blocks["hybrid"], u_fig, work))):
+        pb.set_postfix_str(key)
+        res[key] = fn()
+        pb.update()
+    pb.close()
     res["targets"] = targets(robot, res)
     res["wall_seconds"] = time.perf_counter() - t_start
     res["machine"]["loadavg_end"] = loadavg()
@@ -551,7 +562,12 @@ def run(robot: str, plan: Plan, out_dir: Path) -> dict:
         sc["icount"].pop("ir_per_tick", None) if plan.fast else None
     (out_dir / f"{robot}.json").write_text(json.dumps(res, indent=1) + "\n")
     report.write_markdown(out_dir, robot)
-    log(f"wrote {out_dir / (robot + '.json')} and {robot}.md in {res['wall_seconds']:.0f} s")
+    met = sum(t["met"] for t in res["targets"])
+    h, p_ = res["tick"]["hybrid"]["plain"], res["tick"]["plain"]["plain"]
+    print(f"{robot} ({res['mode']}, {res['wall_seconds']:.0f} s): tick median {h['median'] / 1e3:.2f} us (hybrid), "
+          f"{p_['median'] / 1e3:.2f} us (plain); reset median {res['reset']['c']['ns']['median'] / 1e3:.0f} us; "
+          f"targets met {met} of {len(res['targets'])}\n"
+          f"wrote {out_dir / (robot + '.json')} and {out_dir / (robot + '.md')}", flush=True)
     return res
 
 

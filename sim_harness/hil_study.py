@@ -20,6 +20,8 @@ from pathlib import Path
 
 import numpy as np
 
+from codegen.progress import bar
+
 from .closed_loop import Hil
 from .experiments import setup
 from .pin_numerics import PinNumerics
@@ -59,7 +61,9 @@ def run(robot_name: str, steps: int, out: Path | None) -> dict:
     g = Gait(s)
     results = {}
     ideal_width = None
-    for name, (hil, rate) in cases(g.u_max).items():
+    jobs = bar(list(cases(g.u_max).items()), desc=f"hil {robot_name}", unit="case")
+    for name, (hil, rate) in jobs:
+        jobs.set_postfix_str(name)
         scen = s.scenario if rate is None else dataclasses.replace(s.scenario, control_rate=rate)
         walker = Walker(s.robot, scen)
         ctrl = g.controller(1)
@@ -70,7 +74,7 @@ def run(robot_name: str, steps: int, out: Path | None) -> dict:
             k[0] += 1
 
         walk = walker.walk(ctrl, g.x0, steps, hil=hil, on_begin_step=note_alpha,
-                           on_tick=lambda t, x, u, info: alphas.setdefault((k[0], t), ctrl.alpha))
+                           on_tick=lambda t, x, u, info: alphas.setdefault((k[0], t), ctrl.alpha), progress=name)
 
         def desired(step, t):
             keys = [key for key in alphas if key[0] == step and key[1] <= t + 1e-12]
@@ -115,8 +119,19 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--out", type=Path, default=None)
     args = ap.parse_args(argv)
     out = args.out or ROOT / "results" / args.robot / "hil.json"
-    print(json.dumps(run(args.robot, args.steps, out), indent=2))
+    print(closing_lines(run(args.robot, args.steps, out), out))
     return 0
+
+
+def closing_lines(s: dict, out: Path) -> str:
+    """One line per case; hil.json has every figure."""
+    lines = [f"{s['robot']}: {s['steps']}-step walks, {s['controller']}",
+             f"  {'case':36s} {'steps':>5s} {'min width':>9s} {'resets':>6s} {'tracking':>9s} {'saturated':>9s}"]
+    for name, r in s["cases"].items():
+        lines.append(f"  {name:36s} {r['steps_completed']:>2d}/{s['steps']:<2d} {r['min_width']:9.1f} {r['resets']:6d} "
+                     f"{1e3 * r['max_tracking_error']:6.1f} mm {r['saturated_ticks']:9d}")
+    lines.append(f"wrote {out}")
+    return "\n".join(lines)
 
 
 if __name__ == "__main__":

@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import json
+import os
+import re
 import subprocess
 import sys
 from pathlib import Path
@@ -14,8 +16,20 @@ ROOT = Path(__file__).resolve().parent.parent
 
 def test_demo_writes_summary_trace_and_plots(tmp_path, lib2d):
     r = subprocess.run([sys.executable, "-m", "sim_harness.demo", "biped2d", "--out", str(tmp_path)], cwd=ROOT,
-                       capture_output=True, text=True)
+                       capture_output=True, text=True, env={**os.environ, "FEASCTRL_PROGRESS": "1"})
     assert r.returncode == 0, r.stderr[-3000:]
+    # progress on stderr (tqdm: the job bar and each run's tick bar), a short closing summary on stdout
+    assert re.search(r"demo biped2d: 100%\|.*\| 5/5", r.stderr), r.stderr[-2000:]
+    for run in ("C with reset + reference", "reference with reset", "C without reset"):
+        assert re.search(rf"{re.escape(run)}: +\d+%\|.*tick", r.stderr), run
+    out = r.stdout.strip().splitlines()
+    assert 4 <= len(out) <= 8 and "{" not in r.stdout, r.stdout
+    assert out[1].startswith("  with reset:") and out[2].startswith("  without reset: width < 0 from t = ")
+    assert out[-1].startswith(f"wrote {tmp_path}/: ")
+    written = out[-1].split(": ", 1)[1].split(", ")
+    assert {"summary.json", "trace.npz", "width.png", "torques_without_reset.png"} <= set(written)
+    for name in written:
+        assert (tmp_path / name).is_file(), name
     s = json.loads((tmp_path / "summary.json").read_text())
     for key in ("step_completed", "t_end", "u_max", "max_u_ratio", "min_width", "c_vs_reference_max_du",
                 "guard_time", "resets", "t_fail_without_reset", "max_deviation_from_original", "without_reset"):
@@ -47,7 +61,7 @@ def test_walk_demo_writes_its_summary_plots_and_animation(tmp_path, lib2d):
 
     from PIL import Image
 
-    from sim_harness.walk_demo import run
+    from sim_harness.walk_demo import closing_lines, run
 
     s = run("biped2d", 2, tmp_path, animation=True)
     for name in ("walk_width.png", "walk_width_push.png", "walk_width_ground.png", "walk_width_tight.png",
@@ -58,4 +72,22 @@ def test_walk_demo_writes_its_summary_plots_and_animation(tmp_path, lib2d):
     flat = s["runs"]["flat"]["hybrid"]
     assert flat["steps_completed"] == 2 and flat["torque_violations"] == 0 and flat["error_ticks"] == 0
     assert s["periodic_orbit"]["spectral_radius"] < 1.0
-    assert Image.open(tmp_path / "walk.gif").n_frames == s["animation_frames"] > 10
+    lines = closing_lines(s, tmp_path).splitlines()
+    assert len(lines) == 7 and lines[1].startswith("  flat    hybrid 2/2 steps"), lines
+    assert lines[-1].startswith(f"wrote {tmp_path}/: ")
+    for name in lines[-1].split(": ", 1)[1].split(", "):
+        assert (tmp_path / name).is_file(), name
+    gif = Image.open(tmp_path / "walk.gif")
+    assert gif.n_frames == s["animation_frames"] > 10
+    # every frame draws both legs (stance blue, swing orange) and the torso (black), and the figure
+    # is as tall as the robot: the legs alone span a third of the frame's height
+    for k in (0, gif.n_frames // 2, gif.n_frames - 1):
+        gif.seek(k)
+        px = np.asarray(gif.convert("RGB")).astype(int)
+        drawn = {}
+        for part, rgb in (("stance", (31, 119, 180)), ("swing", (255, 127, 14))):
+            rows = np.flatnonzero(np.any(np.all(np.abs(px - rgb) < 40, axis=2), axis=1))
+            assert len(rows), f"frame {k}: no {part} leg"
+            drawn[part] = rows
+        legs = np.r_[drawn["stance"], drawn["swing"]]
+        assert np.ptp(legs) > px.shape[0] / 3, (k, np.ptp(legs), px.shape)
