@@ -39,7 +39,7 @@
  *     until the next init;
  *   - feasctrl_last_qp: ERR_NOT_INITIALISED iff no tick succeeded since init.
  *
- *   - on a success, info.width is not NaN, info.V and info.mu are finite.
+ *   - on a success, info.width is not NaN, info.V and info.mu are finite; on an error, info.width is NaN.
  *
  *   - feasctrl_width: ERR_BAD_CONFIG for a bad row count or a NaN/Inf in the
  *     rows or scales (B5, fixed), else OK or WARN_WIDTH_INACCURATE, never a NaN
@@ -377,6 +377,9 @@ static void do_step(real t, const real *x, int null_c, int null_x, int null_u, i
 
     if (!known_status(st)) FAIL("unknown status %d", st);
     if (!null_info && info.status != st) FAIL("info.status %d != return value %d", info.status, st);
+    /* an error tick computed no width: NaN, never a number that reads as a real width */
+    if (!null_info && st < 0 && (info.width == info.width || info.width_before == info.width_before))
+        FAIL("status %d with info.width %g (want NaN)", st, (double)info.width);
     if (!null_u) {
         const real *um = (!null_c && inited) ? cur_umax : u_max;
         for (i = 0; i < NU; ++i)
