@@ -9,6 +9,8 @@ a timing: the figures are bench/results/, from `make bench`.
 from __future__ import annotations
 
 import importlib.util
+import contextlib
+import io
 import json
 import math
 import subprocess
@@ -43,8 +45,21 @@ def prepared():
 @pytest.fixture(scope="module")
 def fast(prepared, tmp_path_factory):
     out = tmp_path_factory.mktemp("bench")
-    res = prepared.run(ROBOT, prepared.FAST, out)
+    printed = io.StringIO()
+    with contextlib.redirect_stdout(printed):
+        res = prepared.run(ROBOT, prepared.FAST, out)
+    prepared.printed = printed.getvalue()   # the closing lines (test_closing_lines)
     return res, out
+
+
+def test_closing_lines_name_the_figures_and_the_files(prepared, fast):
+    res, out = fast
+    # the last two lines (qpOASES prints its banner on stdout before them, through CasADi)
+    lines = prepared.printed.strip().splitlines()[-2:]
+    assert "{" not in prepared.printed, prepared.printed
+    met = sum(t["met"] for t in res["targets"])
+    assert lines[0].startswith(f"{ROBOT} (fast, ") and f"targets met {met} of {len(res['targets'])}" in lines[0]
+    assert lines[1] == f"wrote {out / (ROBOT + '.json')} and {out / (ROBOT + '.md')}"
 
 
 def finite_stats(st: dict) -> bool:

@@ -57,3 +57,23 @@ def test_plant_saturation_cuts_the_torque_and_is_counted(s):
     assert sat.saturated_ticks > 0 and ideal.saturated_ticks == 0
     # the plant did not get what the controller asked: the states part
     assert np.max(np.abs(sat.x[-1] - ideal.x[min(len(ideal.x), len(sat.x)) - 1])) > 1e-6
+
+
+def test_hil_study_shows_progress_and_closes_with_a_table(tmp_path):
+    """make hil's job: a bar per case (tqdm on stderr), one line per case and the path on stdout."""
+    import os
+    import re
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    out = tmp_path / "hil.json"
+    r = subprocess.run([sys.executable, "-m", "sim_harness.hil_study", "biped2d", "--steps", "1", "--out", str(out)],
+                       cwd=Path(__file__).resolve().parent.parent, capture_output=True, text=True,
+                       env={**os.environ, "FEASCTRL_PROGRESS": "1"}, timeout=300)
+    assert r.returncode == 0, r.stderr[-3000:]
+    assert re.search(r"hil biped2d: 100%\|.*\| 8/8", r.stderr), r.stderr[-2000:]
+    lines = r.stdout.strip().splitlines()
+    assert "{" not in r.stdout and len(lines) == 2 + 8 + 1, r.stdout
+    assert lines[-1] == f"wrote {out}" and out.is_file()
+    assert re.match(r"^  ideal +1/1 ", lines[2]), lines[2]
