@@ -35,6 +35,7 @@ require_tool = command -v $(1) >/dev/null 2>&1 || { echo "make $(3): '$(1)' not 
 .PHONY: sanitize memcheck driver driver-data sanitize-tools
 
 sanitize-tools:
+	@$(SYSDEPS) sanitize
 	@$(call require_tool,$(SAN_CC),clang libclang-rt-14-dev,sanitize)
 	@printf 'int main(void){return 0;}\n' > $(or $(TMPDIR),/tmp)/feasctrl-san-probe.c
 	@$(SAN_CC) $(SAN_FLAGS) $(or $(TMPDIR),/tmp)/feasctrl-san-probe.c -o $(or $(TMPDIR),/tmp)/feasctrl-san-probe 2>/dev/null || \
@@ -80,7 +81,13 @@ sanitize: $(VENV)/.installed sanitize-tools
 	ASAN_OPTIONS=$(ASAN_OPTIONS_RUN) UBSAN_OPTIONS=$(UBSAN_OPTIONS_RUN) $(SAN_BUILD)/bin/feasctrl_driver_shared $(DRIVER_DATA) $(DRIVER_SHARED_ARGS)
 
 memcheck: $(VENV)/.installed
+	@$(SYSDEPS) memcheck
 	@$(call require_tool,$(VALGRIND),valgrind,memcheck)
 	$(MAKE) --no-print-directory driver-data ROBOT=$(ROBOT)
 	$(MAKE) --no-print-directory driver ROBOT=$(ROBOT)
-	$(VALGRIND) $(VALGRIND_FLAGS) $(TESTS_BUILD)/feasctrl_driver $(DRIVER_DATA) $(MEMCHECK_ARGS)
+	@echo '$(VALGRIND) $(VALGRIND_FLAGS) $(TESTS_BUILD)/feasctrl_driver $(DRIVER_DATA) $(MEMCHECK_ARGS)'
+	@$(VALGRIND) $(VALGRIND_FLAGS) $(TESTS_BUILD)/feasctrl_driver $(DRIVER_DATA) $(MEMCHECK_ARGS) > $(TESTS_BUILD)/memcheck.txt 2>&1; \
+	  st=$$?; cat $(TESTS_BUILD)/memcheck.txt; [ $$st = 0 ] || exit $$st; \
+	  n=$$(sed -n 's/^OK: no violations[^:]*: \([0-9]*\) cases.*/\1/p' $(TESTS_BUILD)/memcheck.txt); \
+	  echo "memcheck: valgrind memcheck found no invalid access, no use of uninitialised memory and no leak in $$n cases" \
+	       "of the C driver (tests/c/feasctrl_driver.c $(MEMCHECK_ARGS)) against $(REF_BUILD)/lib/libfeasctrl.a"
