@@ -158,11 +158,18 @@ class CInfo:
     mu: np.ndarray
 
 
+POLICIES = {"relaxed": 0, "naive": 1}   # feasctrl_config_t.infeasible_policy (FEASCTRL_POLICY_*)
+
+
 class CController:
-    """A feasctrl_t owned from Python: ``step(t, x) -> (u, CInfo)``."""
+    """A feasctrl_t owned from Python: ``step(t, x) -> (u, CInfo)``.
+
+    ``infeasible_policy``: "relaxed" (the default, the CLF-relaxed QP) or
+    "naive" (the paper's CLF-QP without its input rows, u clipped), or the
+    raw integer (to test the library's validation)."""
 
     def __init__(self, lib: Library, alpha0=None, omega_star: float | None = None, enable_reset: int = 1,
-                 u_max=None):
+                 u_max=None, infeasible_policy: str | int = "relaxed"):
         self.L = lib
         ffi, c = lib.ffi, lib.lib
         self.ctx = ffi.new("feasctrl_t *")
@@ -180,6 +187,8 @@ class CController:
             self._u_max = lib.array(u_max)
             cfg.u_max = self._u_max
         cfg.enable_reset = enable_reset
+        cfg.infeasible_policy = (POLICIES[infeasible_policy] if isinstance(infeasible_policy, str)
+                                 else int(infeasible_policy))
         st = c.feasctrl_init(self.ctx, cfg)
         if st != 0:
             raise ValueError(f"feasctrl_init: {lib.status_message(st)} ({st})")
@@ -197,6 +206,15 @@ class CController:
         info = CInfo(**{f: getattr(inf, f) for f in INFO_FIELDS}, mu=np.array([inf.mu[i] for i in range(L.ny)]))
         assert info.status == st
         return L.to_numpy(self._u, L.nu), info
+
+    def relabel(self, x) -> np.ndarray:
+        """feasctrl_relabel_state: the spec's leg swap (R q, R qdot) of x, as firmware calls it."""
+        L = self.L
+        out = L.array(L.nx)
+        st = L.lib.feasctrl_relabel_state(L.array(np.asarray(x, float)), out)
+        if st != 0:
+            raise ValueError(f"feasctrl_relabel_state: {L.status_message(st)} ({st})")
+        return L.to_numpy(out, L.nx)
 
     def begin_step(self, x) -> int:
         """feasctrl_begin_step: a new step from the (relabelled) post-impact state x; returns the status."""

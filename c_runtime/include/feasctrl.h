@@ -60,7 +60,17 @@ typedef struct {
     feasctrl_real omega_star;    /* guard threshold omega* of (29)-(30); NaN: the robot's default        */
     int enable_reset;            /* 1: hybrid feasibility controller; 0: plain CLF-QP                    */
     const feasctrl_real *u_max;  /* FEASCTRL_NU torque bounds (> 0); NULL: the robot's (the URDF's)       */
+    int infeasible_policy;       /* what a tick does when (19) is empty (width < 0): FEASCTRL_POLICY_*    */
 } feasctrl_config_t;
+
+/* feasctrl_config_t.infeasible_policy. RELAXED (the default): the CLF-relaxed
+ * QP with the input rows hard (status 1). NAIVE: the paper's unmodified
+ * CLF-QP as a baseline: the input rows are dropped, mu is the CLF QP's own
+ * minimiser in closed form (mu = 0 if b_CLF >= 0, else the minimum-norm
+ * point a b_CLF / |a|^2 of the row a' mu <= b_CLF), and u is clipped to the
+ * bounds (status 1). */
+#define FEASCTRL_POLICY_RELAXED 0
+#define FEASCTRL_POLICY_NAIVE 1
 
 /* What a tick did. Every field is written by every call of feasctrl_step(). */
 typedef struct {
@@ -119,6 +129,7 @@ typedef struct {
     feasctrl_real alpha_gait[FEASCTRL_NALPHA]; /* alpha0 of the config: where every step must end */
     feasctrl_real omega_star;
     int enable_reset;
+    int infeasible_policy;       /* FEASCTRL_POLICY_* (fills the padding before u_max on LP64) */
     feasctrl_real u_max[FEASCTRL_NU];
     unsigned long param_check;   /* checksum of the fields above */
     unsigned long qp_digest;     /* the solvers' invariant parts, as bound (checked before OSQP runs) */
@@ -154,7 +165,8 @@ void feasctrl_default_config(feasctrl_config_t *cfg);
 
 /* Initialise *c (any prior content is overwritten). Returns FEASCTRL_OK, or
  * FEASCTRL_ERR_NULL / FEASCTRL_ERR_BAD_CONFIG (alpha0 with NaN/Inf, omega*
- * negative or infinite, enable_reset not 0/1, u_max not finite and > 0),
+ * negative or infinite, enable_reset not 0/1, u_max not finite and > 0,
+ * infeasible_policy not a FEASCTRL_POLICY_*),
  * leaving *c uninitialised. */
 int feasctrl_init(feasctrl_t *c, const feasctrl_config_t *cfg);
 

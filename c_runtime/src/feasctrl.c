@@ -113,6 +113,7 @@ static unsigned long param_checksum(const feasctrl_t *c) {
     h = fnv_words(h, c->alpha_gait, sizeof(c->alpha_gait));
     h = fnv_words(h, &c->omega_star, sizeof(c->omega_star));
     h = fnv_words(h, &c->enable_reset, sizeof(c->enable_reset));
+    h = fnv_words(h, &c->infeasible_policy, sizeof(c->infeasible_policy));
     return fnv_words(h, c->u_max, sizeof(c->u_max));
 }
 
@@ -148,6 +149,7 @@ void feasctrl_default_config(feasctrl_config_t *cfg) {
     cfg->omega_star = (feasctrl_real)NAN;
     cfg->enable_reset = 1;
     cfg->u_max = NULL;
+    cfg->infeasible_policy = FEASCTRL_POLICY_RELAXED;
 }
 
 int feasctrl_init(feasctrl_t *c, const feasctrl_config_t *cfg) {
@@ -165,6 +167,8 @@ int feasctrl_init(feasctrl_t *c, const feasctrl_config_t *cfg) {
     if (omega != omega) omega = FEASCTRL_OMEGA_STAR_DEFAULT;       /* NaN: the robot's default */
     if (!feasctrl_all_finite(1, &omega) || omega < 0) return FEASCTRL_ERR_BAD_CONFIG;
     if (cfg->enable_reset != 0 && cfg->enable_reset != 1) return FEASCTRL_ERR_BAD_CONFIG;
+    if (cfg->infeasible_policy != FEASCTRL_POLICY_RELAXED && cfg->infeasible_policy != FEASCTRL_POLICY_NAIVE)
+        return FEASCTRL_ERR_BAD_CONFIG;
     if (cfg->u_max) {
         int i;
         if (!feasctrl_all_finite(NU, cfg->u_max)) return FEASCTRL_ERR_BAD_CONFIG;
@@ -178,6 +182,7 @@ int feasctrl_init(feasctrl_t *c, const feasctrl_config_t *cfg) {
     memcpy(c->u_max, cfg->u_max ? cfg->u_max : FEASCTRL_U_MAX, sizeof(c->u_max));
     c->omega_star = omega;
     c->enable_reset = cfg->enable_reset;
+    c->infeasible_policy = cfg->infeasible_policy;
     FEASCTRL_QP_TICK_BIND(&c->qp);
     FEASCTRL_QP_SQP_BIND(&c->qp_sqp);
 #ifdef FEASCTRL_USE_FLOAT
@@ -719,6 +724,19 @@ static int solve_qp(feasctrl_t *c, int stage, int *iters, int *refine_status, in
     return st;
 }
 
+/* FEASCTRL_POLICY_NAIVE, the paper's CLF-QP without its input rows: min
+ * mu'mu s.t. a' mu <= b (17) alone, in closed form; the caller clips u. The
+ * multipliers are zero (no QP was solved); delta and zeta are 0. */
+static void naive_clf_mu(feasctrl_work_t *w) {
+    feasctrl_real aa = 0, s;
+    int j;
+    for (j = 0; j < NY; ++j) aa += w->a_clf[j] * w->a_clf[j];
+    s = (w->b_clf >= 0 || !(aa > 0)) ? 0 : w->b_clf / aa;
+    for (j = 0; j < NZ; ++j) w->qp_z[j] = 0;
+    for (j = 0; j < NY; ++j) w->qp_z[j] = s * w->a_clf[j];
+    for (j = 0; j < NC; ++j) w->qp_y[j] = 0;
+}
+
 int feasctrl_step(feasctrl_t *c, feasctrl_real t, const feasctrl_real *x, feasctrl_real *u, feasctrl_info_t *info) {
     feasctrl_work_t *w;
     feasctrl_real ratio, width, width_before, bmax = 1, delta, qcqp_w = 0, viol = 0;
@@ -774,6 +792,12 @@ int feasctrl_step(feasctrl_t *c, feasctrl_real t, const feasctrl_real *x, feasct
 
     for (;;) {
         int more = 0, more_ref = 0;
+        if (stage > 0 && c->infeasible_policy == FEASCTRL_POLICY_NAIVE) {
+            naive_clf_mu(w);
+            qp_st = OSQP_SOLVED;
+            ref_st = FEASCTRL_REFINE_OK;
+            break;
+        }
         qp_st = solve_qp(c, stage, &more, &ref_st, &more_ref);
         qp_iter += more;
         ref_iter += more_ref;
