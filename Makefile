@@ -165,6 +165,7 @@ demo: $(VENV)/.installed build
 	if $(PY) -c 'import sys, tomllib; sys.exit("walking" not in tomllib.load(open("$(ROBOT_DIR)/scenario.toml", "rb")))'; \
 	then $(PY) -m sim_harness.walk_demo $(ROBOT) $(if $(STEPS),--steps $(STEPS)); \
 	else echo "$(ROBOT): no [walking] in $(ROBOT_DIR)/scenario.toml, no walk"; fi
+	$(PY) -m sim_harness.mujoco_demo $(ROBOT) $(if $(STEPS),--steps $(STEPS))
 
 # HIL-style study: noise, delay, control rate, plant saturation (results/<robot>/hil.json).
 hil: $(VENV)/.installed build

@@ -1,0 +1,221 @@
+"""The experiments on the physical plant (``make demo``): MuJoCo, three controllers, every experiment.
+
+    python -m sim_harness.mujoco_demo [ROBOT] [--steps N] [--out results/ROBOT/mujoco] [--no-animation]
+
+Experiments (the single step of sim_harness/demo.py and the walks of
+sim_harness/walk_demo.py, on MuJoCo instead of the welded Pinocchio plant):
+
+* ``step``: one step from the scenario's perturbed nominal state under the
+  scenario's tight torque bounds ([controller].u_max: biped3d's Figs. 2-3 at
+  90 N m; biped2d's Fig. 1 at 55 N m on the footed biped2d_flat);
+* ``flat``: N steps (the scenario's: 20 biped2d, 10 biped3d) of the walking
+  gait with the walk's torque bounds (the robot's own);
+* ``push``: the same with [walking.push] (a force on a frame, world axes);
+* ``ground``: the same with the ground stepping by [walking.ground].height
+  midway between the footfalls before and at [walking.ground].step (from
+  the flat hybrid run);
+* ``tight``: the walk under the single step's tight bounds.
+
+Controllers: ``naive`` (the paper's CLF-QP without its input rows when (19)
+is empty, u clipped: infeasible_policy = FEASCTRL_POLICY_NAIVE, no reset),
+``relaxed`` (the CLF-relaxed QP, no reset) and ``hybrid`` (the relaxed QP
+and the reset).
+
+The plant robot: a robot whose scenario.toml has ``[mujoco] robot = "<r>"``
+runs on robot r's plant and controller (biped2d: its point foot cannot stand
+on a physical plant, so biped2d_flat, the same links with flat feet, stands
+in for it); the library of r is built first (``make build ROBOT=r``).
+
+Writes results/<robot>/mujoco/<experiment>-<controller>.json, summary.json,
+<experiment>_overview.png (width, V, ZMP, torque rate), <experiment>_torques.png
+and walk.gif (the flat hybrid walk).
+"""
+
+from __future__ import annotations
+
+import os
+
+os.environ.setdefault("MUJOCO_GL", "egl")   # headless rendering; mujoco reads it at import
+
+import argparse  # noqa: E402
+import json  # noqa: E402
+import subprocess  # noqa: E402
+import sys  # noqa: E402
+import time  # noqa: E402
+import tomllib  # noqa: E402
+from pathlib import Path  # noqa: E402
+
+import numpy as np  # noqa: E402
+from tqdm import tqdm  # noqa: E402
+
+from codegen.errors import SpecError  # noqa: E402
+from codegen.spec import ROBOTS_DIR  # noqa: E402
+
+from .library import CController  # noqa: E402
+from .mujoco_loop import PushSpec, run_mujoco, run_summary  # noqa: E402
+from .mujoco_model import GroundStep, PlantParams  # noqa: E402
+from .mujoco_plots import animate, plot_overview, plot_torques  # noqa: E402
+
+ROOT = Path(__file__).resolve().parent.parent
+CONTROLLERS = (("naive", 0, "naive"), ("relaxed", 0, "relaxed"), ("hybrid", 1, "relaxed"))
+EXPERIMENTS = ("step", "flat", "push", "ground", "tight")
+
+
+def plant_robot(robot: str) -> str:
+    """[mujoco].robot of the robot's scenario.toml (the robot itself if absent)."""
+    path = ROBOTS_DIR / robot / "scenario.toml"
+    if not path.is_file():
+        raise SpecError(path, "(file)", "no scenario file for this robot")
+    table = tomllib.loads(path.read_text()).get("mujoco", {})
+    unknown = sorted(set(table) - {"robot"})
+    if unknown:
+        raise SpecError(path, f"[mujoco].{unknown[0]}", "unknown field (known: robot)")
+    name = table.get("robot", robot)
+    if not isinstance(name, str) or not (ROBOTS_DIR / name / "robot.toml").is_file():
+        raise SpecError(path, "[mujoco].robot", f"no robot folder codegen/robots/{name}/")
+    return name
+
+
+def ensure_built(robot: str) -> None:
+    subprocess.run(["make", "--no-print-directory", "-s", "build", f"ROBOT={robot}"], cwd=ROOT, check=True,
+                   stdout=subprocess.DEVNULL)
+
+
+def run(robot: str, steps: int | None, out: Path, animation: bool = True,
+        experiments: tuple[str, ...] = EXPERIMENTS, params: PlantParams = PlantParams()) -> dict:
+    from .experiments import setup
+    from .walk_demo import Gait
+
+    t_start = time.time()
+    name = plant_robot(robot)
+    ensure_built(name)
+    s = setup(name)
+    sc = s.scenario
+    g = Gait(s) if sc.walking is not None else None
+    steps = steps or (g.ws.steps if g else 1)
+    out.mkdir(parents=True, exist_ok=True)
+    tight = sc.u_max if sc.u_max is not None else s.robot.u_max
+    runs: dict[str, dict[str, object]] = {}
+    written: list[Path] = []
+    T = s.robot.spec.duration
+
+    def one(exp: str, label: str, er: int, policy: str, **kw):
+        alpha = kw.pop("alpha", None)
+        u_max = kw.pop("u_max")
+        x0 = kw.pop("x0")
+        n_steps = kw.pop("steps")
+        ctrl = CController(s.lib, alpha0=alpha, enable_reset=er, u_max=u_max, infeasible_policy=policy)
+        total = int(round(n_steps * T / sc.control_dt))
+        with tqdm(total=total, desc=f"{name} {exp:6s} {label:7s}", unit="tick", leave=False,
+                  bar_format="{desc} {bar} {n_fmt}/{total_fmt} ticks [{elapsed}]") as bar:
+            r = run_mujoco(ctrl, s.robot, x0, n_steps, u_max=u_max, control_dt=sc.control_dt,
+                           touchdown_after=sc.touchdown_after, params=params,
+                           on_tick=lambda *a: bar.update(1), **kw)
+        summ = run_summary(r, label, exp)
+        summ["robot"] = robot
+        summ["plant_robot"] = name
+        summ["u_max"] = [float(v) for v in u_max]
+        path = out / f"{exp}-{label}.json"
+        path.write_text(json.dumps(summ, indent=2) + "\n")
+        written.append(path)
+        runs.setdefault(exp, {})[label] = r
+        return summ
+
+    summaries: dict[str, dict[str, dict]] = {}
+    for exp in experiments:
+        if exp != "step" and g is None:
+            continue
+        if exp == "tight" and sc.u_max is None:
+            continue
+        for label, er, policy in CONTROLLERS:
+            if exp == "step":
+                kw = dict(x0=s.x0, u_max=tight, steps=1)
+            else:
+                kw = dict(x0=g.x0, alpha=g.alpha, u_max=g.u_max if exp != "tight" else tight, steps=steps)
+            if exp == "push":
+                ws = g.ws
+                kw["push"] = PushSpec(ws.push_frame, ws.push_force, ws.push_step, ws.push_phase, ws.push_duration)
+            if exp == "ground":
+                kw["ground"] = ground_step(g, runs.get("flat", {}).get("hybrid"))
+            summaries.setdefault(exp, {})[label] = one(exp, label, er, policy, **kw)
+
+    spec = s.robot.spec
+    for exp, by in runs.items():
+        pair = list(by.items())
+        title = f"{name} on MuJoCo, {exp}"
+        p = out / f"{exp}_overview.png"
+        plot_overview(p, title, pair, spec.omega_star, spec.contact)
+        written.append(p)
+        p = out / f"{exp}_torques.png"
+        u_max = np.array(summaries[exp]["hybrid"]["u_max"])
+        plot_torques(p, title, pair, u_max, list(spec.joints))
+        written.append(p)
+    anim = None
+    if animation and "flat" in runs:
+        p = out / "walk.gif"
+        frames, how = animate(p, runs["flat"]["hybrid"])
+        anim = {"path": str(p.relative_to(ROOT) if p.is_relative_to(ROOT) else p), "frames": frames, "renderer": how}
+        written.append(p)
+    summary = {"robot": robot, "plant_robot": name, "steps": steps,
+               "plant": {"timestep": params.timestep, "solref": list(params.solref),
+                         "friction": spec.contact.friction},
+               "runs": summaries, "animation": anim, "wall_time_s": time.time() - t_start}
+    p = out / "summary.json"
+    p.write_text(json.dumps(summary, indent=2) + "\n")
+    written.append(p)
+    summary["written"] = [str(w) for w in written]
+    return summary
+
+
+def ground_step(g, flat_run) -> GroundStep:
+    """The edge midway between the stance foot of step [walking.ground].step and the next footfall."""
+    ws = g.ws
+    k = ws.ground_step
+    falls = [np.zeros(3)] + (list(flat_run.footfalls) if flat_run is not None else [])
+    if k + 1 < len(falls):
+        edge = 0.5 * (falls[k][0] + falls[k + 1][0])
+    else:  # the flat run did not get that far: the nominal step length
+        length = float(np.mean(np.diff([f[0] for f in falls]))) if len(falls) > 1 else 0.2
+        edge = (k + 0.5) * length
+    return GroundStep(edge=float(edge), height=ws.ground_height)
+
+
+def table(summary: dict) -> str:
+    rows = [f"{'experiment':10s} {'controller':9s} {'result':22s} {'steps':>6s} {'max V':>9s} {'rms |e|':>8s} "
+            f"{'max du/umax':>11s} {'min ZMP m':>9s} {'max f_t/f_n':>11s} {'min width':>9s} {'resets':>6s}"]
+    for exp, by in summary["runs"].items():
+        for label, r in by.items():
+            res = "completed" if r["completed"] else f"{r['failure']} @ {r['t_failure']:.3f} s"
+            f = lambda v, fmt: "-" if v is None else format(v, fmt)  # noqa: E731
+            rows.append(f"{exp:10s} {label:9s} {res:22s} {r['steps_completed']:>3d}/{r['steps_asked']:<2d} "
+                        f"{f(r['max_V'], '9.3g')} {f(r['rms_tracking_error'], '8.4f')} "
+                        f"{f(r['max_torque_rate'], '11.3f')} {f(r['min_zmp_margin'], '9.4f')} "
+                        f"{f(r['max_friction_ratio'], '11.3f')} {f(r['min_width'], '9.2f')} {r['resets']:>6d}")
+    return "\n".join(rows)
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(prog="python -m sim_harness.mujoco_demo", description=__doc__.splitlines()[0])
+    ap.add_argument("robot", nargs="?", default="biped2d")
+    ap.add_argument("--steps", type=int, default=None)
+    ap.add_argument("--out", type=Path, default=None)
+    ap.add_argument("--no-animation", action="store_true")
+    ap.add_argument("--experiments", default=",".join(EXPERIMENTS))
+    args = ap.parse_args(argv)
+    out = args.out or ROOT / "results" / args.robot / "mujoco"
+    exps = tuple(e for e in args.experiments.split(",") if e)
+    bad = [e for e in exps if e not in EXPERIMENTS]
+    if bad:
+        ap.error(f"unknown experiment {bad[0]!r} (known: {', '.join(EXPERIMENTS)})")
+    summary = run(args.robot, args.steps, out, animation=not args.no_animation, experiments=exps)
+    print(f"MuJoCo plant: {summary['plant_robot']} (for {summary['robot']}), timestep {summary['plant']['timestep']} s, "
+          f"{summary['wall_time_s']:.0f} s")
+    print(table(summary))
+    print("written:")
+    for w in summary["written"]:
+        print("  " + str(Path(w).relative_to(ROOT) if Path(w).is_relative_to(ROOT) else w))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
