@@ -26,16 +26,28 @@ that ``pin.Model``; nothing is written by hand per robot:
 
 Contact and integration parameters (the defaults of :class:`PlantParams`):
 MuJoCo's soft contact with ``solref = (0.005 s, 1)`` (time constant 5 ms,
-critically damped; MuJoCo's default 20 ms lets a 90 kg robot sink ~1 cm) and
+critically damped; MuJoCo's default is 20 ms, below) and
 ``solimp`` left at MuJoCo's default, an elliptic friction cone with
 ``condim = 3`` (no torsional/rolling friction), the semi-implicit Euler
-integrator, timestep 0.5 ms (2 plant steps per 1 kHz controller tick). Why
-0.5 ms, measured (``python -m sim_harness.mujoco_model --timestep-study``,
-README "The physical plant"): ``solref``'s time constant must be at least
-twice the timestep for MuJoCo's contact to be stable, so a 5 ms contact
-allows 1 ms; 0.5 ms halves the error of the first 50 ms of a step against the
-welded Pinocchio plant relative to 1 ms and 0.25 ms changes it by less than
-the contact's own softness, at twice the cost.
+integrator, timestep 0.5 ms (2 plant steps per 1 kHz controller tick). Why,
+measured (``python -m sim_harness.mujoco_timestep ROBOT``: the welded
+Pinocchio plant's closed-loop torques of a roomy step played open loop into
+MuJoCo, max joint error over the first 50 ms):
+
+    robot         timestep  solref   max |dq|   max |dqdot|   sole sink
+    biped3d       1 ms      20 ms    7.3e-3     0.28 rad/s    1.0 mm
+    biped3d       1 ms      5 ms     1.1e-3     0.09          0.15
+    biped3d       0.5 ms    5 ms     1.1e-3     0.09          0.15
+    biped3d       0.25 ms   5 ms     1.1e-3     0.09          0.15
+    biped2d_flat  1 ms      5 ms     8.6e-4     0.68          0.17
+    biped2d_flat  0.5 ms    5 ms     5.1e-4     0.15          0.11
+    biped2d_flat  0.25 ms   5 ms     4.7e-4     0.07          0.11
+
+The contact's time constant decides most of the error (MuJoCo's default
+20 ms lets the sole sink 1 mm and the joints part by 7e-3 rad); it must be at
+least twice the timestep, so 5 ms allows 1 ms. On biped2d_flat 1 ms leaves a
+0.68 rad/s velocity error that 0.5 ms cuts 4x; 0.25 ms changes the angles by
+another 8 % at twice the cost. So 0.5 ms.
 
 The text is deterministic: fixed element order, every number written with
 ``%.12g``.
