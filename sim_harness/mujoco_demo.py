@@ -121,6 +121,15 @@ def run(robot: str, steps: int | None, out: Path, animation: bool = True,
         runs.setdefault(exp, {})[label] = r
         return summ
 
+    push_source = ground_source = g.ws if g is not None else None
+    if name != robot and g is not None:
+        # The stand-in runs the asking robot's push and ground step when its own scenario has none.
+        own = asking_walking(robot)
+        if own is not None and not np.any(g.ws.push_force) and np.any(own.push_force):
+            push_source = own
+        if own is not None and g.ws.ground_height == 0 and own.ground_height != 0:
+            ground_source = own
+
     summaries: dict[str, dict[str, dict]] = {}
     for exp in experiments:
         if exp != "step" and g is None:
@@ -133,10 +142,10 @@ def run(robot: str, steps: int | None, out: Path, animation: bool = True,
             else:
                 kw = dict(x0=g.x0, alpha=g.alpha, u_max=g.u_max if exp != "tight" else tight, steps=steps)
             if exp == "push":
-                ws = g.ws
+                ws = push_source
                 kw["push"] = PushSpec(ws.push_frame, ws.push_force, ws.push_step, ws.push_phase, ws.push_duration)
             if exp == "ground":
-                kw["ground"] = ground_step(g, runs.get("flat", {}).get("hybrid"))
+                kw["ground"] = ground_step(ground_source, runs.get("flat", {}).get("hybrid"))
             summaries.setdefault(exp, {})[label] = one(exp, label, er, policy, **kw)
 
     spec = s.robot.spec
@@ -159,6 +168,13 @@ def run(robot: str, steps: int | None, out: Path, animation: bool = True,
     summary = {"robot": robot, "plant_robot": name, "steps": steps,
                "plant": {"timestep": params.timestep, "solref": list(params.solref),
                          "friction": spec.contact.friction},
+               "experiments": None if g is None else {
+                   "push": {"from": push_source is g.ws and name or robot, "frame": push_source.push_frame,
+                            "force_N": [float(v) for v in push_source.push_force], "step": push_source.push_step,
+                            "phase": push_source.push_phase, "duration_s": push_source.push_duration},
+                   "ground": {"from": ground_source is g.ws and name or robot,
+                              "height_m": ground_source.ground_height, "step": ground_source.ground_step},
+                   "tight_u_max": [float(v) for v in tight]},
                "runs": summaries, "animation": anim, "wall_time_s": time.time() - t_start}
     p = out / "summary.json"
     p.write_text(json.dumps(summary, indent=2) + "\n")
@@ -167,9 +183,16 @@ def run(robot: str, steps: int | None, out: Path, animation: bool = True,
     return summary
 
 
-def ground_step(g, flat_run) -> GroundStep:
+def asking_walking(robot: str):
+    """The [walking] scenario of the robot the demo was asked for (None if it has none)."""
+    from codegen.robot_model import load_robot
+    from codegen.spec import load_spec
+    from .scenario import load_scenario
+    return load_scenario(load_robot(load_spec(robot))).walking
+
+
+def ground_step(ws, flat_run) -> GroundStep:
     """The edge midway between the stance foot of step [walking.ground].step and the next footfall."""
-    ws = g.ws
     k = ws.ground_step
     falls = [np.zeros(3)] + (list(flat_run.footfalls) if flat_run is not None else [])
     if k + 1 < len(falls):

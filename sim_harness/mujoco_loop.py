@@ -12,10 +12,24 @@ Each controller tick (1 kHz, zero-order hold over the plant's steps):
 3. the harness records the tick and checks for failure (below);
 4. MuJoCo steps over the tick; touchdown is the swing sole's contact normal
    force above TOUCHDOWN_FORCE_FRACTION of the robot's weight, once the step
-   clock is past [touchdown].after x T: then the new stance leg's
-   coordinates ``feasctrl_relabel_state`` of the measured state and
+   clock is past [touchdown].after x T; TOUCHDOWN_DELAY (15 ms) later,
+   with the old step's controller running on meanwhile, the new stance
+   leg's coordinates ``feasctrl_relabel_state`` of the measured state and
    ``feasctrl_begin_step`` (the step clock restarts at t = 0), as in the
    README's firmware main. The impact itself is MuJoCo's contact.
+   ``handover_fraction``: begin earlier, once the old stance sole carries
+   less than that fraction of the weight (off by default).
+
+   The delay is measured, not derived (README "The physical plant"): on
+   the flat walks with the robots' own bounds, a delay of 13-18 ms walks
+   biped2d_flat 20/20 and biped3d 10/10, while 0-12 ms and 20 ms stop
+   biped2d_flat after 1-15 steps (biped3d: 10/10 at 0 ms, 2-5 steps at
+   3-8 ms). At the end of the 15 ms the old stance sole still carries
+   70 % (biped2d_flat) and 96 % (biped3d) of the weight, so the delay is
+   not a load transfer; what it avoids is re-fitting the new step's
+   trajectory (begin_step: y^d(0) = y, ydot^d(0) = ydot) on the velocities
+   of an impact MuJoCo's soft contact (5 ms time constant) has not yet
+   finished.
 
 Failure kinds, checked at every tick on the measured plant (the first one
 met stops the run; ``t_failure`` is the walk's time):
@@ -59,6 +73,7 @@ DIVERGED_TRACKING = 0.2
 DIVERGED_V_FACTOR = 1e3
 DIVERGED_V_FLOOR = 1.0
 TOUCHDOWN_FORCE_FRACTION = 0.1
+TOUCHDOWN_DELAY = 0.015    # s from the swing sole's first contact to relabel + begin_step (see the docstring)
 TOUCHDOWN_GRACE = 0.03     # s after a touchdown before the new stance sole and V are checked
 FAILURES = ("fell", "tipped", "slipped", "diverged", "controller_error", "t_max")
 
@@ -111,7 +126,8 @@ def run_mujoco(controller, robot: RobotModel, x0: np.ndarray, steps: int, *, u_m
                control_dt: float, touchdown_after: float, params: PlantParams = PlantParams(),
                ground: GroundStep | None = None, push: PushSpec | None = None, begin_first: bool = False,
                on_tick: Callable[[float, np.ndarray, np.ndarray, Any], None] | None = None,
-               t_max: float | None = None) -> MjRun:
+               t_max: float | None = None, touchdown_delay: float = TOUCHDOWN_DELAY,
+               handover_fraction: float | None = None) -> MjRun:
     """Run ``steps`` steps from the controller's state x0 on the ground (see the module docstring)."""
     spec = robot.spec
     plant = MujocoPlant(robot, u_max, params, ground)
@@ -135,7 +151,8 @@ def run_mujoco(controller, robot: RobotModel, x0: np.ndarray, steps: int, *, u_m
     parity = 0
     sole_ref = plant.site_pose(stance)[0]
     t, t_walk = 0.0, 0.0
-    step_index = 0
+    step_index = 0      # the step the controller is in
+    steps_done = 0      # touchdowns so far
     failure, t_fail, detail = None, None, ""
     touchdowns: list[float] = []
     footfalls: list[np.ndarray] = []
@@ -149,6 +166,7 @@ def run_mujoco(controller, robot: RobotModel, x0: np.ndarray, steps: int, *, u_m
     if push is not None:
         push_body, push_point = _frame_body(plant, push.frame)
     push_t0 = None
+    contact_at = None
     if begin_first:
         st = controller.begin_step(np.asarray(x0, float))
         if st != 0:
@@ -226,13 +244,20 @@ def run_mujoco(controller, robot: RobotModel, x0: np.ndarray, steps: int, *, u_m
         plant.step(substeps)
         t += control_dt
         t_walk += control_dt
-        # touchdown: the swing sole's normal force, after the minimum fraction of the step
-        if t >= touchdown_after * T and plant.sole_contact(swing_now).normal > f_touchdown:
+        # touchdown: the swing sole's normal force, after the minimum fraction of the step; the new step
+        # begins touchdown_delay later (the old step's controller runs on meanwhile)
+        if contact_at is None and t >= touchdown_after * T and plant.sole_contact(swing_now).normal > f_touchdown:
+            contact_at = t                      # the step is done at its touchdown ...
             touchdowns.append(t_walk)
             footfalls.append(plant.site_pose(swing_now)[0])
-            step_index += 1
-            if step_index >= steps:
+            steps_done += 1
+            if steps_done >= steps:
                 break
+        handed_over = (contact_at is not None and handover_fraction is not None
+                       and plant.sole_contact(stance_now).normal < handover_fraction * weight)
+        if contact_at is not None and (t >= contact_at + touchdown_delay - 1e-12 or handed_over):
+            contact_at = None                   # ... and the next one begins touchdown_delay later
+            step_index += 1
             x_phys = plant.measure()
             x_old = x_phys if (parity == 0 or not has_relabel) else controller.relabel(x_phys)
             x_new = controller.relabel(x_old) if has_relabel else x_old   # the firmware's touchdown call
@@ -244,7 +269,7 @@ def run_mujoco(controller, robot: RobotModel, x0: np.ndarray, steps: int, *, u_m
             t = 0.0
             sole_ref = plant.site_pose(feet()[0])[0]
     ticks = {k: np.array(v) for k, v in rows.items()}
-    return MjRun(ticks=ticks, failure=failure, t_failure=t_fail, steps_completed=step_index, steps_asked=steps,
+    return MjRun(ticks=ticks, failure=failure, t_failure=t_fail, steps_completed=steps_done, steps_asked=steps,
                  touchdowns=touchdowns, footfalls=footfalls, qpos=np.array(qpos), plant=plant, detail=detail)
 
 
