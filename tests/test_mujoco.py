@@ -186,3 +186,31 @@ def test_bad_infeasible_policy_is_refused():
         with pytest.raises(ValueError, match="-4"):
             CController(s.lib, infeasible_policy=bad)
     CController(s.lib, infeasible_policy=1)
+
+
+# -- walking on the plant -----------------------------------------------------------------------------
+
+@pytest.mark.parametrize("robot", ["biped3d", "biped2d_flat"])
+def test_walks_three_steps_with_the_leg_swap(robot):
+    """Three steps on flat ground, the robot's own bounds: every touchdown sensed, the encoders relabelled on
+    the other leg's steps, no failure; the footfalls advance (forwards, and alternate sideways on biped3d)."""
+    from sim_harness.walk_demo import Gait
+    s = setup(robot)
+    g = Gait(s)
+    ctrl = g.controller(0)
+    r = run_mujoco(ctrl, s.robot, g.x0, 3, u_max=g.u_max, control_dt=s.scenario.control_dt,
+                   touchdown_after=s.scenario.touchdown_after)
+    assert r.failure is None and r.completed, (r.failure, r.detail)
+    assert len(r.touchdowns) == 3 and np.all(np.diff(r.touchdowns) > 0.5 * s.robot.spec.duration)
+    x = [f[0] for f in r.footfalls]
+    assert x[0] > 0.1 and np.all(np.diff(x) > 0.1)
+    if robot == "biped3d":
+        y = [f[1] for f in r.footfalls]
+        assert y[0] > 0.1 and y[1] < 0.05 and y[2] > 0.1      # left, right, left
+    assert set(np.unique(r.ticks["step"])) == {0, 1, 2}
+
+
+def test_biped2d_runs_on_its_footed_stand_in():
+    from sim_harness.mujoco_demo import plant_robot
+    assert plant_robot("biped2d") == "biped2d_flat"
+    assert plant_robot("biped3d") == "biped3d"
