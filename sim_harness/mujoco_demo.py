@@ -12,8 +12,8 @@ sim_harness/walk_demo.py, on MuJoCo instead of the welded Pinocchio plant):
   gait with the walk's torque bounds (the robot's own);
 * ``push``: the same with [walking.push] (a force on a frame, world axes);
 * ``ground``: the same with the ground stepping by [walking.ground].height
-  midway between the footfalls before and at [walking.ground].step (from
-  the flat hybrid run);
+  5 mm behind the heel of the [walking.ground].step-th footfall of the flat
+  hybrid run;
 * ``tight``: the walk under the single step's tight bounds.
 
 Controllers: ``naive`` (the paper's CLF-QP without its input rows when (19)
@@ -145,7 +145,7 @@ def run(robot: str, steps: int | None, out: Path, animation: bool = True,
                 ws = push_source
                 kw["push"] = PushSpec(ws.push_frame, ws.push_force, ws.push_step, ws.push_phase, ws.push_duration)
             if exp == "ground":
-                kw["ground"] = ground_step(ground_source, runs.get("flat", {}).get("hybrid"))
+                kw["ground"] = ground_step(ground_source, runs.get("flat", {}).get("hybrid"), s.robot.spec.contact.x_min)
             summaries.setdefault(exp, {})[label] = one(exp, label, er, policy, **kw)
 
     spec = s.robot.spec
@@ -191,16 +191,19 @@ def asking_walking(robot: str):
     return load_scenario(load_robot(load_spec(robot))).walking
 
 
-def ground_step(ws, flat_run) -> GroundStep:
-    """The edge midway between the stance foot of step [walking.ground].step and the next footfall."""
+def ground_step(ws, flat_run, x_heel: float) -> GroundStep:
+    """The ground's edge 5 mm behind the heel of the [walking].ground.step-th footfall of the flat hybrid run.
+
+    Not midway between the footfalls as on the welded plant (where the ground is only a touchdown
+    height): with 0.2 m steps and 0.21 m soles, a midway edge would be under the landing heel."""
     k = ws.ground_step
     falls = [np.zeros(3)] + (list(flat_run.footfalls) if flat_run is not None else [])
     if k + 1 < len(falls):
-        edge = 0.5 * (falls[k][0] + falls[k + 1][0])
+        x_land = falls[k + 1][0]
     else:  # the flat run did not get that far: the nominal step length
         length = float(np.mean(np.diff([f[0] for f in falls]))) if len(falls) > 1 else 0.2
-        edge = (k + 0.5) * length
-    return GroundStep(edge=float(edge), height=ws.ground_height)
+        x_land = (k + 1) * length
+    return GroundStep(edge=float(x_land + x_heel - 0.005), height=ws.ground_height)
 
 
 def table(summary: dict) -> str:

@@ -299,6 +299,7 @@ def run_summary(run: MjRun, controller: str, experiment: str) -> dict:
         "max_tracking_error": float(np.max(te)) if len(te) else None,
         "max_torque_rate": float(np.max(tk["torque_rate"])) if len(tk["t"]) else None,
         "median_torque_rate": float(np.median(tk["torque_rate"])) if len(tk["t"]) else None,
+        "ticks_torque_rate_above_0.1": int(np.sum(tk["torque_rate"] > 0.1)),
         "min_zmp_margin": float(np.min(margin)) if len(margin) else None,
         "ticks_without_stance_contact": int(np.sum(~np.isfinite(tk["zmp_margin"]))),
         "max_friction_ratio": float(np.max(fr)) if len(fr) else None,
