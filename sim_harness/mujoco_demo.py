@@ -7,7 +7,7 @@ sim_harness/walk_demo.py, on MuJoCo instead of the welded Pinocchio plant):
 
 * ``step``: one step from the scenario's perturbed nominal state under the
   scenario's tight torque bounds ([controller].u_max: biped3d's Figs. 2-3 at
-  90 N m; biped2d's Fig. 1 at 55 N m on the footed biped2d_flat);
+  90 N m; for biped2d, the footed stand-in biped2d_flat's own tight scenario, 25 N m);
 * ``flat``: N steps (the scenario's: 20 biped2d, 10 biped3d) of the walking
   gait with the walk's torque bounds (the robot's own);
 * ``push``: the same with [walking.push] (a force on a frame, world axes);

@@ -11,16 +11,20 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
 
+STYLE = {"naive": "-", "relaxed": "--", "hybrid": ":"}   # identical runs stay visible on top of each other
+
+
 def plot_overview(path: Path, title: str, runs: list[tuple[str, object]], omega_star: float | None, contact) -> None:
     """Width, V, measured ZMP in the sole and torque rate against the walk's time, one line per controller."""
     fig, axes = plt.subplots(4, 1, figsize=(10, 10), sharex=True)
     for label, r in runs:
         tk = r.ticks
+        ls = STYLE.get(label, "-")
         end = f" ({r.failure} at {r.t_failure:.3f} s)" if r.failure else " (completed)"
-        axes[0].plot(tk["t"], np.clip(tk["width"], -200, None), lw=0.9, label=label + end)
-        axes[1].semilogy(tk["t"], np.maximum(tk["V"], 1e-6), lw=0.9, label=label)
-        axes[2].plot(tk["t"], tk["zmp"][:, 0], lw=0.9, label=f"{label}: ZMP x")
-        axes[3].plot(tk["t"], tk["torque_rate"], lw=0.7, label=label)
+        axes[0].plot(tk["t"], np.clip(tk["width"], -200, None), ls, lw=0.9, label=label + end)
+        axes[1].semilogy(tk["t"], np.maximum(tk["V"], 1e-6), ls, lw=0.9, label=label)
+        axes[2].plot(tk["t"], tk["zmp"][:, 0], ls, lw=0.9, label=f"{label}: ZMP x")
+        axes[3].plot(tk["t"], tk["torque_rate"], ls, lw=0.7, label=label)
     if omega_star is not None:
         axes[0].axhline(omega_star, color="k", ls="--", lw=0.8, label=r"$\omega^*$")
     axes[0].axhline(0, color="r", lw=0.6, label="width 0 (QP (19) empty below)")
