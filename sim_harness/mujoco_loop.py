@@ -54,14 +54,14 @@ biped3d's walk) for a few ticks.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import Any, Callable
 
 import numpy as np
 
 from codegen.robot_model import RobotModel
 
-from .mujoco_model import GroundStep, PlantParams
+from .mujoco_model import GroundStep, PlantParams, published_model
 from .mujoco_plant import MujocoPlant
 from .pin_numerics import PinNumerics
 
@@ -115,7 +115,6 @@ def _tilt_deg(R: np.ndarray) -> float:
 
 def _frame_body(plant: MujocoPlant, frame: str) -> tuple[int, np.ndarray]:
     """The MuJoCo body carrying a published frame, and the frame's origin in that body."""
-    from .mujoco_model import published_model
     pub = published_model(plant.robot)
     f = pub.frames[pub.getFrameId(frame)]
     name = plant.root_name if f.parentJoint == 0 else pub.names[f.parentJoint] + "_body"

@@ -29,7 +29,7 @@ import pinocchio as pin
 
 from codegen.robot_model import RobotModel
 
-from .mujoco_model import GroundStep, PlantParams, is_planar, mjcf, published_model, root_body_name
+from .mujoco_model import GroundStep, PlantParams, is_planar, mjcf, published_model, root_body_name, sole_frames
 
 
 @dataclass
@@ -65,16 +65,10 @@ class MujocoPlant:
         self.planar = is_planar(pub)
         self.root_name = root_body_name(pub)
         self.root_body = self.m.body(self.root_name).id
-        self.sole_geom = {g: self.m.geom(g).id for g in self._soles()}
-        self.sole_site = {g: self.m.site(g).id for g in self._soles()}
-        self.ground_geoms = {self.m.geom(i).id for i in range(self.m.ngeom)
-                             if self.m.geom(i).name.startswith("ground")}
+        self.sole_geom = {g: self.m.geom(g).id for g in sole_frames(robot)}
+        self.sole_site = {g: self.m.site(g).id for g in sole_frames(robot)}
         self._force6 = np.zeros(6)
         self._pn_data = robot.model.createData()
-
-    def _soles(self) -> list[str]:
-        from .mujoco_model import sole_frames
-        return sole_frames(self.robot)
 
     @property
     def stance_frame(self) -> str:
@@ -125,14 +119,6 @@ class MujocoPlant:
         d.qpos[self.qadr] = q
         d.qvel[self.vadr] = qd
         mujoco.mj_forward(self.m, d)
-
-    def settle_height(self, dz: float) -> None:
-        """Move the whole robot up by dz (m), e.g. to start with the sole exactly on the ground."""
-        if self.planar:
-            self.d.qpos[1] += dz
-        else:
-            self.d.qpos[2] += dz
-        mujoco.mj_forward(self.m, self.d)
 
     # -- the harness's side: poses and contact forces -------------------------------------------------
     def site_pose(self, frame: str) -> tuple[np.ndarray, np.ndarray]:
