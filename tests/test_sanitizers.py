@@ -48,6 +48,7 @@ EXPECTED_CASES = {
     "copied context (memcpy of a used feasctrl_t)": 3,
     "bad config: omega*": 7,
     "bad config: enable_reset": 6,
+    "bad config: infeasible_policy": 4,
     "bad config: alpha0 NaN/Inf": 75,
     "bad config: alpha0 beyond 1e6": 29,         # nalpha + 4
     "bad config: u_max": 35,                      # 7 per joint

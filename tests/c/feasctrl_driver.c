@@ -895,7 +895,8 @@ typedef enum { R_HEAD, R_PARAM, R_DIGEST, R_ULAST, R_SCRATCH } region_t;
 
 static const char *field_of(size_t off) {
 #define F(f) if (off - offsetof(feasctrl_t, f) < sizeof(((feasctrl_t *)0)->f) && off + 1 > offsetof(feasctrl_t, f)) return #f;
-    F(guard_head) F(alpha) F(alpha_gait) F(omega_star) F(enable_reset) F(u_max) F(param_check) F(qp_digest) F(sqp_digest)
+    F(guard_head) F(alpha) F(alpha_gait) F(omega_star) F(enable_reset) F(infeasible_policy) F(u_max) F(param_check)
+    F(qp_digest) F(sqp_digest)
     F(have_u_last) F(u_last) F(qp) F(qp_sqp) F(work) F(guard_tail)
 #undef F
     return "padding";
@@ -905,7 +906,7 @@ static region_t region_of(size_t off) {
     const char *f = field_of(off);
     if (strcmp(f, "guard_head") == 0) return R_HEAD;
     if (strcmp(f, "alpha") == 0 || strcmp(f, "alpha_gait") == 0 || strcmp(f, "omega_star") == 0 || strcmp(f, "enable_reset") == 0 ||
-        strcmp(f, "u_max") == 0 || strcmp(f, "param_check") == 0 || strcmp(f, "guard_tail") == 0)
+        strcmp(f, "infeasible_policy") == 0 || strcmp(f, "u_max") == 0 || strcmp(f, "param_check") == 0 || strcmp(f, "guard_tail") == 0)
         return R_PARAM;
     if (strcmp(f, "qp_digest") == 0 || strcmp(f, "sqp_digest") == 0) return R_DIGEST;
     if (strcmp(f, "have_u_last") == 0 || strcmp(f, "u_last") == 0) return R_ULAST;
@@ -1115,6 +1116,7 @@ static void run_config(void) {
     const real ok_omega[] = {(real)NAN, bits_to_real(0xfff8000000000000ULL), 0, (real)-0.0, (real)DBL_MAX,
                              (real)4.9406564584124654e-324, 1e-300, 70, 1e6};
     const int bad_reset[] = {2, -1, 3, 0x100, INT_MAX, INT_MIN};
+    const int bad_policy[] = {2, -1, INT_MAX, INT_MIN};
     const real bad_alpha[3] = {(real)NAN, (real)INFINITY, (real)-INFINITY};
     int i, k, st;
 
@@ -1131,6 +1133,13 @@ static void run_config(void) {
         feasctrl_default_config(&cfg);
         cfg.enable_reset = bad_reset[k];
         begin("enable_reset = %d", bad_reset[k]);
+        bad_config_case(&cfg);
+    }
+    category("bad config: infeasible_policy");
+    for (k = 0; k < (int)(sizeof bad_policy / sizeof bad_policy[0]); ++k) {
+        feasctrl_default_config(&cfg);
+        cfg.infeasible_policy = bad_policy[k];
+        begin("infeasible_policy = %d", bad_policy[k]);
         bad_config_case(&cfg);
     }
     category("bad config: alpha0 NaN/Inf");
