@@ -12,7 +12,8 @@ Each controller tick (1 kHz, zero-order hold over the plant's steps):
 3. the harness records the tick and checks for failure (below);
 4. MuJoCo steps over the tick; touchdown is the swing sole's contact normal
    force above TOUCHDOWN_FORCE_FRACTION of the robot's weight, once the step
-   clock is past [touchdown].after x T; TOUCHDOWN_DELAY (15 ms) later,
+   clock is past [touchdown].after x T (the step counts as completed
+   there); TOUCHDOWN_DELAY (15 ms) later,
    with the old step's controller running on meanwhile, the new stance
    leg's coordinates ``feasctrl_relabel_state`` of the measured state and
    ``feasctrl_begin_step`` (the step clock restarts at t = 0), as in the
@@ -26,10 +27,10 @@ Each controller tick (1 kHz, zero-order hold over the plant's steps):
    biped2d_flat after 1-15 steps (biped3d: 10/10 at 0 ms, 2-5 steps at
    3-8 ms). At the end of the 15 ms the old stance sole still carries
    70 % (biped2d_flat) and 96 % (biped3d) of the weight, so the delay is
-   not a load transfer; what it avoids is re-fitting the new step's
-   trajectory (begin_step: y^d(0) = y, ydot^d(0) = ydot) on the velocities
-   of an impact MuJoCo's soft contact (5 ms time constant) has not yet
-   finished.
+   not a load transfer; our reading (not measured) is that it avoids
+   re-fitting the new step's trajectory (begin_step: y^d(0) = y,
+   ydot^d(0) = ydot) on the velocities of an impact MuJoCo's soft contact
+   (5 ms time constant) has not yet finished.
 
 Failure kinds, checked at every tick on the measured plant (the first one
 met stops the run; ``t_failure`` is the walk's time):
@@ -46,7 +47,7 @@ met stops the run; ``t_failure`` is the walk's time):
 * ``t_max``: the step clock reached the spec's t_max without a touchdown.
 
 The checks of the stance sole (tipped, slipped) and of V start
-TOUCHDOWN_GRACE after each touchdown: during the impact the new stance foot
+TOUCHDOWN_GRACE after each begin_step: during the impact the new stance foot
 is still settling into the ground (MuJoCo's soft contact, a heel or edge
 landing) and the velocity errors of the impact make V spike (to ~100 on
 biped3d's walk) for a few ticks.
