@@ -17,8 +17,11 @@ is affine in v by (15), u = N (v - Jdot qdot) + h, so the rows are
 R v + r <= 0 with R and r computed by the C runtime from the tick's data
 (torque bounds: R = +-N, r = +-(h - N Jdot qdot) - u_max; ZMP rows likewise
 through the contact wrench). The row scales s are 1 for the paper's width
-(11); for the normalised width 0 on the CLF row and the rows' norms in torque
-space on the input rows.
+(11); for the normalised width the input rows' norms in normalised torque
+space (u_max_i on the torque rows) and, on the CLF row, s_0 = 0 with the
+margin in V-rate units instead: e' W e + sv (c3/eps) V(e) w <= 0 (sv = 1), the
+width LP's CLF row a'mu + (c3/eps) V w <= b at mu = -K e. So the margin w
+the QCQP reaches at alpha* is a lower bound of the guard's width there.
 
 The paper's cost (alpha* - alpha)' tau' tau (alpha* - alpha) has rank 2m < nalpha:
 only the shift of eta at this instant is priced, and the other nalpha - 2m
@@ -103,7 +106,7 @@ class QcqpLayout:
     def p_parts(self) -> list[tuple[str, int]]:
         m = self.m
         return [("t", 1), ("alpha", self.nalpha), ("eta", 2 * m), ("R", self.nin * m), ("r", self.nin),
-                ("s", self.nrows), ("omega", 1)]
+                ("s", self.nrows), ("sv", 1), ("omega", 1)]
 
     @property
     def np(self) -> int:
@@ -133,7 +136,7 @@ def qcqp_expressions(layout: QcqpLayout, clf: ResClf, lq: Lqr, T: float, degree:
         k += size
     t, alpha, eta = parts["t"], parts["alpha"], parts["eta"]
     R = ca.reshape(parts["R"], layout.nin, m)
-    r, s, omega = parts["r"], parts["s"], parts["omega"]
+    r, s, sv, omega = parts["r"], parts["s"], parts["sv"], parts["omega"]
     a_star, w = z[:na], z[na]
     yd, ydd, yddd = desired_outputs(t, a_star, m, degree)
     yd0, ydd0, _ = desired_outputs(t, alpha, m, degree)
@@ -142,7 +145,11 @@ def qcqp_expressions(layout: QcqpLayout, clf: ResClf, lq: Lqr, T: float, degree:
     Tm = ca.jacobian(e, a_star)                       # T = d eta / d alpha (constant in alpha*)
     mu = -ca.mtimes(ca.DM(lq.K), e)                   # (22)
     W = ca.DM(lq.W)
-    g_clf = ca.mtimes([e.T, W, e]) + s[0] * w
+    # The CLF row's margin: s_0 w (the paper's width), plus, for the normalised
+    # width, w in V-rate units, sv (c3/eps) V(e) w: the width LP's CLF row
+    # a'mu + kappa w <= b, kappa = (c3/eps) V, at mu = -K e (bilinear in (e, w)).
+    kappa_v = (clf.c3 / clf.epsilon) * ca.mtimes([e.T, ca.DM(clf.P_eps), e])
+    g_clf = ca.mtimes([e.T, W, e]) + (s[0] + sv * kappa_v) * w
     g_in = ca.mtimes(R, mu + yddd) + r + s[1:] * w    # (18) at alpha*, through (15)
     g = ca.vertcat(g_clf, g_in, omega - w)
     da = a_star - alpha
@@ -176,7 +183,10 @@ def qcqp_functions(prefix: str, layout: QcqpLayout, clf: ResClf, lq: Lqr, T: flo
     # Convexified: the CLF row's Hessian 2 T' W T with W+ in place of W.
     H_f = ca.hessian(f, z)[0]
     Tz = ca.horzcat(Tm, ca.SX.zeros(Tm.shape[0], 1))
-    H_cvx = H_f + 2 * ca.fmax(lam[0], 0) * ca.mtimes([Tz.T, ca.DM(lq.W_plus), Tz])
+    # W + sv w (c3/eps) P_eps is the CLF row's curvature in e; W+ + max(sv w, 0) (c3/eps) P_eps
+    # bounds its positive part from above (P_eps is positive definite); the (e, w) cross term is left out.
+    curv = ca.DM(lq.W_plus) + ca.fmax(p[layout.np - 2] * z[layout.nalpha], 0) * (clf.c3 / clf.epsilon) * ca.DM(clf.P_eps)
+    H_cvx = H_f + 2 * ca.fmax(lam[0], 0) * ca.mtimes([Tz.T, curv, Tz])
     opts = {"cse": True}
     ev = ca.Function(f"{prefix}_qcqp_eval", [z, p], [f, grad_f, g, ca.densify(jac_g)],
                      ["z", "p"], ["f", "grad_f", "g", "jac_g"], opts)

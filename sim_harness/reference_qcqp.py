@@ -72,11 +72,23 @@ class PaperQcqp:
     b: np.ndarray
     s: np.ndarray       # row scales of w: CLF row first, then the input rows
     omega: float
+    # The normalised width's CLF margin in V-rate units: + sv (c3/eps) V(e) w on the CLF row,
+    # V(e) = a' Hp a + kp' a + dp (e = eta + tau alpha - tau alpha*).
+    sv: float = 0.0
+    Hp: np.ndarray | None = None
+    kp: np.ndarray | None = None
+    dp: float = 0.0
+
+    def clf_scale(self, a):
+        """The CLF row's coefficient of w at alpha* = a."""
+        if not self.sv:
+            return self.s[0]
+        return self.s[0] + self.sv * (a @ self.Hp @ a + self.kp @ a + self.dp)
 
     def constraints(self, z: np.ndarray) -> np.ndarray:
         a, w = z[:-1], z[-1]
-        return np.r_[a @ self.H @ a + self.k @ a + self.d + self.s[0] * w, self.A @ a + self.b + self.s[1:] * w,
-                     self.omega - w]
+        return np.r_[a @ self.H @ a + self.k @ a + self.d + self.clf_scale(a) * w,
+                     self.A @ a + self.b + self.s[1:] * w, self.omega - w]
 
     def cost(self, z: np.ndarray) -> float:
         da = z[:-1] - self.alpha
@@ -87,8 +99,9 @@ class ReferenceQcqp:
     """The paper's QCQP for one robot: LQR gain, W, and an Ipopt solve."""
 
     def __init__(self, m: int, degree: int, T: float, F, G, P_eps, M, lqr_r: float, rho: float,
-                 reg_derivative: int = 2):
+                 reg_derivative: int = 2, c3_over_eps: float = 0.0):
         self.m, self.degree, self.T, self.rho = m, degree, T, rho
+        self.P_eps, self.c3_over_eps = P_eps, c3_over_eps
         self.reg_derivative = reg_derivative  # 2: the library's choice; 0, 1 for the study in width_study.py
         R = lqr_r * np.eye(m)
         S = scipy.linalg.solve_continuous_are(F, G, P_eps, R)
@@ -97,7 +110,7 @@ class ReferenceQcqp:
         self.W = 0.5 * (W0 + W0.T)
 
     def build(self, t: float, alpha: np.ndarray, eta: np.ndarray, A_mu: np.ndarray, b_mu: np.ndarray,
-              s: np.ndarray, omega: float) -> PaperQcqp:
+              s: np.ndarray, omega: float, sv: float = 0.0) -> PaperQcqp:
         B, Bd, Bdd = desired_jacobians(t, self.m, self.degree)
         tau = np.vstack([B, Bd])
         kappa_dd = Bdd
@@ -110,14 +123,19 @@ class ReferenceQcqp:
         b = -A_mu @ K @ base - b_mu
         Gam = np.kron(np.eye(self.m), gram_remaining(t, self.T, self.degree, self.reg_derivative))
         Qc = tau.T @ tau + self.rho * Gam
-        return PaperQcqp(Qc=Qc, alpha=alpha.copy(), H=0.5 * (H + H.T), k=k, d=d, A=A, b=b, s=s, omega=omega)
+        # (c3/eps) e' P_eps e with e = base - tau alpha*, for the normalised width's CLF margin.
+        P = self.c3_over_eps * self.P_eps
+        Hp = tau.T @ P @ tau
+        return PaperQcqp(Qc=Qc, alpha=alpha.copy(), H=0.5 * (H + H.T), k=k, d=d, A=A, b=b, s=s, omega=omega,
+                         sv=sv, Hp=0.5 * (Hp + Hp.T), kp=-2 * base @ P @ tau, dp=float(base @ P @ base))
 
     @staticmethod
     def initial_point(q: PaperQcqp) -> np.ndarray:
         """(alpha, w0): the current parameters with the largest w every row but the target allows."""
         g = q.constraints(np.r_[q.alpha, 0.0])[:-1]
-        pos = q.s > 0
-        w0 = float(np.min(-g[pos] / q.s[pos]))
+        s = np.r_[q.clf_scale(q.alpha), q.s[1:]]
+        pos = s > 0
+        w0 = float(np.min(-g[pos] / s[pos]))
         return np.r_[q.alpha, w0]
 
     def solve_ipopt(self, q: PaperQcqp, tol: float = 1e-14) -> dict:
@@ -126,7 +144,10 @@ class ReferenceQcqp:
         a, w = z[:-1], z[-1]
         da = a - ca.DM(q.alpha)
         f = ca.mtimes([da.T, ca.DM(q.Qc), da])
-        g = ca.vertcat(ca.mtimes([a.T, ca.DM(q.H), a]) + ca.dot(ca.DM(q.k), a) + q.d + q.s[0] * w,
+        s0 = q.s[0]
+        if q.sv:
+            s0 = s0 + q.sv * (ca.mtimes([a.T, ca.DM(q.Hp), a]) + ca.dot(ca.DM(q.kp), a) + q.dp)
+        g = ca.vertcat(ca.mtimes([a.T, ca.DM(q.H), a]) + ca.dot(ca.DM(q.k), a) + q.d + s0 * w,
                        ca.mtimes(ca.DM(q.A), a) + ca.DM(q.b) + ca.DM(q.s[1:]) * w,
                        q.omega - w)
         solver = ca.nlpsol("qcqp", "ipopt", {"x": z, "f": f, "g": g},

@@ -38,7 +38,9 @@ enum feasctrl_status {
     FEASCTRL_WARN_ILL_CONDITIONED = 3,  /* A_io nearly singular (pivot ratio < 1e-6); result less accurate */
     FEASCTRL_WARN_WIDTH_INACCURATE = 4, /* the width LP hit its pivot cap or failed its check */
     FEASCTRL_WARN_TORQUE_CLAMPED = 5,   /* u left the bounds by more than rounding and was clamped */
-    FEASCTRL_WARN_RESET_FAILED = 6,     /* the guard fired but the QCQP (24) found no alpha*: alpha kept */
+    FEASCTRL_WARN_RESET_FAILED = 6,     /* the guard fired and the reset could not bring the width above
+                                           omega*: no alpha* (alpha kept), or one short of it (kept only
+                                           if it widened the set; info.reset says which) */
     FEASCTRL_WARN_CONTACT_RELAXED = 7,  /* torque bounds and contact rows contradict: the contact rows gave
                                            way (info.zeta); the foot would tip */
     FEASCTRL_WARN_LAST = 8,             /* sentinel */

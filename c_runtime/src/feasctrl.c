@@ -11,6 +11,7 @@
 #include "qp_refine.h"
 #include "sqp.h"
 #include "width_lp.h"
+#include "width_scale.h"
 
 #define GUARD_HEAD 0x46454153UL /* "FEAS" */
 #define GUARD_TAIL 0x4354524cUL /* "CTRL" */
@@ -478,54 +479,21 @@ static void rows_for_alpha(feasctrl_t *c, feasctrl_real t, const feasctrl_real *
     build_rows(w);
 }
 
-/* The width's row scales. Normalised: each row's normal in torque space,
- * u = N mu + u0, so that the width is a radius in N m: 1 for the torque rows,
- * |N^-T a_CLF| = |D^-1 J' a_CLF| for the CLF row. Returns NULL for the paper's. */
-static const feasctrl_real *width_scales(feasctrl_work_t *w) {
-#if FEASCTRL_WIDTH_NORMALIZED
-    int i, j;
-    feasctrl_real s = 0;
-    for (i = 0; i < NQ; ++i) {
-        feasctrl_real acc = 0;
-        for (j = 0; j < NY; ++j) acc += w->J[j + i * NY] * w->a_clf[j];
-        w->tmp[i] = acc;
-    }
-    memcpy(w->Dchol, w->D, sizeof(w->Dchol));
-    if (feasctrl_chol_factor(NQ, w->Dchol) != 0) return NULL;
-    feasctrl_chol_solve(NQ, w->Dchol, w->tmp);
-    for (i = 0; i < NQ; ++i) s += w->tmp[i] * w->tmp[i];
-    w->width_scale[0] = sqrt_r(s);
-    for (i = 1; i <= 2 * NU; ++i) w->width_scale[i] = 1;
-#if FEASCTRL_NZMP > 0
-    /* Contact rows in u: C W D^-1 u <= ...; their normals' norms |D^-1 W' C_k'|. */
-    {
-        int k, r;
-        for (k = 0; k < FEASCTRL_NZMP; ++k) {
-            const feasctrl_real *Ck = FEASCTRL_ZMP_C + 6 * k;
-            feasctrl_real s2 = 0;
-            for (j = 0; j < NQ; ++j) {
-                feasctrl_real a = 0;
-                for (r = 0; r < 6; ++r) a += w->W[r + j * 6] * Ck[r];
-                w->tmp[j] = a;
-            }
-            feasctrl_chol_solve(NQ, w->Dchol, w->tmp);
-            for (j = 0; j < NQ; ++j) s2 += w->tmp[j] * w->tmp[j];
-            w->width_scale[1 + 2 * NU + k] = sqrt_r(s2);
-        }
-    }
-#endif
-    return w->width_scale;
-#else
-    (void)w;
-    return NULL;
-#endif
-}
-
-static feasctrl_real width_now(feasctrl_t *c, int *lp_iter, int *flags) {
+/* The width (11) of this tick's rows: the paper's as they stand, or the
+ * normalised one (width_scale.h: torque rows in fractions of u_max, the CLF
+ * row in V-rate units, left out when eta = 0 to rounding). */
+static feasctrl_real width_now(feasctrl_t *c, const feasctrl_real *x, int *lp_iter, int *flags) {
     feasctrl_work_t *w = &c->work;
     feasctrl_real width = 0;
-    int st = feasctrl_width_lp(NR, NY, w->A, w->b, width_scales(w), FEASCTRL_LP_MAX_ITER, &w->lp, &width, NULL,
-                               lp_iter);
+    int st, n = NR;
+    const feasctrl_real *A = w->A, *b = w->b;
+    if (FEASCTRL_WIDTH_NORMALIZED) {
+        if (feasctrl_width_scales(w, x + NQ, c->u_max) != 0) *flags |= 1 << FEASCTRL_WARN_WIDTH_INACCURATE;
+        n = feasctrl_width_rows(w);
+        A = w->width_A;
+        b = w->width_b;
+    }
+    st = feasctrl_width_lp(n, NY, A, b, NULL, FEASCTRL_LP_MAX_ITER, &w->lp, &width, NULL, lp_iter);
     if (st < 0) *flags |= 1 << FEASCTRL_WARN_WIDTH_INACCURATE;
     return width;
 }
@@ -544,9 +512,11 @@ static void reset_setup(feasctrl_t *c, feasctrl_real t) {
     for (i = 0; i < NIN * NY; ++i) p[k++] = w->Rin[i];
     for (i = 0; i < NIN; ++i) p[k++] = w->rin[i];
     /* w's scales: 1 on every row for the paper's width; for the normalised
-     * one 0 on the CLF row (its margin under mu = -K e vanishes with e) and
-     * the rows' torque-space norms (1) on the input rows. */
+     * one the width LP's (width_scale.h) on the input rows and, on the CLF
+     * row, its V-rate scale (c3/eps) V(e) at alpha* (sv = 1), so that the
+     * QCQP's w at alpha* bounds the guard's width there from below. */
     for (i = 0; i < NR; ++i) p[k++] = !FEASCTRL_WIDTH_NORMALIZED ? 1 : (i == 0 ? 0 : w->width_scale[i]);
+    p[k++] = FEASCTRL_WIDTH_NORMALIZED ? 1 : 0;
     p[k++] = c->omega_star * FEASCTRL_RESET_TARGET_RATIO;
     /* z0 = (alpha, w0): w0 the largest margin every row allows at alpha. */
     for (i = 0; i < FEASCTRL_NALPHA; ++i) q->z[i] = c->alpha[i];
@@ -560,7 +530,8 @@ static void reset_setup(feasctrl_t *c, feasctrl_real t) {
         FEASCTRL_GEN_QCQP_EVAL(arg, res, w->iw, w->w, 0);
     }
     for (i = 0; i < NR; ++i) {
-        feasctrl_real s = q->p[k - 1 - NR + i];
+        /* the CLF row's margin scale at alpha: s_0 + sv (c3/eps) V */
+        feasctrl_real s = q->p[k - 2 - NR + i] + (i == 0 ? q->p[k - 2] * FEASCTRL_C3_OVER_EPS * w->V : 0);
         if (s > 0) {
             feasctrl_real wi = -q->g[i] / s;
             if (first || wi < w0) { w0 = wi; first = 0; }
@@ -598,7 +569,7 @@ int feasctrl_reset_solve(feasctrl_t *c, feasctrl_real t, const feasctrl_real *x,
     if (!(ratio > SINGULAR_RATIO)) return FEASCTRL_ERR_SINGULAR;
     rows_for_state(c);
     rows_for_alpha(c, t, x);
-    width_scales(w);
+    if (FEASCTRL_WIDTH_NORMALIZED) (void)feasctrl_width_scales(w, x + NQ, c->u_max);
     if (!sqp_solver_intact(c)) return FEASCTRL_ERR_CORRUPTED;
     st = reset_solve(c, t, &iters, &viol, &usable);
     for (i = 0; i < FEASCTRL_NALPHA; ++i) alpha_star[i] = w->sqp.z[i];
@@ -749,7 +720,7 @@ int feasctrl_step(feasctrl_t *c, feasctrl_real t, const feasctrl_real *x, feasct
     PROF_MARK(c, 1);
 
     /* The width (11) of the rows; the guard (29)-(30); the reset map (31). */
-    width = width_before = width_now(c, &lp_iter, &flags);
+    width = width_before = width_now(c, x, &lp_iter, &flags);
     PROF_MARK(c, 2);
     if (c->enable_reset && width <= c->omega_star) {
         int usable = 0;
@@ -757,12 +728,28 @@ int feasctrl_step(feasctrl_t *c, feasctrl_real t, const feasctrl_real *x, feasct
         if (!sqp_solver_intact(c)) return fail(NULL, FEASCTRL_ERR_CORRUPTED, u, info);
         sqp_st = reset_solve(c, t, &sqp_iter, &viol, &usable);
         if (usable) {
+            feasctrl_real alpha_old[FEASCTRL_NALPHA];
+            memcpy(alpha_old, c->alpha, sizeof(alpha_old));
             for (i = 0; i < FEASCTRL_NALPHA; ++i) c->alpha[i] = w->sqp.z[i];
             qcqp_w = w->sqp.z[FEASCTRL_NALPHA];
             c->param_check = param_checksum(c);
             reset = 1;
             rows_for_alpha(c, t, x);
-            width = width_now(c, &lp_iter, &flags);
+            width = width_now(c, x, &lp_iter, &flags);
+            /* The promise: the guard's own width at alpha* above omega*. Short of
+             * it (the QCQP's w bounds the width from below, so only a target
+             * below omega* or an inexact solve gets here): a warning, and alpha*
+             * kept only if it widened the set. */
+            if (!(width > c->omega_star)) {
+                flags |= 1 << FEASCTRL_WARN_RESET_FAILED;
+                if (!(width > width_before)) {
+                    memcpy(c->alpha, alpha_old, sizeof(alpha_old));
+                    c->param_check = param_checksum(c);
+                    reset = 0;
+                    rows_for_alpha(c, t, x);
+                    width = width_now(c, x, &lp_iter, &flags);
+                }
+            }
         } else {
             flags |= 1 << FEASCTRL_WARN_RESET_FAILED;
         }

@@ -8,7 +8,7 @@ static const char *const warnings[] = {
     "the decoupling matrix A_io is ill-conditioned: result less accurate",
     "the width LP hit its pivot cap or failed its check: width is a bound",
     "the torque left its bounds by more than rounding and was clamped",
-    "the guard fired but the QCQP found no new alpha: alpha kept",
+    "the guard fired but the reset could not bring the width above omega*: alpha kept, or the new alpha if it widened the set",
     "torque bounds and contact rows contradict: the contact rows gave way, the foot would tip",
 };
 
