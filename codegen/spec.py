@@ -144,6 +144,9 @@ class SolverSpec:
     the width says (19) is infeasible (Galloway et al.).
     contact_relax_weight: p_c of the contact rows' relaxation zeta, used only
     when even the CLF-relaxed QP is infeasible (codegen/tick_qp.py).
+    torque_rate_weight: lambda of the tick QP's torque-rate term, min mu'mu +
+    lambda |(u - u_prev) / u_max|^2 with u = N mu + u0 and u_prev the last
+    tick's torque (README: "No chatter"); 0 leaves the paper's min mu'mu.
     qp_warm_active_set: start each tick's QP (and each SQP subproblem) with
     the exact active-set method from the previous active set, calling OSQP
     only when that fails; false: OSQP first, every time.
@@ -159,6 +162,7 @@ class SolverSpec:
     qp_check_termination: int = 5
     relax_weight: float = 1e4
     contact_relax_weight: float = 1e8
+    torque_rate_weight: float = 1e4
     qp_warm_active_set: bool = True
     lp_max_iter: int = 100
     sqp_max_iter: int = 15
@@ -453,6 +457,7 @@ def load_spec(robot_or_path: str | Path) -> RobotSpec:
         qp_check_termination=sol.integer("qp_check_termination", d.qp_check_termination, lo=1),
         relax_weight=sol.number("relax_weight", d.relax_weight, lo=0.0, lo_open=True),
         contact_relax_weight=sol.number("contact_relax_weight", d.contact_relax_weight, lo=0.0, lo_open=True),
+        torque_rate_weight=sol.number("torque_rate_weight", d.torque_rate_weight, lo=0.0),
         qp_warm_active_set=_boolean(sol, "qp_warm_active_set", d.qp_warm_active_set),
         lp_max_iter=sol.integer("lp_max_iter", d.lp_max_iter, lo=1, hi=100000),
         sqp_max_iter=sol.integer("sqp_max_iter", d.sqp_max_iter, lo=1, hi=1000),

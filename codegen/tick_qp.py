@@ -1,13 +1,16 @@
 """The tick's QP (19) as the embedded OSQP solves it, over z = (mu, delta[, zeta]).
 
-    min  1/2 mu'mu + 1/2 p delta^2 (+ 1/2 p_c zeta^2)
+    min  1/2 mu'mu + 1/2 lambda |S (N mu + u0 - u_prev)|^2 + 1/2 p delta^2 (+ 1/2 p_c zeta^2)
     s.t. -inf        <= a_clf' mu - delta      <= b_clf        the CLF row (17), relaxed by delta
          -u_max - u0 <= N mu                   <= u_max - u0   the torque rows (18): u = N mu + u0
          -inf        <= R_c mu - zeta          <= b_c          the contact rows (ZMP, friction), if any
          0           <= delta                  <= 0 or +inf    0: the QP (19) itself; +inf: CLF-relaxed
          0           <= zeta                   <= 0 or +inf    +inf: contact-relaxed as well
 
-with N = A_io^-1 = D J^-1 and u0 = N (yddot^d - Jdot qdot) + h, so that (15) reads u = N mu + u0.
+with N = A_io^-1 = D J^-1 and u0 = N (yddot^d - Jdot qdot) + h, so that (15) reads u = N mu + u0,
+S = diag(u_max)^-1 and u_prev the last tick's torque: the torque-rate term ([solver].torque_rate_weight
+lambda; none on a context's first tick). P's mu block I + lambda N' S^2 N is dense: its pattern is
+the upper triangle of that block (column j < m holds rows 0..j), then the diagonal of delta (and zeta).
 The torque rows are two-sided (one row per joint), which is A_u = [I; -I] of
 (18) folded into OSQP's l <= Az <= u. When the width says (19) is empty the
 runtime opens delta's upper bound: the CLF-relaxed QP of Galloway et al.,
@@ -72,7 +75,12 @@ def tick_qp_problem(robot: RobotModel) -> QpProblem:
     nz = m + 1 + (1 if nc else 0)
     A = sp.csc_matrix((np.array(data), indices, indptr), shape=(n + nc + 2 + (1 if nc else 0), nz))
     pw = [robot.spec.solver.relax_weight] + ([robot.spec.solver.contact_relax_weight] if nc else [])
-    P = sp.diags(np.r_[np.ones(m), pw]).tocsc()
+    # P: the dense upper triangle of the mu block (the torque-rate term), then the relaxations' diagonal.
+    Pd = np.eye(nz)
+    Pd[:m, :m] += 0.01 * (np.ones((m, m)) - np.eye(m))
+    Pd[m:, m:] = np.diag(pw)
+    P = sp.csc_matrix(np.triu(Pd))
+    assert P.nnz == m * (m + 1) // 2 + len(pw)
     l = np.r_[-OSQP_INF, -robot.u_max, np.full(nc, -OSQP_INF), 0.0, np.zeros(1 if nc else 0)]
     u = np.r_[1.0, robot.u_max, np.ones(nc), 0.0, np.zeros(1 if nc else 0)]
     return QpProblem(name="the tick QP (19)", P=P, q=np.zeros(nz), A=A, l=l, u=u, settings=osqp_settings(robot))

@@ -88,8 +88,10 @@ def width_of(A: np.ndarray, b: np.ndarray, scales: np.ndarray | None = None, nor
 
 
 def solve_clf_qp(A: np.ndarray, b: np.ndarray, stage: int, relax_weight: float, contact_weight: float = 0.0,
-                 ncontact: int = 0) -> tuple[np.ndarray, float, float, str]:
-    """min mu'mu (+ p delta^2 + p_c zeta^2) s.t. A mu <= b, the C tick's three stages:
+                 ncontact: int = 0, H_mu: np.ndarray | None = None,
+                 q_mu: np.ndarray | None = None) -> tuple[np.ndarray, float, float, str]:
+    """min 1/2 mu' H_mu mu + q_mu' mu (+ p delta^2 + p_c zeta^2) s.t. A mu <= b, the C tick's three stages
+    (H_mu = I, q_mu = 0 without the torque-rate term: min mu'mu):
 
     stage 0: the QP (19) itself; 1: its first (CLF) row relaxed by delta >= 0
     (Galloway et al.); 2: the last ``ncontact`` rows (ZMP, friction) relaxed by
@@ -119,8 +121,13 @@ def solve_clf_qp(A: np.ndarray, b: np.ndarray, stage: int, relax_weight: float, 
     l = np.r_[np.full(N, -np.inf), np.zeros(nz - m)]
     u = np.r_[b, [np.inf if o else 0.0 for o in open_]]
     p = np.r_[np.ones(m), relax_weight, [contact_weight] if ncontact else []]
+    P = np.diag(p)
+    q = np.zeros(nz)
+    if H_mu is not None:
+        P[:m, :m] = H_mu
+        q[:m] = q_mu
     solver = osqp.OSQP()
-    solver.setup(sp.diags(p).tocsc(), np.zeros(nz), Afull, l, u, verbose=False, eps_abs=1e-10, eps_rel=1e-10,
+    solver.setup(sp.csc_matrix(np.triu(P)), q, Afull, l, u, verbose=False, eps_abs=1e-10, eps_rel=1e-10,
                  max_iter=20000, polishing=True, polish_refine_iter=10)
     res = solver.solve(raise_error=False)
     if res.info.status == "solved" and res.info.status_polish == 1:
@@ -133,7 +140,7 @@ def solve_clf_qp(A: np.ndarray, b: np.ndarray, stage: int, relax_weight: float, 
     Ao = Az[:, cols]
     rows = [-Ao] + [np.eye(len(cols))[m + j:m + j + 1] for j in range(len(cols) - m)]
     rhs = [-b] + [[0.0]] * (len(cols) - m)
-    zo = quadprog.solve_qp(np.diag(p[cols]), np.zeros(len(cols)), np.vstack(rows).T, np.concatenate(rhs), 0)[0]
+    zo = quadprog.solve_qp(P[np.ix_(cols, cols)], -q[cols], np.vstack(rows).T, np.concatenate(rhs), 0)[0]
     z = np.zeros(nz)
     z[cols] = zo
     return z[:m], float(z[m]), float(z[m + 1]) if ncontact else 0.0, "quadprog"
@@ -171,11 +178,24 @@ class ReferenceController:
         if spec.contact is not None:
             self.C_zmp, self.d_zmp = contact_rows(spec.contact)
         self.omega_target = omega_target(spec, self.omega_star)
+        self.u_last: np.ndarray | None = None   # the last tick's torque (the torque-rate term)
+
+    def torque_rate_cost(self, d: dict) -> tuple[np.ndarray | None, np.ndarray | None]:
+        """The torque-rate term lambda |(u - u_prev)/u_max|^2 of the tick QP (codegen/tick_qp.py) as
+        (H_mu, q_mu) of 1/2 mu'H mu + q'mu, u = N mu + u0; None before the first torque or with lambda = 0."""
+        lam = self.spec.solver.torque_rate_weight
+        if lam <= 0 or self.u_last is None:
+            return None, None
+        N = d["A_io_inv"]
+        u0 = N @ (-d["b_io"] + d["yddd"])
+        S2 = lam / self.u_max**2
+        return np.eye(self.m) + N.T @ (S2[:, None] * N), N.T @ (S2 * (u0 - self.u_last))
 
     def begin_step(self, x: np.ndarray) -> int:
         """A new step from the (relabelled) post-impact state: alpha re-fitted (codegen/trajectory.refit_alpha)."""
         o = self.pin.outputs(x[: self.n], x[self.n:])
         self.alpha = refit_alpha(self.alpha_gait, o.y, o.J @ x[self.n:], self.spec.duration, self.spec.degree)
+        self.u_last = None   # the other leg's torque: no torque-rate term on the step's first tick
         return OK
 
     def desired(self, t: float, alpha: np.ndarray | None = None):
@@ -287,10 +307,12 @@ class ReferenceController:
                 status = WARN_RESET_FAILED
         stage = 0 if width >= -width_tolerance(b) else 1
         nc = self.spec.nzmp
+        H_mu, q_mu = self.torque_rate_cost(d)
         while True:
             try:
                 mu, delta, zeta, self.last_qp_solver = solve_clf_qp(
-                    A, b, stage, self.spec.solver.relax_weight, self.spec.solver.contact_relax_weight, nc)
+                    A, b, stage, self.spec.solver.relax_weight, self.spec.solver.contact_relax_weight, nc,
+                    H_mu, q_mu)
                 break
             except ValueError:
                 # Feasible to rounding only, or torque bounds against contact rows: relax one step more.
@@ -298,6 +320,7 @@ class ReferenceController:
                     raise
                 stage += 1
         u = d["A_io_inv"] @ (-d["b_io"] + mu + d["yddd"])     # (15)
+        self.u_last = np.clip(u, -self.u_max, self.u_max)
         if stage:
             status = WARN_QP_INFEASIBLE
         if stage == 2 and zeta > 1e-6 * (1 + np.max(np.abs(b))):

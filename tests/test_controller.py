@@ -34,6 +34,7 @@ def test_c_tick_matches_reference_at_random_states(lib2d, robot2d, samples):
     for t, x in samples:
         # A fresh context per state: no warm start, so each tick stands alone.
         c = CController(lib2d, enable_reset=0)
+        ref.u_last = None   # the reference's too (its torque-rate term starts from the last torque)
         u, info = c.step(t, x)
         u_ref, i_ref = ref.step(t, x)
         assert info.status == i_ref.status, (t, x, info, i_ref.status)

@@ -9,6 +9,7 @@ import pytest
 from sim_harness.closed_loop import run_step
 from sim_harness.experiments import compare_in_loop, run_c, run_reference, setup
 from sim_harness.library import CController
+from sim_harness.reference import ReferenceController
 
 
 @pytest.fixture(scope="module")
@@ -63,17 +64,27 @@ def test_c_and_reference_agree_through_the_reset(fig1, hybrid):
     tr = hybrid.trace
     assert np.array_equal(tr.status, hybrid.ref_status)
     assert np.max(hybrid.du) <= 1e-6 * np.min(fig1.scenario.u_max)
-    ref_tr, ref = run_reference(fig1, enable_reset=True, u_max=fig1.scenario.u_max)
-    # The same guard tick.
+    # The two closed loops, each with its own reset (C: SQP; reference: Ipopt); alpha* at the first reset.
+    first = {}
+
+    def at_reset(name, controller):
+        def hook(t, x, u, info):
+            if info.reset and name not in first:
+                first[name] = (t, controller.alpha.copy())
+        return hook
+
+    ref = ReferenceController(fig1.robot, enable_reset=True, u_max=fig1.scenario.u_max)
+    ref_tr = run_step(ref, fig1.robot, fig1.scenario, fig1.x0, on_tick=at_reset("ref", ref))
+    # The same guard ticks.
     assert np.array_equal(np.flatnonzero(ref_tr.reset), np.flatnonzero(tr.reset))
     ctrl = CController(fig1.lib, enable_reset=1, u_max=fig1.scenario.u_max)
-    run_step(ctrl, fig1.robot, fig1.scenario, fig1.x0)
-    a_c, a_r = ctrl.alpha, ref.alpha
+    run_step(ctrl, fig1.robot, fig1.scenario, fig1.x0, on_tick=at_reset("c", ctrl))
+    (t_reset, a_c), (_, a_r) = first["c"], first["ref"]
     assert not np.allclose(a_c, fig1.lib.nominal_alpha())
     # alpha* coefficient by coefficient (the cost barely prices some combinations, which bounds
-    # their precision in double), and the trajectory they encode over the rest of the step.
+    # their precision in double), and the trajectory they encode over the rest of the step. Later
+    # resets are solved at states the two loops reach 1e-9 apart, which the loops amplify.
     assert np.max(np.abs(a_c - a_r) / np.maximum(1.0, np.abs(a_r))) < 1e-5
-    t_reset = tr.t[np.flatnonzero(tr.reset)[0]]
     for t in np.linspace(t_reset, tr.t_end, 40):
         for yc, yr in zip(ref.desired(t, a_c), ref.desired(t, a_r)):   # y^d, ydot^d, yddot^d
             assert np.all(np.abs(yc - yr) <= 1e-6 * (1 + np.abs(yr)))

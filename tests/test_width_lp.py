@@ -22,11 +22,10 @@ def c_width(lib, ctx, A, b, normalized=False, scales=None):
     return st, float(w[0]), lib.to_numpy(mu, m), int(it[0])
 
 
-def torque_space_scales(A):
-    """The normalised width's row scales: the CLF row's normal in torque space |N^-T a|, 1 for the torque rows."""
-    m = A.shape[1]
-    N = A[1:1 + m]
-    return np.r_[np.linalg.norm(np.linalg.solve(N.T, A[0])), np.ones(A.shape[0] - 1)]
+def fraction_scales(A, V, c3_over_eps, u_max):
+    """The normalised width's row scales by its definition (README, "The width near eta = 0"): the CLF
+    row's margin in V-rate units ((c3/eps) V), the torque rows in fractions of each joint's u_max."""
+    return np.r_[c3_over_eps * V, u_max, u_max]
 
 
 def agree(wc, wh):
@@ -86,22 +85,26 @@ def test_width_point_is_a_certificate(lib2d):
 
 
 def test_width_on_trajectory_instances(lib2d, robot2d, scenario2d, x0_2d):
-    """Every tick's rows of a closed-loop step (from feasctrl_last_qp): the tick's own (normalised,
-    torque-space) width, the paper's, and the rows' Chebyshev radius."""
+    """Every tick's rows of a closed-loop step (from feasctrl_last_qp): the tick's own (normalised:
+    fractions of u_max, the CLF row in V-rate units) width, the paper's, and the rows' Chebyshev radius."""
+    from sim_harness.reference import ReferenceController
     ctrl = CController(lib2d, enable_reset=0)
     rows = []
+    ref = ReferenceController(robot2d)
+    c3_over_eps = ref.c3 / robot2d.spec.epsilon
 
     def grab(t, x, u, info):
         A, b, _ = ctrl.last_qp()
-        rows.append((A, b, info.width))
+        rows.append((A, b, info.width, info.V))
 
     run_step(ctrl, robot2d, scenario2d, x0_2d + 0.01, on_tick=grab)
     assert len(rows) > 300
     ctx = lib2d.ffi.new("feasctrl_t *")
     assert robot2d.spec.width_mode == "normalized"
-    for A, b, w_tick in rows:
-        sc = torque_space_scales(A)
+    for A, b, w_tick, V in rows:
+        sc = fraction_scales(A, V, c3_over_eps, robot2d.u_max)
         assert agree(w_tick, width_of(A, b, sc)), (w_tick, width_of(A, b, sc))
+        assert w_tick <= 1 + 1e-12     # no joint's torque more than its whole range from its bound
         st, wp, _, _ = c_width(lib2d, ctx, A, b)
         assert st == 0 and agree(wp, width_of(A, b))
         st, wn, _, _ = c_width(lib2d, ctx, A, b, normalized=True)

@@ -114,10 +114,15 @@ typedef struct {
     feasctrl_real qp_z[FEASCTRL_QP_TICK_NZ], qp_y[FEASCTRL_QP_TICK_NC];
     int qp_relaxed_last;
     feasctrl_real qp_C[FEASCTRL_QP_TICK_NC * FEASCTRL_QP_TICK_NZ]; /* the tick QP's rows, row-major */
+    feasctrl_real qp_Px[FEASCTRL_QP_TICK_NNZ_P];                    /* its cost's P (OSQP pattern), q */
+    feasctrl_real qp_q[FEASCTRL_QP_TICK_NZ];
+    feasctrl_real qp_L[FEASCTRL_QP_TICK_NZ * FEASCTRL_QP_TICK_NZ];  /* Cholesky factor of P (column-major) */
+    feasctrl_real qp_v[FEASCTRL_QP_TICK_NZ];                        /* the unit form's shift L^-1 q */
     feasctrl_real width_scale[FEASCTRL_NROWS];           /* the normalised width's row scales (width_scale.h) */
     feasctrl_real width_A[FEASCTRL_NROWS * FEASCTRL_NY]; /* the rows as the width LP solves them */
     feasctrl_real width_b[FEASCTRL_NROWS];
     int clf_negligible;                                  /* eta = 0 to rounding: the CLF row left out */
+    int rate_ref;                                        /* u_last is this step's: the torque-rate term applies */
     feasctrl_real Dchol[FEASCTRL_NQ * FEASCTRL_NQ];
     feasctrl_lp_work_t lp;
     feasctrl_refine_work_t refine;

@@ -117,11 +117,6 @@ static unsigned long param_checksum(const feasctrl_t *c) {
     return fnv_words(h, c->u_max, sizeof(c->u_max));
 }
 
-#ifdef FEASCTRL_USE_FLOAT
-static feasctrl_real sqrt_r(feasctrl_real v) { return sqrtf(v); }
-#else
-static feasctrl_real sqrt_r(feasctrl_real v) { return sqrt(v); }
-#endif
 
 static int check_context(const feasctrl_t *c) {
     if (!c) return FEASCTRL_ERR_NULL;
@@ -260,6 +255,8 @@ int feasctrl_begin_step(feasctrl_t *c, const feasctrl_real *x) {
         if (absval(alpha[i]) > FEASCTRL_ALPHA_ABS_MAX) return FEASCTRL_ERR_BAD_STATE;
     memcpy(c->alpha, alpha, sizeof(alpha));
     c->param_check = param_checksum(c);
+    /* The last torque is the other leg's (and before the impact): no torque-rate term on the step's first tick. */
+    w->rate_ref = 0;
     return FEASCTRL_OK;
 #undef K_
 }
@@ -634,6 +631,59 @@ static void build_qp(feasctrl_t *c, int stage) {
 #endif
 }
 
+/* The tick QP's cost 1/2 z'Pz + q'z over z = (mu, delta[, zeta]): mu'mu, the
+ * relaxations' weights, and the torque-rate term lambda |S (N mu + u0 - u_prev)|^2,
+ * S = diag(u_max)^-1, once the context has a last torque (codegen/tick_qp.py).
+ * P in qp_Px (the OSQP pattern: upper triangle of the mu block, then the
+ * diagonal), its Cholesky factor in qp_L, q in qp_q. */
+static void tick_cost(feasctrl_t *c) {
+    feasctrl_work_t *w = &c->work;
+    feasctrl_real *H = w->qp_L;
+    int i, j, k;
+    for (i = 0; i < NZ * NZ; ++i) H[i] = 0;
+    for (i = 0; i < NZ; ++i) { H[i + i * NZ] = 1; w->qp_q[i] = 0; }
+    H[NY + NY * NZ] = FEASCTRL_RELAX_WEIGHT;
+#if FEASCTRL_NZMP > 0
+    H[(NY + 1) + (NY + 1) * NZ] = FEASCTRL_CONTACT_RELAX_WEIGHT;
+#endif
+    if (FEASCTRL_TORQUE_RATE_WEIGHT > 0 && c->have_u_last && w->rate_ref) {
+        for (i = 0; i < NU; ++i) {
+            feasctrl_real si = (feasctrl_real)FEASCTRL_TORQUE_RATE_WEIGHT / (c->u_max[i] * c->u_max[i]);
+            feasctrl_real di = si * (w->u0[i] - c->u_last[i]);
+            for (j = 0; j < NY; ++j) {
+                feasctrl_real nij = w->N[i + j * NU];
+                w->qp_q[j] += nij * di;
+                for (k = 0; k <= j; ++k) H[k + j * NZ] += w->N[i + k * NU] * si * nij;
+            }
+        }
+        for (j = 0; j < NY; ++j)
+            for (k = 0; k < j; ++k) H[j + k * NZ] = H[k + j * NZ];
+    }
+    for (k = 0, j = 0; j < NZ; ++j)
+        for (i = (j < NY ? 0 : j); i <= j; ++i) w->qp_Px[k++] = H[i + j * NZ];
+    /* I + PSD: positive definite; the factor overwrites H's lower triangle. */
+    (void)feasctrl_chol_factor(NZ, H);
+}
+
+/* z' = L' z + v and back: the unit form of qp_unit_dense. */
+static void to_unit(const feasctrl_work_t *w, const feasctrl_real *z, feasctrl_real *zt) {
+    int i, k;
+    for (i = 0; i < NZ; ++i) {
+        feasctrl_real acc = w->qp_v[i];
+        for (k = i; k < NZ; ++k) acc += w->qp_L[k + i * NZ] * z[k];
+        zt[i] = acc;
+    }
+}
+
+static void from_unit(const feasctrl_work_t *w, const feasctrl_real *zt, feasctrl_real *z) {
+    int i, k;
+    for (i = NZ - 1; i >= 0; --i) {
+        feasctrl_real acc = zt[i] - w->qp_v[i];
+        for (k = i + 1; k < NZ; ++k) acc -= w->qp_L[k + i * NZ] * z[k];
+        z[i] = acc / w->qp_L[i + i * NZ];
+    }
+}
+
 /* Solve the tick QP exactly. Warm path: the active-set method started from
  * the previous tick's active set (for the same stage), which is what OSQP's
  * own warm start converges to but without ADMM's iterations. Cold path (the
@@ -645,31 +695,30 @@ static int solve_qp(feasctrl_t *c, int stage, int *iters, int *refine_status, in
     feasctrl_work_t *w = &c->work;
     feasctrl_refine_work_t *rw = &w->refine;
     OSQPSolver *s = &c->qp.ws_solver;
-    feasctrl_real p[NZ];
+    feasctrl_real zt[NZ];
     int i, st;
     build_qp(c, stage);
-    for (i = 0; i < NZ; ++i) p[i] = 1;
-    p[NY] = FEASCTRL_RELAX_WEIGHT;
-#if FEASCTRL_NZMP > 0
-    p[NY + 1] = FEASCTRL_CONTACT_RELAX_WEIGHT;
-#endif
-    /* Unit form: z' = diag(p)^1/2 z. */
-    feasctrl_qp_unit_diag(NZ, NC, p, w->qp_C, rw->C);
+    tick_cost(c);
+    /* Unit form with P = L L': z' = L' z + v (qp_unit_dense). */
+    feasctrl_qp_unit_dense(NZ, NC, w->qp_L, w->qp_q, w->qp_C, w->qp_l, w->qp_u, rw->C, w->qp_v, rw->l, rw->u);
     *iters = 0;
     if (FEASCTRL_QP_WARM_ACTIVE_SET && w->have_qp && w->qp_relaxed_last == stage) {
-        for (i = 0; i < NZ; ++i) w->qp_z[i] *= sqrt_r(p[i]);
-        *refine_status = feasctrl_qp_refine(NZ, NC, rw->C, w->qp_l, w->qp_u, w->qp_z, w->qp_y,
-                                            FEASCTRL_REFINE_MAX_ITER, refine_iters, rw);
-        for (i = 0; i < NZ; ++i) w->qp_z[i] /= sqrt_r(p[i]);
-        if (*refine_status == FEASCTRL_REFINE_OK) return OSQP_SOLVED;
+        to_unit(w, w->qp_z, zt);
+        *refine_status = feasctrl_qp_refine(NZ, NC, rw->C, rw->l, rw->u, zt, w->qp_y, FEASCTRL_REFINE_MAX_ITER,
+                                            refine_iters, rw);
+        if (*refine_status == FEASCTRL_REFINE_OK) {
+            from_unit(w, zt, w->qp_z);
+            return OSQP_SOLVED;
+        }
         if (*refine_status == FEASCTRL_REFINE_INFEASIBLE) return OSQP_PRIMAL_INFEASIBLE;
     }
     if (!tick_solver_intact(c)) {
         *refine_status = FEASCTRL_REFINE_NUMERICAL;
         return -2;
     }
-    if (osqp_update_data_mat(s, NULL, NULL, 0, w->qp_Ax, NULL, FEASCTRL_QP_TICK_NNZ_A) != 0) return -1;
-    if (osqp_update_data_vec(s, NULL, w->qp_l, w->qp_u) != 0) return -1;
+    if (osqp_update_data_mat(s, w->qp_Px, NULL, FEASCTRL_QP_TICK_NNZ_P, w->qp_Ax, NULL, FEASCTRL_QP_TICK_NNZ_A) != 0)
+        return -1;
+    if (osqp_update_data_vec(s, w->qp_q, w->qp_l, w->qp_u) != 0) return -1;
     osqp_solve(s);
     st = (int)s->info->status_val;
     *iters = (int)s->info->iter;
@@ -679,11 +728,11 @@ static int solve_qp(feasctrl_t *c, int stage, int *iters, int *refine_status, in
         for (i = 0; i < NZ; ++i) w->qp_z[i] = 0;
         for (i = 0; i < NC; ++i) w->qp_y[i] = 0;
     }
-    for (i = 0; i < NZ; ++i) w->qp_z[i] *= sqrt_r(p[i]);
-    *refine_status = feasctrl_qp_refine(NZ, NC, rw->C, w->qp_l, w->qp_u, w->qp_z, w->qp_y, FEASCTRL_REFINE_MAX_ITER,
+    to_unit(w, w->qp_z, zt);
+    *refine_status = feasctrl_qp_refine(NZ, NC, rw->C, rw->l, rw->u, zt, w->qp_y, FEASCTRL_REFINE_MAX_ITER,
                                         refine_iters, rw);
-    for (i = 0; i < NZ; ++i) w->qp_z[i] /= sqrt_r(p[i]);
     if (*refine_status == FEASCTRL_REFINE_OK) {
+        from_unit(w, zt, w->qp_z);
         /* Hand the exact answer back to OSQP as its next warm start. */
         osqp_warm_start(s, w->qp_z, w->qp_y);
     }
@@ -802,6 +851,7 @@ int feasctrl_step(feasctrl_t *c, feasctrl_real t, const feasctrl_real *x, feasct
         c->u_last[i] = s;
     }
     c->have_u_last = 1;
+    w->rate_ref = 1;
 
     /* Multipliers in the paper's rows: OSQP's y_i > 0 is the upper torque row,
      * y_i < 0 the lower one. */
