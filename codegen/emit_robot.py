@@ -159,6 +159,7 @@ extern const feasctrl_real {pre}_p_eps[FEASCTRL_NETA * FEASCTRL_NETA];
 #define FEASCTRL_STEP_DURATION {c_real(spec.duration)}
 #define FEASCTRL_T_MAX {c_real(spec.t_max)}
 #define FEASCTRL_WIDTH_NORMALIZED {width_norm}
+#define FEASCTRL_V_FLOOR {c_real(spec.v_floor)}  /* V_f of the normalised width's CLF row (width_scale.h) */
 #define FEASCTRL_RELAX_WEIGHT {c_real(spec.solver.relax_weight)}
 #define FEASCTRL_CONTACT_RELAX_WEIGHT {c_real(spec.solver.contact_relax_weight)}
 #define FEASCTRL_TORQUE_RATE_WEIGHT {c_real(spec.solver.torque_rate_weight)}  /* lambda of |(u - u_prev)/u_max|^2 */

@@ -135,7 +135,8 @@ def derive_functions(robot: RobotModel, clf: ResClf, lq: Lqr, layout: QcqpLayout
     a_clf = 2 * ca.mtimes(ca.DM(clf.G.T @ clf.P_eps), eta)        # (17): A_CLF = 2 eta' P_eps G
     b_clf = -ca.mtimes([eta.T, ca.DM(clf.M), eta])                 # (17): b_CLF = -eta' M eta
     clf_fun = dense_function(f"{pre}_clf", [("eta", eta)], [("V", V), ("a", a_clf), ("b", b_clf)])
-    qcqp = qcqp_functions(pre, layout, clf, lq, spec.duration, spec.degree, spec.reset_regularization)
+    qcqp = qcqp_functions(pre, layout, clf, lq, spec.duration, spec.degree, spec.reset_regularization,
+                          spec.v_floor if spec.width_mode == "normalized" else 0.0)
     return [model, traj, clf_fun, *qcqp]
 
 

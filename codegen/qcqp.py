@@ -19,8 +19,9 @@ R v + r <= 0 with R and r computed by the C runtime from the tick's data
 through the contact wrench). The row scales s are 1 for the paper's width
 (11); for the normalised width the input rows' norms in normalised torque
 space (u_max_i on the torque rows) and, on the CLF row, s_0 = 0 with the
-margin in V-rate units instead: e' W e + sv (c3/eps) V(e) w <= 0 (sv = 1), the
-width LP's CLF row a'mu + (c3/eps) V w <= b at mu = -K e. So the margin w
+margin in V-rate units instead: e' W e + sv (c3/eps) ((V(e) + V_f) w - V_f) <= 0
+(sv = 1), the width LP's CLF row a'mu + (c3/eps) (V + V_f) w <= b + (c3/eps) V_f
+at mu = -K e. So the margin w
 the QCQP reaches at alpha* is a lower bound of the guard's width there.
 
 The paper's cost (alpha* - alpha)' tau' tau (alpha* - alpha) has rank 2m < nalpha:
@@ -125,7 +126,8 @@ def gram_remaining(t, T: float, degree: int):
     return G
 
 
-def qcqp_expressions(layout: QcqpLayout, clf: ResClf, lq: Lqr, T: float, degree: int, rho: float):
+def qcqp_expressions(layout: QcqpLayout, clf: ResClf, lq: Lqr, T: float, degree: int, rho: float,
+                     v_floor: float = 0.0):
     """The QCQP as SX expressions in z = (alpha*, w) and p (see QcqpLayout.p_parts)."""
     m, na = layout.m, layout.nalpha
     z = ca.SX.sym("z", layout.nz)
@@ -146,10 +148,12 @@ def qcqp_expressions(layout: QcqpLayout, clf: ResClf, lq: Lqr, T: float, degree:
     mu = -ca.mtimes(ca.DM(lq.K), e)                   # (22)
     W = ca.DM(lq.W)
     # The CLF row's margin: s_0 w (the paper's width), plus, for the normalised
-    # width, w in V-rate units, sv (c3/eps) V(e) w: the width LP's CLF row
-    # a'mu + kappa w <= b, kappa = (c3/eps) V, at mu = -K e (bilinear in (e, w)).
-    kappa_v = (clf.c3 / clf.epsilon) * ca.mtimes([e.T, ca.DM(clf.P_eps), e])
-    g_clf = ca.mtimes([e.T, W, e]) + (s[0] + sv * kappa_v) * w
+    # width, w in V-rate units above the floor V_f: the width LP's CLF row
+    # a'mu + kappa (V + V_f) w <= b + kappa V_f, kappa = c3/eps, at mu = -K e
+    # (bilinear in (e, w); c_runtime/src/width_scale.h).
+    kappa = clf.c3 / clf.epsilon
+    kappa_v = kappa * (ca.mtimes([e.T, ca.DM(clf.P_eps), e]) + v_floor)
+    g_clf = ca.mtimes([e.T, W, e]) + (s[0] + sv * kappa_v) * w - sv * kappa * v_floor
     g_in = ca.mtimes(R, mu + yddd) + r + s[1:] * w    # (18) at alpha*, through (15)
     g = ca.vertcat(g_clf, g_in, omega - w)
     da = a_star - alpha
@@ -165,7 +169,7 @@ def qcqp_expressions(layout: QcqpLayout, clf: ResClf, lq: Lqr, T: float, degree:
 
 
 def qcqp_functions(prefix: str, layout: QcqpLayout, clf: ResClf, lq: Lqr, T: float, degree: int,
-                   rho: float) -> list[ca.Function]:
+                   rho: float, v_floor: float = 0.0) -> list[ca.Function]:
     """The functions the C SQP evaluates: f, g and their derivatives, and the Lagrangian's Hessian.
 
     ``qcqp_eval(z, p) -> (f, grad_f, g, jac_g)``;
@@ -174,7 +178,7 @@ def qcqp_functions(prefix: str, layout: QcqpLayout, clf: ResClf, lq: Lqr, T: flo
     curvature replaced by its positive semidefinite part W+ (positive definite,
     used where the exact one is not).
     """
-    z, p, f, g, e, Tm = qcqp_expressions(layout, clf, lq, T, degree, rho)
+    z, p, f, g, e, Tm = qcqp_expressions(layout, clf, lq, T, degree, rho, v_floor)
     lam = ca.SX.sym("lam", layout.ng)
     grad_f = ca.gradient(f, z)
     jac_g = ca.jacobian(g, z)

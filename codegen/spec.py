@@ -193,6 +193,7 @@ class RobotSpec:
     omega_star: float
     width_mode: str
     reset_target: float          # omega_target of the QCQP (24): w >= omega_target
+    v_floor: float               # V_f: the normalised width counts the CLF's decay of V above V_f
     reset_regularization: float  # rho of the QCQP's cost (codegen/qcqp.py)
     solver: SolverSpec = field(default_factory=SolverSpec)
     model: ModelSpec = field(default_factory=ModelSpec)
@@ -445,6 +446,7 @@ def load_spec(robot_or_path: str | Path) -> RobotSpec:
     width_mode = feas.string("width", "paper", choices=WIDTH_MODES)
     reset_target = feas.number("reset_target", omega_star, lo=omega_star)
     reset_regularization = feas.number("reset_regularization", 1e-2, lo=0.0, lo_open=True)
+    v_floor = feas.number("v_floor", 1e-6, lo=0.0, lo_open=True)
     feas.reject_unknown()
 
     sol = _Reader(spec_path, top.table_of("solver", {}), "solver")
@@ -532,7 +534,7 @@ def load_spec(robot_or_path: str | Path) -> RobotSpec:
         description=description,
         joints=tuple(joints_v), outputs=outputs, epsilon=epsilon, q_weights=q_weights, lqr_r=lqr_r,
         duration=duration, degree=degree, nominal=tuple(nominal), u_max=u_max,
-        omega_star=omega_star, width_mode=width_mode, reset_target=reset_target,
+        omega_star=omega_star, width_mode=width_mode, reset_target=reset_target, v_floor=v_floor,
         reset_regularization=reset_regularization, solver=solver, model=model, contact=contact, walking=walking,
     )
 

@@ -26,10 +26,6 @@ from .pin_numerics import PinNumerics
 from .reference_qcqp import ReferenceQcqp
 from codegen.contact import contact_rows
 
-# The normalised width's tolerances, the C library's (c_runtime/src/width_scale.h).
-ETA_ROUND = 1e-12
-CLF_STEEP_MAX = 1e6
-
 # Status values, the same meanings as the C library's (see feasctrl.h).
 OK = 0
 WARN_QP_INFEASIBLE = 1
@@ -238,39 +234,29 @@ class ReferenceController:
         return A, b, dict(A_io=A_io, A_io_inv=A_io_inv, b_io=b_io, yddd=yddd, eta=eta, V=V, A_mu=A_mu, b_mu=b_mu,
                           A_u=A_u, outputs=o, yd=yd, ydd=ydd)
 
-    def width_rows(self, A: np.ndarray, b: np.ndarray, d: dict, qd: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    def width_rows(self, A: np.ndarray, b: np.ndarray, d: dict) -> tuple[np.ndarray, np.ndarray]:
         """The rows the width LP solves. The paper's (11): as they stand. The normalised width
         (c_runtime/src/width_scale.h, same definitions): every row divided by its scale, so that w is a
         fraction of each joint's torque range on the torque rows (scale u_max_i), a distance in
-        normalised torque u/u_max on the contact rows (|u_max * A_u,i|), and a margin in V-rate units
-        relative to the required decay on the CLF row (kappa = (c3/eps) V, floored at its normal in
-        normalised torque / CLF_STEEP_MAX); the CLF row is left out when eta is zero to rounding."""
+        normalised torque u/u_max on the contact rows (|u_max * A_u,i|), and on the CLF row a margin in
+        V-rate units above the floor V_f: a'mu + kappa (V + V_f) w <= b + kappa V_f, kappa = c3/eps."""
         if not self.normalized:
             return A, b
-        um = self.u_max
-        clf_normal = np.linalg.norm(um * (d["A_io"].T @ A[0]))
-        kappa = max(self.c3 / self.spec.epsilon * d["V"], clf_normal / CLF_STEEP_MAX)
-        s = np.r_[kappa, np.linalg.norm(d["A_u"] * um[None, :], axis=1)]
+        kappa = self.c3 / self.spec.epsilon
+        vf = self.spec.v_floor
+        s = np.r_[kappa * (d["V"] + vf), np.linalg.norm(d["A_u"] * self.u_max[None, :], axis=1)]
         s[s <= 0] = 1.0
-        keep = np.ones(len(b), bool)
-        keep[0] = not (self.eta_negligible(d, qd) or not kappa > 0)
-        return A[keep] / s[keep, None], b[keep] / s[keep]
+        b = b.copy()
+        b[0] += kappa * vf
+        return A / s[:, None], b / s
 
-    def eta_negligible(self, d: dict, qd: np.ndarray) -> bool:
-        """eta = 0 to rounding, component by component (width_scale.h: FEASCTRL_ETA_ROUND)."""
-        m, eta, o = self.m, d["eta"], d["outputs"]
-        yd, ydd = d["yd"], d["ydd"]
-        vel = np.abs(o.J * qd[None, :]).sum(axis=1)
-        return bool(np.all(np.abs(eta[:m]) <= ETA_ROUND * (1 + np.abs(o.y) + np.abs(yd)))
-                    and np.all(np.abs(eta[m:]) <= ETA_ROUND * (1 + vel + np.abs(ydd))))
-
-    def width(self, A: np.ndarray, b: np.ndarray, d: dict, qd: np.ndarray) -> float:
-        return width_of(*self.width_rows(A, b, d, qd))
+    def width(self, A: np.ndarray, b: np.ndarray, d: dict) -> float:
+        return width_of(*self.width_rows(A, b, d))
 
     def qcqp_scales(self, A: np.ndarray, A_u: np.ndarray) -> np.ndarray:
         """The scales s of w in the QCQP (24): all 1 for the paper's width; for the normalised one the
         width LP's on the input rows and 0 on the CLF row, whose margin is in V-rate units there
-        (sv = 1: + (c3/eps) V(e) w, see codegen/qcqp.py)."""
+        (sv = 1: + (c3/eps) ((V(e) + V_f) w - V_f), see codegen/qcqp.py)."""
         if not self.normalized:
             return np.ones(A.shape[0])
         return np.r_[0.0, np.linalg.norm(A_u * self.u_max[None, :], axis=1)]
@@ -279,12 +265,11 @@ class ReferenceController:
         """The QCQP (24) at (t, x) and the current alpha, in the paper's form."""
         A, b, d = self.constraint_rows(t, x)
         return self.qcqp.build(t, self.alpha, d["eta"], d["A_mu"], d["b_mu"], self.qcqp_scales(A, d["A_u"]),
-                               self.omega_target, sv=1.0 if self.normalized else 0.0)
+                               self.omega_target, sv=1.0 if self.normalized else 0.0, v_floor=self.spec.v_floor)
 
     def step(self, t: float, x: np.ndarray) -> tuple[np.ndarray, ReferenceInfo]:
         A, b, d = self.constraint_rows(t, x)
-        qd = x[self.n:]
-        width = width_before = self.width(A, b, d, qd)
+        width = width_before = self.width(A, b, d)
         reset, result, status = 0, None, OK
         if self.enable_reset and width <= self.omega_star:
             # The guard (29)-(30) is met: the reset map (31) re-solves alpha by the QCQP (24).
@@ -295,14 +280,14 @@ class ReferenceController:
                 self.alpha = result["alpha"].copy()
                 reset = 1
                 A, b, d = self.constraint_rows(t, x)
-                width = self.width(A, b, d, qd)
+                width = self.width(A, b, d)
                 if not width > self.omega_star:
                     # Short of the promise: a warning; alpha* kept only if it widened the set (as the C library).
                     status = WARN_RESET_FAILED
                     if not width > width_before:
                         self.alpha, reset = alpha_old, 0
                         A, b, d = self.constraint_rows(t, x)
-                        width = self.width(A, b, d, qd)
+                        width = self.width(A, b, d)
             else:
                 status = WARN_RESET_FAILED
         stage = 0 if width >= -width_tolerance(b) else 1

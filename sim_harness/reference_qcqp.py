@@ -72,8 +72,8 @@ class PaperQcqp:
     b: np.ndarray
     s: np.ndarray       # row scales of w: CLF row first, then the input rows
     omega: float
-    # The normalised width's CLF margin in V-rate units: + sv (c3/eps) V(e) w on the CLF row,
-    # V(e) = a' Hp a + kp' a + dp (e = eta + tau alpha - tau alpha*).
+    # The normalised width's CLF margin in V-rate units: + sv (c3/eps) ((V(e) + V_f) w - V_f) on the
+    # CLF row, (c3/eps) (V(e) + V_f) = a' Hp a + kp' a + dp (e = eta + tau alpha - tau alpha*).
     sv: float = 0.0
     Hp: np.ndarray | None = None
     kp: np.ndarray | None = None
@@ -110,7 +110,7 @@ class ReferenceQcqp:
         self.W = 0.5 * (W0 + W0.T)
 
     def build(self, t: float, alpha: np.ndarray, eta: np.ndarray, A_mu: np.ndarray, b_mu: np.ndarray,
-              s: np.ndarray, omega: float, sv: float = 0.0) -> PaperQcqp:
+              s: np.ndarray, omega: float, sv: float = 0.0, v_floor: float = 0.0) -> PaperQcqp:
         B, Bd, Bdd = desired_jacobians(t, self.m, self.degree)
         tau = np.vstack([B, Bd])
         kappa_dd = Bdd
@@ -126,8 +126,11 @@ class ReferenceQcqp:
         # (c3/eps) e' P_eps e with e = base - tau alpha*, for the normalised width's CLF margin.
         P = self.c3_over_eps * self.P_eps
         Hp = tau.T @ P @ tau
-        return PaperQcqp(Qc=Qc, alpha=alpha.copy(), H=0.5 * (H + H.T), k=k, d=d, A=A, b=b, s=s, omega=omega,
-                         sv=sv, Hp=0.5 * (Hp + Hp.T), kp=-2 * base @ P @ tau, dp=float(base @ P @ base))
+        # ... + sv (c3/eps) ((V(e) + V_f) w - V_f): the floor's constant joins d.
+        kf = self.c3_over_eps * v_floor
+        return PaperQcqp(Qc=Qc, alpha=alpha.copy(), H=0.5 * (H + H.T), k=k, d=d - sv * kf, A=A, b=b, s=s,
+                         omega=omega, sv=sv, Hp=0.5 * (Hp + Hp.T), kp=-2 * base @ P @ tau,
+                         dp=float(base @ P @ base) + kf)
 
     @staticmethod
     def initial_point(q: PaperQcqp) -> np.ndarray:

@@ -478,14 +478,14 @@ static void rows_for_alpha(feasctrl_t *c, feasctrl_real t, const feasctrl_real *
 
 /* The width (11) of this tick's rows: the paper's as they stand, or the
  * normalised one (width_scale.h: torque rows in fractions of u_max, the CLF
- * row in V-rate units, left out when eta = 0 to rounding). */
-static feasctrl_real width_now(feasctrl_t *c, const feasctrl_real *x, int *lp_iter, int *flags) {
+ * row in V-rate units above the floor V_f). */
+static feasctrl_real width_now(feasctrl_t *c, int *lp_iter, int *flags) {
     feasctrl_work_t *w = &c->work;
     feasctrl_real width = 0;
     int st, n = NR;
     const feasctrl_real *A = w->A, *b = w->b;
     if (FEASCTRL_WIDTH_NORMALIZED) {
-        if (feasctrl_width_scales(w, x + NQ, c->u_max) != 0) *flags |= 1 << FEASCTRL_WARN_WIDTH_INACCURATE;
+        if (feasctrl_width_scales(w, c->u_max) != 0) *flags |= 1 << FEASCTRL_WARN_WIDTH_INACCURATE;
         n = feasctrl_width_rows(w);
         A = w->width_A;
         b = w->width_b;
@@ -510,8 +510,8 @@ static void reset_setup(feasctrl_t *c, feasctrl_real t) {
     for (i = 0; i < NIN; ++i) p[k++] = w->rin[i];
     /* w's scales: 1 on every row for the paper's width; for the normalised
      * one the width LP's (width_scale.h) on the input rows and, on the CLF
-     * row, its V-rate scale (c3/eps) V(e) at alpha* (sv = 1), so that the
-     * QCQP's w at alpha* bounds the guard's width there from below. */
+     * row, its V-rate margin (c3/eps) ((V(e) + V_f) w - V_f) at alpha* (sv = 1),
+     * so that the QCQP's w at alpha* bounds the guard's width there from below. */
     for (i = 0; i < NR; ++i) p[k++] = !FEASCTRL_WIDTH_NORMALIZED ? 1 : (i == 0 ? 0 : w->width_scale[i]);
     p[k++] = FEASCTRL_WIDTH_NORMALIZED ? 1 : 0;
     p[k++] = c->omega_star * FEASCTRL_RESET_TARGET_RATIO;
@@ -528,7 +528,8 @@ static void reset_setup(feasctrl_t *c, feasctrl_real t) {
     }
     for (i = 0; i < NR; ++i) {
         /* the CLF row's margin scale at alpha: s_0 + sv (c3/eps) V */
-        feasctrl_real s = q->p[k - 2 - NR + i] + (i == 0 ? q->p[k - 2] * FEASCTRL_C3_OVER_EPS * w->V : 0);
+        feasctrl_real s =
+            q->p[k - 2 - NR + i] + (i == 0 ? q->p[k - 2] * FEASCTRL_C3_OVER_EPS * (w->V + FEASCTRL_V_FLOOR) : 0);
         if (s > 0) {
             feasctrl_real wi = -q->g[i] / s;
             if (first || wi < w0) { w0 = wi; first = 0; }
@@ -566,7 +567,7 @@ int feasctrl_reset_solve(feasctrl_t *c, feasctrl_real t, const feasctrl_real *x,
     if (!(ratio > SINGULAR_RATIO)) return FEASCTRL_ERR_SINGULAR;
     rows_for_state(c);
     rows_for_alpha(c, t, x);
-    if (FEASCTRL_WIDTH_NORMALIZED) (void)feasctrl_width_scales(w, x + NQ, c->u_max);
+    if (FEASCTRL_WIDTH_NORMALIZED) (void)feasctrl_width_scales(w, c->u_max);
     if (!sqp_solver_intact(c)) return FEASCTRL_ERR_CORRUPTED;
     st = reset_solve(c, t, &iters, &viol, &usable);
     for (i = 0; i < FEASCTRL_NALPHA; ++i) alpha_star[i] = w->sqp.z[i];
@@ -769,7 +770,7 @@ int feasctrl_step(feasctrl_t *c, feasctrl_real t, const feasctrl_real *x, feasct
     PROF_MARK(c, 1);
 
     /* The width (11) of the rows; the guard (29)-(30); the reset map (31). */
-    width = width_before = width_now(c, x, &lp_iter, &flags);
+    width = width_before = width_now(c, &lp_iter, &flags);
     PROF_MARK(c, 2);
     if (c->enable_reset && width <= c->omega_star) {
         int usable = 0;
@@ -784,7 +785,7 @@ int feasctrl_step(feasctrl_t *c, feasctrl_real t, const feasctrl_real *x, feasct
             c->param_check = param_checksum(c);
             reset = 1;
             rows_for_alpha(c, t, x);
-            width = width_now(c, x, &lp_iter, &flags);
+            width = width_now(c, &lp_iter, &flags);
             /* The promise: the guard's own width at alpha* above omega*. Short of
              * it (the QCQP's w bounds the width from below, so only a target
              * below omega* or an inexact solve gets here): a warning, and alpha*
@@ -796,7 +797,7 @@ int feasctrl_step(feasctrl_t *c, feasctrl_real t, const feasctrl_real *x, feasct
                     c->param_check = param_checksum(c);
                     reset = 0;
                     rows_for_alpha(c, t, x);
-                    width = width_now(c, x, &lp_iter, &flags);
+                    width = width_now(c, &lp_iter, &flags);
                 }
             }
         } else {

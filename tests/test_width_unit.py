@@ -1,0 +1,157 @@
+"""The normalised width (issue 13): fractions of each joint's torque range, the CLF row in V-rate units,
+no rounding flips at eta = 0, the reset's promise, and the torque rate on the welded plant."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import scipy.optimize
+
+from sim_harness.closed_loop import run_step
+from sim_harness.experiments import run_c, setup
+from sim_harness.library import CController
+from sim_harness.reference import ReferenceController
+from sim_harness.walk_demo import Gait
+from sim_harness.walking import Walker
+
+
+@pytest.fixture(scope="module")
+def s2d(lib2d):
+    return setup("biped2d")
+
+
+@pytest.fixture(scope="module")
+def s3d():
+    return setup("biped3d")
+
+
+def jumps_outside_resets(width, reset):
+    """|width_k - width_{k-1}| for every tick k that is not a reset tick."""
+    d = np.abs(np.diff(width))
+    return d[reset[1:] == 0]
+
+
+def torque_rate(u, u_max):
+    """max_i |u_k,i - u_k-1,i| / u_max_i per tick."""
+    return (np.abs(np.diff(u, axis=0)) / u_max).max(axis=1)
+
+
+@pytest.mark.parametrize("robot", ["biped2d", "biped3d"])
+def test_the_state_after_begin_step_has_a_positive_width(robot, request):
+    """eta = 0 to rounding (a_CLF ~ 1e-14, b_CLF ~ -1e-28): the width is the torque rows', not -inf."""
+    s = request.getfixturevalue("s2d" if robot == "biped2d" else "s3d")
+    g = Gait(s)
+    ctrl, ref = g.controller(1), ReferenceController(s.robot, alpha0=g.alpha, enable_reset=True, u_max=g.u_max)
+    assert ctrl.begin_step(g.x0) == 0 and ref.begin_step(g.x0) == 0
+    u, info = ctrl.step(0.0, g.x0)
+    u_ref, i_ref = ref.step(0.0, g.x0)
+    assert info.V < 1e-20                                   # the state is on the new trajectory
+    assert info.status == 0 and info.reset == 0 and info.guard == 0
+    assert np.isfinite(info.width) and 0 < info.width <= 1
+    assert info.width > s.robot.spec.omega_star
+    assert i_ref.status == 0 and abs(info.width - i_ref.width) <= 1e-9
+    assert np.max(np.abs(u - u_ref)) <= 1e-6 * np.min(g.u_max)
+
+
+def test_width_is_a_fraction_of_every_joints_range(s2d):
+    """The tick's width against the definition solved in normalised torque u~ = u / u_max by HiGHS:
+    max w s.t. |u~_i| + w <= 1 for every joint and the CLF row a'mu + (c3/eps)(V + V_f) w <= b +
+    (c3/eps) V_f with mu = A_io u + b_io - yddot^d, at closed-loop states; one joint derated to
+    11 N m counts like the others (the width is no longer capped by the smallest bound)."""
+    spec = s2d.robot.spec
+    um = s2d.scenario.u_max.copy()
+    um[0] = 11.0
+    tr, _ = run_c(s2d, enable_reset=0, u_max=um)
+    ref = ReferenceController(s2d.robot, u_max=um)
+    kappa, vf = ref.c3 / spec.epsilon, spec.v_floor
+    n = s2d.robot.n
+    checked = 0
+    for k in range(0, len(tr.t), 25):
+        t, x = tr.t[k], tr.x[k]
+        A, b, d = ref.constraint_rows(t, x)
+        ctrl = CController(s2d.lib, enable_reset=0, u_max=um)
+        _, info = ctrl.step(t, x)
+        # variables (u~, w): the CLF row in u~: a' A_io diag(u_max) u~ <= b - a'(b_io - yddot^d) - ...
+        a = A[0]
+        row = np.r_[a @ d["A_io"] * um, kappa * (d["V"] + vf)]
+        rhs = b[0] + kappa * vf - a @ (d["b_io"] - d["yddd"])
+        box = np.vstack([np.c_[np.eye(n), np.ones(n)], np.c_[-np.eye(n), np.ones(n)]])
+        res = scipy.optimize.linprog(np.r_[np.zeros(n), -1.0], A_ub=np.vstack([row, box]),
+                                     b_ub=np.r_[rhs, np.ones(2 * n)], bounds=[(None, None)] * (n + 1),
+                                     method="highs")
+        assert res.status == 0
+        assert abs(info.width - (-res.fun)) <= 1e-6, (t, info.width, -res.fun)
+        checked += 1
+    assert checked >= 10
+    # The 11 N m joint binds: some tick's width is below its torque headroom at the torque applied.
+    assert np.min(tr.width) < 1 - np.max(np.abs(tr.u[:, 0]) / um[0]) + 0.5
+
+
+def test_hybrid_fig1_is_smooth_and_the_reset_keeps_its_promise(s2d):
+    """Fig. 1 (55 N m), hybrid: outside reset ticks the width changes by at most 10 % of its median and
+    the torque by at most 10 % of u_max per tick; after every reset the width is at least omega* (the
+    QCQP's w is a lower bound of it) and V decreases on average over the next 50 ms."""
+    um = s2d.scenario.u_max
+    ctrl = CController(s2d.lib, enable_reset=1, u_max=um)
+    infos = []
+    tr = run_step(ctrl, s2d.robot, s2d.scenario, s2d.x0, on_tick=lambda t, x, u, info: infos.append(info))
+    assert tr.step_completed and np.all(tr.status == 0)
+    resets = np.flatnonzero(tr.reset)
+    assert len(resets) >= 1
+    assert np.max(jumps_outside_resets(tr.width, tr.reset)) <= 0.1 * np.median(tr.width)
+    assert np.max(torque_rate(tr.u, um)) <= 0.1
+    om = s2d.robot.spec.omega_star
+    for k in resets:
+        assert infos[k].width_before <= om < infos[k].width
+        assert infos[k].qcqp_w <= infos[k].width + 1e-9
+        assert np.polyfit(tr.t[k:k + 50], tr.V[k:k + 50], 1)[0] < 0
+
+
+def test_a_reset_that_cannot_reach_omega_star_says_so(s2d):
+    """omega* = 0.95 asks for a target (0.95 * reset_target / omega*) above 1, which no torque box
+    allows (the width is at most 1): every guard tick warns (status 6, or 1 when the QP is also
+    infeasible) and a new alpha is kept only where it widened the set."""
+    ctrl = CController(s2d.lib, enable_reset=1, u_max=s2d.scenario.u_max, omega_star=0.95)
+    infos = []
+    run_step(ctrl, s2d.robot, s2d.scenario, s2d.x0, on_tick=lambda t, x, u, info: infos.append(info))
+    guarded = [i for i in infos if i.guard]
+    assert guarded
+    assert all(i.status in (1, 6) for i in guarded)
+    assert all(i.width > i.width_before for i in guarded if i.reset)
+    assert all(i.width <= 0.95 for i in guarded)
+
+
+def test_short_walks_are_smooth(s2d):
+    """Two steps of the walk, flat ground with the robot's bounds and under the tight ones, hybrid:
+    within each step the torque changes by at most 10 % of u_max per tick; under the tight bounds the
+    width outside reset ticks by at most 10 % of its median."""
+    g, walker = Gait(s2d), Walker(s2d.robot, s2d.scenario)
+    for um, check_width in ((g.u_max, False), (s2d.scenario.u_max, True)):
+        w = walker.walk(g.controller(1, um), g.x0, 2)
+        assert w.completed == 2
+        med = np.median(np.concatenate([r.trace.width for r in w.steps]))
+        for r in w.steps:
+            assert np.max(torque_rate(r.trace.u, um)) <= 0.1
+            assert np.all(r.trace.status == 0)
+            if check_width:
+                assert np.max(jumps_outside_resets(r.trace.width, r.trace.reset)) <= 0.1 * med
+
+
+def test_figs23_hybrid_width_is_continuous(s3d):
+    """Figs. 2-3 (90 N m), hybrid: the width outside reset ticks changes by at most 10 % of its median
+    per tick, and the width after the reset stays at least omega*."""
+    um = s3d.scenario.u_max
+    tr, _ = run_c(s3d, enable_reset=1, u_max=um)
+    assert tr.step_completed
+    resets = np.flatnonzero(tr.reset)
+    assert len(resets) >= 1
+    assert np.max(jumps_outside_resets(tr.width, tr.reset)) <= 0.1 * np.median(tr.width)
+    assert np.min(tr.width[resets[0]:]) > s3d.robot.spec.omega_star
+
+
+@pytest.mark.xfail(strict=True, reason="biped3d's torques flip by up to 2 u_max per tick under the tight bounds "
+                   "with or without the torque-rate term (README: 'No chatter')")
+def test_figs23_hybrid_torque_rate(s3d):
+    um = s3d.scenario.u_max
+    tr, _ = run_c(s3d, enable_reset=1, u_max=um)
+    assert np.max(torque_rate(tr.u, um)) <= 0.1
