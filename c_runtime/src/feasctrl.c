@@ -650,7 +650,11 @@ static void tick_cost(feasctrl_t *c) {
     if (FEASCTRL_TORQUE_RATE_WEIGHT > 0 && c->have_u_last && w->rate_ref) {
         for (i = 0; i < NU; ++i) {
             feasctrl_real si = (feasctrl_real)FEASCTRL_TORQUE_RATE_WEIGHT / (c->u_max[i] * c->u_max[i]);
-            feasctrl_real di = si * (w->u0[i] - c->u_last[i]);
+            /* u_last is outside the checksum: a damaged value is held to the bounds (a NaN to 0). */
+            feasctrl_real up = c->u_last[i], um = c->u_max[i], di;
+            if (!(up == up)) up = 0;
+            up = up > um ? um : (up < -um ? -um : up);
+            di = si * (w->u0[i] - up);
             for (j = 0; j < NY; ++j) {
                 feasctrl_real nij = w->N[i + j * NU];
                 w->qp_q[j] += nij * di;
