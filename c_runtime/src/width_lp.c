@@ -49,7 +49,7 @@ static void pivot(feasctrl_lp_work_t *w, int R, int C, int r, int j) {
  * ratio test, which among the rows that block within a feasibility
  * tolerance takes the largest pivot: tiny pivots are what ruin a tableau.
  * Returns 0 optimal, 1 unbounded, -1 cap. */
-static int simplex(feasctrl_lp_work_t *w, int R, int C, int n_enter, int *iters, int max_iter) {
+static int simplex(feasctrl_lp_work_t *w, int R, int C, int n_enter, int *iters, int max_iter, int strict) {
     for (;;) {
         int j, r, enter = -1, leave = -1;
         feasctrl_real theta = 0, big = 0;
@@ -67,11 +67,27 @@ static int simplex(feasctrl_lp_work_t *w, int R, int C, int n_enter, int *iters,
         }
         if (leave < 0) return 1;
         leave = -1;
-        for (r = 0; r < R; ++r) {
-            feasctrl_real a = T_(r, enter);
-            if (a > LP_TOL_PIVOT && T_(r, C) / a <= theta && (leave < 0 || a > big)) {
-                big = a;
-                leave = r;
+        if (strict) {
+            /* Bland's leaving rule: the least ratio, ties to the lowest basic index (terminates). */
+            for (r = 0; r < R; ++r) {
+                feasctrl_real a = T_(r, enter);
+                if (a > LP_TOL_PIVOT) {
+                    feasctrl_real ratio = T_(r, C) / a;
+                    if (leave < 0 || ratio < big - LP_TOL_FEAS ||
+                        (ratio <= big + LP_TOL_FEAS && w->basis[r] < w->basis[leave])) {
+                        if (leave < 0 || ratio < big) big = ratio;
+                        leave = r;
+                    }
+                }
+            }
+            big = 0;
+        } else {
+            for (r = 0; r < R; ++r) {
+                feasctrl_real a = T_(r, enter);
+                if (a > LP_TOL_PIVOT && T_(r, C) / a <= theta && (leave < 0 || a > big)) {
+                    big = a;
+                    leave = r;
+                }
             }
         }
         pivot(w, R, C, leave, enter);
@@ -82,8 +98,8 @@ static int simplex(feasctrl_lp_work_t *w, int R, int C, int n_enter, int *iters,
     }
 }
 
-int feasctrl_width_lp(int nr, int m, const feasctrl_real *A, const feasctrl_real *b, const feasctrl_real *scales,
-                      int max_iter, feasctrl_lp_work_t *w, feasctrl_real *width, feasctrl_real *mu, int *iters) {
+static int solve(int nr, int m, const feasctrl_real *A, const feasctrl_real *b, const feasctrl_real *scales,
+                 int max_iter, feasctrl_lp_work_t *w, feasctrl_real *width, feasctrl_real *mu, int *iters, int strict) {
     const int R = m + 1;
     int n = 0, i, j, r, C, status, it = 0;
     feasctrl_real lower = 0, smax = 0;
@@ -138,7 +154,7 @@ int feasctrl_width_lp(int nr, int m, const feasctrl_real *A, const feasctrl_real
         for (r = 0; r < R; ++r) s += T_(r, j);
         w->obj[j] = (j >= n && j < C) ? 0 : -s;
     }
-    status = simplex(w, R, C, C, &it, max_iter);
+    status = simplex(w, R, C, C, &it, max_iter, strict);
     if (status < 0) goto capped;
     if (-w->obj[C] > LP_TOL_FEAS) {
         /* The dual is infeasible: the primal's w is unbounded. */
@@ -166,7 +182,7 @@ int feasctrl_width_lp(int nr, int m, const feasctrl_real *A, const feasctrl_real
         }
         w->obj[j] = s;
     }
-    status = simplex(w, R, C, n, &it, max_iter);
+    status = simplex(w, R, C, n, &it, max_iter, strict);
     if (status < 0) goto capped;
     if (status > 0) {
         /* An unbounded dual means an empty primal, which cannot happen (w -> -inf is always feasible). */
@@ -212,4 +228,23 @@ capped:
     *width = lower;
     if (iters) *iters = it;
     return FEASCTRL_LP_ITER_LIMIT;
+}
+
+/* Harris's ratio test first (large pivots, accurate); it gives up Bland's
+ * guarantee of termination, and on some degenerate duals it cycles (biped3d's
+ * flat walk: 1000 pivots, where 47 suffice): after 3 (rows + columns) pivots,
+ * or a failed check, once more from the start with Bland's leaving rule too
+ * (which terminates), within max_iter pivots. */
+int feasctrl_width_lp(int nr, int m, const feasctrl_real *A, const feasctrl_real *b, const feasctrl_real *scales,
+                      int max_iter, feasctrl_lp_work_t *w, feasctrl_real *width, feasctrl_real *mu, int *iters) {
+    int first = 3 * (nr + m + 1) < max_iter ? 3 * (nr + m + 1) : max_iter;
+    int it1 = 0, it2 = 0, st = solve(nr, m, A, b, scales, first, w, width, mu, &it1, 0);
+    if (st == FEASCTRL_LP_ITER_LIMIT || st == FEASCTRL_LP_NUMERICAL) {
+        feasctrl_real w1 = *width;
+        int st2 = solve(nr, m, A, b, scales, max_iter, w, width, mu, &it2, 1);
+        if (st2 == FEASCTRL_LP_ITER_LIMIT || st2 == FEASCTRL_LP_NUMERICAL) *width = w1;
+        else st = st2;
+    }
+    if (iters) *iters = it1 + it2;
+    return st;
 }
