@@ -26,15 +26,16 @@ def derived(robot2d):
     return derive_all(robot2d)
 
 
-def params(ref: ReferenceController, t, x, s, omega):
+def params(ref: ReferenceController, t, x, s, omega, sv=0.0):
     """The QCQP's parameter vector p (codegen/qcqp.py: QcqpLayout.p_parts) from the reference's pin numerics."""
     A, b, d = ref.constraint_rows(t, x)
     # The input rows (18) in v = mu + yddot^d: A_mu v - b_mu <= 0, i.e. R = A_mu, r = -b_mu.
-    return np.r_[t, ref.alpha, d["eta"], d["A_mu"].ravel(order="F"), -d["b_mu"], s, omega]
+    return np.r_[t, ref.alpha, d["eta"], d["A_mu"].ravel(order="F"), -d["b_mu"], s, sv, omega]
 
 
 def test_rows_and_cost_equal_the_papers_formulas(robot2d, derived, x0_2d):
-    """g(z, p) from the derivation equals the paper's alpha*'H alpha* + k'alpha* + d, A alpha* + b (and the cost)."""
+    """g(z, p) from the derivation equals the paper's alpha*'H alpha* + k'alpha* + d, A alpha* + b (and the cost),
+    with the normalised width's CLF margin ((c3/eps) ((V(e) + V_f) w - V_f), sv = 1) or without it (sv = 0)."""
     functions, clf, lq, layout = derived
     ev = next(f for f in functions if f.name().endswith("qcqp_eval"))
     ref = ReferenceController(robot2d)
@@ -43,11 +44,13 @@ def test_rows_and_cost_equal_the_papers_formulas(robot2d, derived, x0_2d):
     for t, x in random_states(robot2d, x0_2d, 120, seed=31):
         s = rng.choice([0.0, 1.0], size=layout.nrows)
         omega = rng.uniform(0, 50)
+        sv = float(rng.choice([0.0, 1.0]))
         ref.alpha = ref.alpha + rng.normal(0, 0.01, ref.alpha.size)
-        q = ref.reset_qcqp(t, x)
-        q.s, q.omega = s, omega
+        A, b, d = ref.constraint_rows(t, x)
+        q = ref.qcqp.build(t, ref.alpha, d["eta"], d["A_mu"], d["b_mu"], s, omega, sv=sv,
+                           v_floor=robot2d.spec.v_floor)
         z = np.r_[ref.alpha + rng.normal(0, 0.05, ref.alpha.size), rng.uniform(-10, 10)]
-        f, _, g, _ = (np.array(v).ravel() for v in ev(z, params(ref, t, x, s, omega)))
+        f, _, g, _ = (np.array(v).ravel() for v in ev(z, params(ref, t, x, s, omega, sv)))
         g_paper = q.constraints(z)
         scale = 1 + np.abs(g_paper)
         worst = max(worst, float(np.max(np.abs(g - g_paper) / scale)), abs(f[0] - q.cost(z)) / (1 + abs(q.cost(z))))
