@@ -163,6 +163,8 @@ extern const feasctrl_real {pre}_p_eps[FEASCTRL_NETA * FEASCTRL_NETA];
 #define FEASCTRL_RELAX_WEIGHT {c_real(spec.solver.relax_weight)}
 #define FEASCTRL_CONTACT_RELAX_WEIGHT {c_real(spec.solver.contact_relax_weight)}
 #define FEASCTRL_TORQUE_RATE_WEIGHT {c_real(spec.solver.torque_rate_weight)}  /* lambda of |(u - u_prev)/u_max|^2 */
+#define FEASCTRL_RATE_ONSET {c_real(spec.solver.torque_rate_onset)}  /* the width below which it starts */
+#define FEASCTRL_RATE_FULL {c_real(spec.solver.torque_rate_full)}  /* the width below which it is whole */
 #define FEASCTRL_QP_MAX_ITER {spec.solver.qp_max_iter}
 #define FEASCTRL_QP_WARM_ACTIVE_SET {1 if spec.solver.qp_warm_active_set else 0}  /* see feasctrl.c: solve_qp */
 #define FEASCTRL_LP_MAX_ITER {spec.solver.lp_max_iter}

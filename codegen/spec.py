@@ -145,8 +145,10 @@ class SolverSpec:
     contact_relax_weight: p_c of the contact rows' relaxation zeta, used only
     when even the CLF-relaxed QP is infeasible (codegen/tick_qp.py).
     torque_rate_weight: lambda of the tick QP's torque-rate term, min mu'mu +
-    lambda |(u - u_prev) / u_max|^2 with u = N mu + u0 and u_prev the last
-    tick's torque (README: "No chatter"); 0 leaves the paper's min mu'mu.
+    lambda s(width) |(u - u_prev) / u_max|^2 with u = N mu + u0 and u_prev the
+    last tick's torque (README: "No chatter"); 0 leaves the paper's min mu'mu.
+    torque_rate_onset, torque_rate_full: s(width) rises linearly from 0 at
+    the (normalised) width torque_rate_onset to 1 at torque_rate_full.
     qp_warm_active_set: start each tick's QP (and each SQP subproblem) with
     the exact active-set method from the previous active set, calling OSQP
     only when that fails; false: OSQP first, every time.
@@ -163,6 +165,8 @@ class SolverSpec:
     relax_weight: float = 1e4
     contact_relax_weight: float = 1e8
     torque_rate_weight: float = 1e4
+    torque_rate_onset: float = 0.8
+    torque_rate_full: float = 0.5
     qp_warm_active_set: bool = True
     lp_max_iter: int = 100
     sqp_max_iter: int = 15
@@ -460,6 +464,8 @@ def load_spec(robot_or_path: str | Path) -> RobotSpec:
         relax_weight=sol.number("relax_weight", d.relax_weight, lo=0.0, lo_open=True),
         contact_relax_weight=sol.number("contact_relax_weight", d.contact_relax_weight, lo=0.0, lo_open=True),
         torque_rate_weight=sol.number("torque_rate_weight", d.torque_rate_weight, lo=0.0),
+        torque_rate_onset=sol.number("torque_rate_onset", d.torque_rate_onset),
+        torque_rate_full=sol.number("torque_rate_full", d.torque_rate_full, hi=sol.number("torque_rate_onset", d.torque_rate_onset), hi_open=True),
         qp_warm_active_set=_boolean(sol, "qp_warm_active_set", d.qp_warm_active_set),
         lp_max_iter=sol.integer("lp_max_iter", d.lp_max_iter, lo=1, hi=100000),
         sqp_max_iter=sol.integer("sqp_max_iter", d.sqp_max_iter, lo=1, hi=1000),

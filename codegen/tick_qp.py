@@ -1,6 +1,6 @@
 """The tick's QP (19) as the embedded OSQP solves it, over z = (mu, delta[, zeta]).
 
-    min  1/2 mu'mu + 1/2 lambda |S (N mu + u0 - u_prev)|^2 + 1/2 p delta^2 (+ 1/2 p_c zeta^2)
+    min  1/2 mu'mu + 1/2 lambda_w |S (N mu + u0 - u_prev)|^2 + 1/2 p delta^2 (+ 1/2 p_c zeta^2)
     s.t. -inf        <= a_clf' mu - delta      <= b_clf        the CLF row (17), relaxed by delta
          -u_max - u0 <= N mu                   <= u_max - u0   the torque rows (18): u = N mu + u0
          -inf        <= R_c mu - zeta          <= b_c          the contact rows (ZMP, friction), if any
@@ -8,8 +8,9 @@
          0           <= zeta                   <= 0 or +inf    +inf: contact-relaxed as well
 
 with N = A_io^-1 = D J^-1 and u0 = N (yddot^d - Jdot qdot) + h, so that (15) reads u = N mu + u0,
-S = diag(u_max)^-1 and u_prev the last tick's torque: the torque-rate term ([solver].torque_rate_weight
-lambda; none on a context's first tick). P's mu block I + lambda N' S^2 N is dense: its pattern is
+S = diag(u_max)^-1 and u_prev the last tick's torque: the torque-rate term, weighted by the width
+(lambda_w = [solver].torque_rate_weight times a ramp from 0 at the width torque_rate_onset to 1 at
+torque_rate_full; none on a context's or a step's first tick). P's mu block I + lambda N' S^2 N is dense: its pattern is
 the upper triangle of that block (column j < m holds rows 0..j), then the diagonal of delta (and zeta).
 The torque rows are two-sided (one row per joint), which is A_u = [I; -I] of
 (18) folded into OSQP's l <= Az <= u. When the width says (19) is empty the

@@ -176,10 +176,16 @@ class ReferenceController:
         self.omega_target = omega_target(spec, self.omega_star)
         self.u_last: np.ndarray | None = None   # the last tick's torque (the torque-rate term)
 
-    def torque_rate_cost(self, d: dict) -> tuple[np.ndarray | None, np.ndarray | None]:
-        """The torque-rate term lambda |(u - u_prev)/u_max|^2 of the tick QP (codegen/tick_qp.py) as
-        (H_mu, q_mu) of 1/2 mu'H mu + q'mu, u = N mu + u0; None before the first torque or with lambda = 0."""
-        lam = self.spec.solver.torque_rate_weight
+    def torque_rate_cost(self, d: dict, width: float) -> tuple[np.ndarray | None, np.ndarray | None]:
+        """The torque-rate term lambda s(width) |(u - u_prev)/u_max|^2 of the tick QP (codegen/tick_qp.py),
+        u = N mu + u0, s rising linearly from 0 at the width torque_rate_onset to 1 at torque_rate_full,
+        as (H_mu, q_mu) of 1/2 mu'H mu + q'mu; None before a step's first torque or where the weight is 0."""
+        sol = self.spec.solver
+        lam = sol.torque_rate_weight
+        if not width < sol.torque_rate_onset:
+            lam = 0.0
+        elif width > sol.torque_rate_full:
+            lam *= (sol.torque_rate_onset - width) / (sol.torque_rate_onset - sol.torque_rate_full)
         if lam <= 0 or self.u_last is None:
             return None, None
         N = d["A_io_inv"]
@@ -292,7 +298,7 @@ class ReferenceController:
                 status = WARN_RESET_FAILED
         stage = 0 if width >= -width_tolerance(b) else 1
         nc = self.spec.nzmp
-        H_mu, q_mu = self.torque_rate_cost(d)
+        H_mu, q_mu = self.torque_rate_cost(d, width)
         while True:
             try:
                 mu, delta, zeta, self.last_qp_solver = solve_clf_qp(

@@ -307,9 +307,6 @@ def test_corrupted_contexts(env):
     assert n == 2 * (8 + 2 * 8 * raw.na + 8 + 4 + 8 * raw.nu + 8 + 8) == 952   # alpha and the gait's alpha
 
 
-@pytest.mark.xfail(strict=True, reason="issue 13: the tick QP's torque-rate term reads u_last, so a flipped byte there "
-                   "changes the next tick (held to the bounds, a NaN to 0); this twin-equality check needs a "
-                   "validity-only variant")
 def test_flipped_last_torque_is_harmless(env):
     """u_last is outside the checksum: a flipped byte must not change the ticks, and the safe torque stays bounded."""
     raw = env["raw"]

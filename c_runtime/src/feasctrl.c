@@ -633,13 +633,17 @@ static void build_qp(feasctrl_t *c, int stage) {
 }
 
 /* The tick QP's cost 1/2 z'Pz + q'z over z = (mu, delta[, zeta]): mu'mu, the
- * relaxations' weights, and the torque-rate term lambda |S (N mu + u0 - u_prev)|^2,
- * S = diag(u_max)^-1, once the context has a last torque (codegen/tick_qp.py).
- * P in qp_Px (the OSQP pattern: upper triangle of the mu block, then the
- * diagonal), its Cholesky factor in qp_L, q in qp_q. */
-static void tick_cost(feasctrl_t *c) {
+ * relaxations' weights, and the torque-rate term lambda_w |S (N mu + u0 - u_prev)|^2,
+ * S = diag(u_max)^-1 (codegen/tick_qp.py). It acts where the bounds bind:
+ * lambda_w = lambda s(width), s rising linearly from 0 at the width
+ * FEASCTRL_RATE_ONSET to 1 at FEASCTRL_RATE_FULL, so a roomy step keeps
+ * the exact linearisation (a rate term there lags the feed-forward, and the
+ * gait's step map loses its fixed point). None on a context's or a step's
+ * first tick. P in qp_Px (the OSQP pattern: upper triangle of the mu block,
+ * then the diagonal), its Cholesky factor in qp_L, q in qp_q. */
+static void tick_cost(feasctrl_t *c, feasctrl_real width) {
     feasctrl_work_t *w = &c->work;
-    feasctrl_real *H = w->qp_L;
+    feasctrl_real *H = w->qp_L, lam = (feasctrl_real)FEASCTRL_TORQUE_RATE_WEIGHT;
     int i, j, k;
     for (i = 0; i < NZ * NZ; ++i) H[i] = 0;
     for (i = 0; i < NZ; ++i) { H[i + i * NZ] = 1; w->qp_q[i] = 0; }
@@ -647,9 +651,14 @@ static void tick_cost(feasctrl_t *c) {
 #if FEASCTRL_NZMP > 0
     H[(NY + 1) + (NY + 1) * NZ] = FEASCTRL_CONTACT_RELAX_WEIGHT;
 #endif
-    if (FEASCTRL_TORQUE_RATE_WEIGHT > 0 && c->have_u_last && w->rate_ref) {
+    if (width >= (feasctrl_real)FEASCTRL_RATE_ONSET || !(width == width)) lam = 0;
+    else if (width > (feasctrl_real)FEASCTRL_RATE_FULL)
+        lam *= ((feasctrl_real)FEASCTRL_RATE_ONSET - width) /
+               ((feasctrl_real)FEASCTRL_RATE_ONSET - (feasctrl_real)FEASCTRL_RATE_FULL);
+    w->rate_weight = lam;
+    if (lam > 0 && c->have_u_last && w->rate_ref) {
         for (i = 0; i < NU; ++i) {
-            feasctrl_real si = (feasctrl_real)FEASCTRL_TORQUE_RATE_WEIGHT / (c->u_max[i] * c->u_max[i]);
+            feasctrl_real si = lam / (c->u_max[i] * c->u_max[i]);
             /* u_last is outside the checksum: a damaged value is held to the bounds (a NaN to 0). */
             feasctrl_real up = c->u_last[i], um = c->u_max[i], di;
             if (!(up == up)) up = 0;
@@ -696,14 +705,15 @@ static void from_unit(const feasctrl_work_t *w, const feasctrl_real *zt, feasctr
  * then the same refinement from OSQP's answer. Returns OSQP's status value
  * (OSQP_SOLVED on the warm path), or -1 when OSQP refused the data;
  * *refine_status says whether z is exact; *iters counts ADMM iterations. */
-static int solve_qp(feasctrl_t *c, int stage, int *iters, int *refine_status, int *refine_iters) {
+static int solve_qp(feasctrl_t *c, int stage, feasctrl_real width, int *iters, int *refine_status,
+                    int *refine_iters) {
     feasctrl_work_t *w = &c->work;
     feasctrl_refine_work_t *rw = &w->refine;
     OSQPSolver *s = &c->qp.ws_solver;
     feasctrl_real zt[NZ];
     int i, st;
     build_qp(c, stage);
-    tick_cost(c);
+    tick_cost(c, width);
     /* Unit form with P = L L': z' = L' z + v (qp_unit_dense). */
     feasctrl_qp_unit_dense(NZ, NC, w->qp_L, w->qp_q, w->qp_C, w->qp_l, w->qp_u, rw->C, w->qp_v, rw->l, rw->u);
     *iters = 0;
@@ -815,7 +825,7 @@ int feasctrl_step(feasctrl_t *c, feasctrl_real t, const feasctrl_real *x, feasct
 
     for (;;) {
         int more = 0, more_ref = 0;
-        qp_st = solve_qp(c, stage, &more, &ref_st, &more_ref);
+        qp_st = solve_qp(c, stage, width, &more, &ref_st, &more_ref);
         qp_iter += more;
         ref_iter += more_ref;
         if (qp_st == -2) break;
