@@ -280,11 +280,14 @@ def test_uninitialised_contexts(env):
 
 def corrupt_cases(raw):
     """(offset, xor mask, expected statuses): every byte of the guard words, the checksum, alpha, the gait's
-    alpha, omega*, enable_reset."""
+    alpha, omega*, enable_reset, u_max, and of the last torque with its checksum (have_u_last, u_last,
+    u_last_check: the torque-rate term of the tick QP reads them, so a flip there is detected like a
+    parameter's instead of passing unnoticed, issue 13)."""
     lay = raw.layout
     cases = [(o, m, {H.ERR_NOT_INITIALISED, H.ERR_CORRUPTED}) for o in range(raw.off_head, raw.off_head + 8)
              for m in (0x01, 0xFF)]
-    spans = [lay["alpha"], lay["alpha_gait"], lay["omega_star"], lay["enable_reset"], lay["u_max"], lay["param_check"], lay["guard_tail"]]
+    spans = [lay["alpha"], lay["alpha_gait"], lay["omega_star"], lay["enable_reset"], lay["u_max"], lay["param_check"],
+             lay["guard_tail"], lay["have_u_last"], lay["u_last"], lay["u_last_check"]]
     for lo, n in spans:                 # omega*: every byte (B1, fixed), and the torque bounds
         cases += [(o, m, {H.ERR_CORRUPTED}) for o in range(lo, lo + n) for m in (0x01, 0xFF)]
     return cases
@@ -304,27 +307,9 @@ def test_corrupted_contexts(env):
         return out
 
     n = run_cases(env, cases, check, history=2)
-    assert n == 2 * (8 + 2 * 8 * raw.na + 8 + 4 + 8 * raw.nu + 8 + 8) == 952   # alpha and the gait's alpha
-
-
-def test_flipped_last_torque_is_harmless(env):
-    """u_last is outside the checksum: a flipped byte must not change the ticks, and the safe torque stays bounded."""
-    raw = env["raw"]
-    cases = [(o, m) for o in range(raw.off_u_last, raw.off_u_last + raw.layout["u_last"][1]) for m in (0x01, 0x40, 0xFF)]
-
-    def check(pair, k, case):
-        buf = raw.buf(pair.S)
-        buf[case[0]] = bytes([buf[case[0]][0] ^ case[1]])
-        out = pair.valid(*env["ticks"][k])
-        t, x = env["ticks"][k + 1]
-        x = x.copy()
-        x[0] = math.nan
-        tk = raw.step(pair.S, t, x)
-        if tk.status != H.ERR_BAD_STATE:
-            out.append(f"status {tk.status}")
-        return out + H.torque_problems(raw, tk, pair.safe())
-
-    assert run_cases(env, cases, check, history=2) == 3 * 8 * raw.nu
+    lay = raw.layout
+    last_torque = lay["have_u_last"][1] + lay["u_last"][1] + lay["u_last_check"][1]
+    assert n == 2 * (8 + 2 * 8 * raw.na + 8 + 4 + 8 * raw.nu + 8 + 8 + last_torque)   # alpha and the gait's alpha
 
 
 # -- configurations ------------------------------------------------------------------------------

@@ -17,7 +17,7 @@ SRC = ROOT / "codegen" / "robots" / "biped2d"
 # (id, file, text to replace, replacement, what the message must name)
 BAD = [
     ("missing_field", "robot.toml", "epsilon = 0.1\n", "", ["robot.toml", "[clf].epsilon", "missing"]),
-    ("wrong_type", "robot.toml", "omega_star = 20.0", 'omega_star = "twenty"', ["robot.toml", "[feasibility].omega_star", "number"]),
+    ("wrong_type", "robot.toml", "omega_star = 0.6", 'omega_star = "twenty"', ["robot.toml", "[feasibility].omega_star", "number"]),
     ("out_of_range", "robot.toml", "epsilon = 0.1", "epsilon = -1.0", ["robot.toml", "[clf].epsilon"]),
     ("lqr_not_clf", "robot.toml", "lqr_r = 0.01", "lqr_r = 1.0", ["robot.toml", "[clf].lqr_r", "RES-CLF decrease"]),
     ("unknown_field", "robot.toml", "[torque]\n", "[torque]\nu_maxx = 3\n", ["robot.toml", "[torque].u_maxx", "unknown"]),

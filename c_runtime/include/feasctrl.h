@@ -125,8 +125,9 @@ typedef struct {
     unsigned long param_check;   /* checksum of the fields above */
     unsigned long qp_digest;     /* the solvers' invariant parts, as bound (checked before OSQP runs) */
     unsigned long sqp_digest;
-    int have_u_last;
+    int have_u_last;             /* 0: none; 1: a torque (a past step's); 2: this step's (the torque-rate term's) */
     feasctrl_real u_last[FEASCTRL_NU];
+    unsigned long u_last_check;  /* checksum of have_u_last and u_last: the torque-rate term reads them */
     feasctrl_qp_tick_ws_t qp;    /* the tick QP's embedded OSQP (generated) */
     feasctrl_qp_sqp_ws_t qp_sqp; /* the reset SQP's subproblem OSQP (generated) */
     feasctrl_work_t work;        /* per-tick scratch and the last tick's QP data */

@@ -122,7 +122,6 @@ typedef struct {
     feasctrl_real width_A[FEASCTRL_NROWS * FEASCTRL_NY]; /* the rows as the width LP solves them */
     feasctrl_real width_b[FEASCTRL_NROWS];
     feasctrl_real rate_weight;                           /* this tick's torque-rate weight (width-scheduled) */
-    int rate_ref;                                        /* u_last is this step's: the torque-rate term applies */
     feasctrl_real Dchol[FEASCTRL_NQ * FEASCTRL_NQ];
     feasctrl_lp_work_t lp;
     feasctrl_refine_work_t refine;

@@ -118,10 +118,19 @@ static unsigned long param_checksum(const feasctrl_t *c) {
 }
 
 
+/* The last torque is an input of the next tick (the torque-rate term), so
+ * it is checked like the parameters, though it changes every tick. */
+static unsigned long u_last_checksum(const feasctrl_t *c) {
+    unsigned long h = 2166136261UL;
+    h = fnv_words(h, &c->have_u_last, sizeof(c->have_u_last));
+    return fnv_words(h, c->u_last, sizeof(c->u_last));
+}
+
 static int check_context(const feasctrl_t *c) {
     if (!c) return FEASCTRL_ERR_NULL;
     if (c->guard_head != GUARD_HEAD) return FEASCTRL_ERR_NOT_INITIALISED;
     if (c->guard_tail != GUARD_TAIL || c->param_check != param_checksum(c)) return FEASCTRL_ERR_CORRUPTED;
+    if (c->u_last_check != u_last_checksum(c)) return FEASCTRL_ERR_CORRUPTED;
     if (!FEASCTRL_QP_TICK_BOUND(&c->qp) || !FEASCTRL_QP_SQP_BOUND(&c->qp_sqp)) return FEASCTRL_ERR_CORRUPTED;
     return FEASCTRL_OK;
 }
@@ -185,6 +194,7 @@ int feasctrl_init(feasctrl_t *c, const feasctrl_config_t *cfg) {
     c->qp_digest = FEASCTRL_QP_TICK_DIGEST(&c->qp);
     c->sqp_digest = FEASCTRL_QP_SQP_DIGEST(&c->qp_sqp);
     c->param_check = param_checksum(c);
+    c->u_last_check = u_last_checksum(c);
     c->guard_tail = GUARD_TAIL;
     c->guard_head = GUARD_HEAD;
     return FEASCTRL_OK;
@@ -256,7 +266,8 @@ int feasctrl_begin_step(feasctrl_t *c, const feasctrl_real *x) {
     memcpy(c->alpha, alpha, sizeof(alpha));
     c->param_check = param_checksum(c);
     /* The last torque is the other leg's (and before the impact): no torque-rate term on the step's first tick. */
-    w->rate_ref = 0;
+    if (c->have_u_last) c->have_u_last = 1;
+    c->u_last_check = u_last_checksum(c);
     return FEASCTRL_OK;
 #undef K_
 }
@@ -656,14 +667,10 @@ static void tick_cost(feasctrl_t *c, feasctrl_real width) {
         lam *= ((feasctrl_real)FEASCTRL_RATE_ONSET - width) /
                ((feasctrl_real)FEASCTRL_RATE_ONSET - (feasctrl_real)FEASCTRL_RATE_FULL);
     w->rate_weight = lam;
-    if (lam > 0 && c->have_u_last && w->rate_ref) {
+    if (lam > 0 && c->have_u_last == 2) {
         for (i = 0; i < NU; ++i) {
             feasctrl_real si = lam / (c->u_max[i] * c->u_max[i]);
-            /* u_last is outside the checksum: a damaged value is held to the bounds (a NaN to 0). */
-            feasctrl_real up = c->u_last[i], um = c->u_max[i], di;
-            if (!(up == up)) up = 0;
-            up = up > um ? um : (up < -um ? -um : up);
-            di = si * (w->u0[i] - up);
+            feasctrl_real di = si * (w->u0[i] - c->u_last[i]);
             for (j = 0; j < NY; ++j) {
                 feasctrl_real nij = w->N[i + j * NU];
                 w->qp_q[j] += nij * di;
@@ -865,8 +872,8 @@ int feasctrl_step(feasctrl_t *c, feasctrl_real t, const feasctrl_real *x, feasct
         u[i] = s;
         c->u_last[i] = s;
     }
-    c->have_u_last = 1;
-    w->rate_ref = 1;
+    c->have_u_last = 2;
+    c->u_last_check = u_last_checksum(c);
 
     /* Multipliers in the paper's rows: OSQP's y_i > 0 is the upper torque row,
      * y_i < 0 the lower one. */

@@ -891,12 +891,12 @@ static void run_uninitialised(void) {
     }
 }
 
-typedef enum { R_HEAD, R_PARAM, R_DIGEST, R_ULAST, R_SCRATCH } region_t;
+typedef enum { R_HEAD, R_PARAM, R_DIGEST, R_SCRATCH } region_t;
 
 static const char *field_of(size_t off) {
 #define F(f) if (off - offsetof(feasctrl_t, f) < sizeof(((feasctrl_t *)0)->f) && off + 1 > offsetof(feasctrl_t, f)) return #f;
     F(guard_head) F(alpha) F(alpha_gait) F(omega_star) F(enable_reset) F(u_max) F(param_check) F(qp_digest) F(sqp_digest)
-    F(have_u_last) F(u_last) F(qp) F(qp_sqp) F(work) F(guard_tail)
+    F(have_u_last) F(u_last) F(u_last_check) F(qp) F(qp_sqp) F(work) F(guard_tail)
 #undef F
     return "padding";
 }
@@ -907,8 +907,9 @@ static region_t region_of(size_t off) {
     if (strcmp(f, "alpha") == 0 || strcmp(f, "alpha_gait") == 0 || strcmp(f, "omega_star") == 0 || strcmp(f, "enable_reset") == 0 ||
         strcmp(f, "u_max") == 0 || strcmp(f, "param_check") == 0 || strcmp(f, "guard_tail") == 0)
         return R_PARAM;
+    /* the last torque: an input of the next tick's torque-rate term, checked like the parameters */
+    if (strcmp(f, "have_u_last") == 0 || strcmp(f, "u_last") == 0 || strcmp(f, "u_last_check") == 0) return R_PARAM;
     if (strcmp(f, "qp_digest") == 0 || strcmp(f, "sqp_digest") == 0) return R_DIGEST;
-    if (strcmp(f, "have_u_last") == 0 || strcmp(f, "u_last") == 0) return R_ULAST;
     return R_SCRATCH; /* work, padding */
 }
 
@@ -985,15 +986,8 @@ static void flip_case(size_t off, unsigned char mask) {
         warm_tick(tick_t[next], tick_x[next], "next valid tick");
         warm_tick(tick_t[next + 1], tick_x[next + 1], "second valid tick");
     } else {
-        /* u_last and scratch: not the parameters; the next ticks are unchanged */
+        /* scratch: not the parameters; the next ticks are unchanged */
         after(next);
-        if (r == R_ULAST) {
-            /* and a bad tick now gives a bounded safe torque, whatever u_last holds */
-            real x[NX];
-            memcpy(x, tick_x[next + 2], sizeof x);
-            x[0] = (real)NAN;
-            bad_tick(&S, tick_t[next + 2], x, 1, 1, FEASCTRL_ERR_BAD_STATE, 0, NULL);
-        }
     }
 }
 

@@ -32,7 +32,7 @@ KNOWN = {0, *WARNINGS, -1, -2, -3, -4, -5, -6, -7, -8}
 
 
 LAYOUT_FIELDS = ("guard_head", "alpha", "alpha_gait", "omega_star", "enable_reset", "u_max", "param_check", "qp_digest", "sqp_digest",
-                 "have_u_last", "u_last", "qp", "qp_sqp", "work", "guard_tail")
+                 "have_u_last", "u_last", "u_last_check", "qp", "qp_sqp", "work", "guard_tail")
 
 
 def layout(build: Path) -> dict[str, tuple[int, int]]:
