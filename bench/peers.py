@@ -287,7 +287,8 @@ class QcqpNlp:
     (SX, built once per robot: only the solves are timed), z = (alpha*, w):
 
         min (alpha* - alpha)' Qc (alpha* - alpha)
-        s.t. alpha*'H alpha* + k'alpha* + d + s0 w <= 0,  A alpha* + b + s_rest w <= 0,  omega - w <= 0
+        s.t. alpha*'H alpha* + k'alpha* + d + (s0 + sv (alpha*'Hp alpha* + kp'alpha* + dp)) w <= 0,
+             A alpha* + b + s_rest w <= 0,  omega - w <= 0
 
     solved from ReferenceQcqp.initial_point by Ipopt (the reference's options) and by sqpmethod with
     qpOASES and with OSQP as its QP solver. Time: CasADi's stats()['t_wall_total'] of the nlpsol call
@@ -307,10 +308,14 @@ class QcqpNlp:
         b = ca.SX.sym("b", ni)
         s = ca.SX.sym("s", nrows)
         om = ca.SX.sym("omega")
+        # the normalised width's CLF margin: + sv (a'Hp a + kp'a + dp) w (PaperQcqp.clf_scale)
+        sv, dp = ca.SX.sym("sv"), ca.SX.sym("dp")
+        Hp, kp = ca.SX.sym("Hp", na, na), ca.SX.sym("kp", na)
         da = a - alpha
         f = ca.mtimes([da.T, Qc, da])
-        g = ca.vertcat(ca.mtimes([a.T, H, a]) + ca.dot(k, a) + d + s[0] * w, ca.mtimes(A, a) + b + s[1:] * w, om - w)
-        p = ca.vertcat(alpha, ca.vec(Qc), ca.vec(H), k, d, ca.vec(A), b, s, om)
+        s0 = s[0] + sv * (ca.mtimes([a.T, Hp, a]) + ca.dot(kp, a) + dp)
+        g = ca.vertcat(ca.mtimes([a.T, H, a]) + ca.dot(k, a) + d + s0 * w, ca.mtimes(A, a) + b + s[1:] * w, om - w)
+        p = ca.vertcat(alpha, ca.vec(Qc), ca.vec(H), k, d, ca.vec(A), b, s, om, sv, ca.vec(Hp), kp, dp)
         self.nlp = {"x": z, "f": f, "g": g, "p": p}
         self.ng = g.numel()
         common = {"print_time": False, "record_time": True, "error_on_fail": False}
@@ -334,8 +339,11 @@ class QcqpNlp:
 
     @staticmethod
     def params(q) -> np.ndarray:
+        na = q.alpha.size
+        Hp = q.Hp if q.sv else np.zeros((na, na))
+        kp = q.kp if q.sv else np.zeros(na)
         return np.r_[q.alpha, q.Qc.ravel(order="F"), q.H.ravel(order="F"), q.k, q.d, q.A.ravel(order="F"), q.b,
-                     q.s, q.omega]
+                     q.s, q.omega, q.sv, Hp.ravel(order="F"), kp, q.dp if q.sv else 0.0]
 
     def solve(self, name: str, q, z0) -> dict:
         S = self.solvers[name]

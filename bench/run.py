@@ -130,11 +130,13 @@ def record_run(s, enable_reset: int, u_max):
 
     ctrl = CController(s.lib, enable_reset=enable_reset, u_max=u_max)
     rows = []
+    alpha = [ctrl.alpha]
 
     def on_tick(t, x, u, info):
         A, b, lam = ctrl.last_qp()
         rows.append(dict(A=A, b=b, lam=lam, mu=info.mu.copy(), relaxed=int(info.qp_relaxed), width=info.width,
-                         reset=int(info.reset)))
+                         reset=int(info.reset), V=info.V, first=len(rows) == 0, alpha_before=alpha[0]))
+        alpha[0] = ctrl.alpha
 
     tr = run_step(ctrl, s.robot, s.scenario, s.x0, on_tick=on_tick)
     return tr, rows
@@ -205,7 +207,8 @@ def tick_block(s, robot: str, name: str, enable_reset: int, u_max, plan: Plan, w
                           sqp_iter=int(plain.items["sqp_iter"][k])) for k in resets],
     )
     data = dict(t=t, x=x, rows=rows[:n], samples=samples, qp_ns=np.median(ph[:, :, 4], axis=0),
-                lp_ns=np.median(ph[:, :, 2], axis=0), tick_ns=per_tick_med, trace=tr)
+                lp_ns=np.median(ph[:, :, 2], axis=0), tick_ns=per_tick_med, trace=tr,
+                u_max=np.asarray(u_max, float))
     return out, data
 
 
@@ -226,6 +229,10 @@ def reference_block(s, data: dict, enable_reset: int, u_max, plan: Plan) -> dict
     idx = np.arange(0, len(data["t"]), plan.ref_stride)
     sec, du = [], []
     for k in idx:
+        # the C loop's alpha before the tick and last torque (the torque-rate term's): the replay strides over
+        # ticks, and the reference's own reset must start from where the C controller's did
+        ref.u_last = data["trace"].u[k - 1].copy() if k > 0 else None
+        ref.alpha = data["rows"][k]["alpha_before"].copy()
         t0 = time.perf_counter()
         u, _ = ref.step(float(data["t"][k]), data["x"][k])
         sec.append(time.perf_counter() - t0)
@@ -242,8 +249,11 @@ def reference_block(s, data: dict, enable_reset: int, u_max, plan: Plan) -> dict
 def qp_block(s, blocks: dict, plan: Plan) -> dict:
     """Every feasible tick's QP (19) rows (feasctrl_last_qp), ours beside the peers."""
     items = []
+    onset = s.robot.spec.solver.torque_rate_onset
     for name, d in blocks.items():
-        feas = [k for k, r in enumerate(d["rows"]) if not r["relaxed"]]
+        # the QP (19) itself, min mu'mu: the feasible ticks without the torque-rate term (width >= its onset)
+        feas = [k for k, r in enumerate(d["rows"]) if not r["relaxed"] and (r["first"] or r["width"] >= onset
+                                                                            or s.robot.spec.solver.torque_rate_weight == 0)]
         for k in feas[::plan.peer_stride]:
             items.append((name, k, d["rows"][k], float(d["qp_ns"][k])))
     log(f"QP (19): {len(items)} feasible ticks, ours and {7} peers")
@@ -292,7 +302,7 @@ def qp_block(s, blocks: dict, plan: Plan) -> dict:
              timer="profiling build, phase 4 (QP), per-tick median over the repetitions",
              kkt_max=float(np.max(ours["kkt"])))
     return dict(instances=len(items), problem="min mu'mu s.t. A mu <= b (NROWS x NY, feasctrl_last_qp), "
-                "the feasible ticks of both runs", mu_zero_optimal=trivial,
+                "the feasible ticks of both runs without the torque-rate term (width >= torque_rate_onset)", mu_zero_optimal=trivial,
                 active_rows=dict(median=float(np.median(active)), max=int(np.max(active))),
                 reference="quadprog (Goldfarb-Idnani, double)", reference_kkt_max=float(np.max(ref_kkt)),
                 accuracy="err = |mu - mu_ref|_inf / max(1, |mu_ref|_inf); viol = max(0, max(A mu - b)) / max(1, |b|_inf)",
@@ -303,17 +313,23 @@ def lp_block(s, robot: str, blocks: dict, plan: Plan, work: Path) -> dict:
     """The width LP (11) with the controller's row scales, on every tick's rows: ours (C) against HiGHS."""
     normalized = s.robot.spec.width_mode == "normalized"
     lps, tick_ns, c_widths = [], [], []
+    if normalized:
+        from sim_harness.reference import ReferenceController
+        c3_over_eps = ReferenceController(s.robot).c3 / s.robot.spec.epsilon
+        vf = s.robot.spec.v_floor
     for name, d in blocks.items():
+        um = d["u_max"]
         for k in range(0, len(d["rows"]), plan.peer_stride):
             r = d["rows"][k]
             A, b = r["A"], r["b"]
-            if normalized:      # tests/test_width_lp.py torque_space_scales: |N^-T a_clf|, N = A[1:1+NU]
-                N = A[1:1 + s.lib.nu]
-                v = np.linalg.solve(N.T, A[0]) if N.shape[0] == N.shape[1] else np.linalg.lstsq(N.T, A[0], rcond=None)[0]
-                sc = np.r_[np.linalg.norm(v), np.ones(A.shape[0] - 1)]
-            else:
-                sc = np.ones(A.shape[0])
-            lps.append((A, b, sc))
+            if normalized:
+                # the rows as the tick's width LP solves them (c_runtime/src/width_scale.h), for biped2d
+                # (torque rows only): the CLF row's V-rate scale with its floor, the torque rows' u_max
+                sc = np.r_[c3_over_eps * (r["V"] + vf), um, um]
+                b = b.copy()
+                b[0] += c3_over_eps * vf
+                A, b = A / sc[:, None], b / sc
+            lps.append((A, b, np.ones(A.shape[0])))
             tick_ns.append(float(d["lp_ns"][k]))
             c_widths.append(r["width"])
     path = work / "lps.bin"
@@ -324,10 +340,10 @@ def lp_block(s, robot: str, blocks: dict, plan: Plan, work: Path) -> dict:
     hs_t, hs_w, hp_t, hp_w = [], [], [], []
     with quiet_stdout():
         for A, b, sc in lps:
-            w, t, _ = peers.highs_scipy(A, b, None if not normalized else sc)
+            w, t, _ = peers.highs_scipy(A, b, None)
             hs_t.append(t)
             hs_w.append(w)
-            w, t, _ = hp.solve(A, b, None if not normalized else sc)
+            w, t, _ = hp.solve(A, b, None)
             hp_t.append(t)
             hp_w.append(w)
     w_c = ours.items["width"]
@@ -340,7 +356,8 @@ def lp_block(s, robot: str, blocks: dict, plan: Plan, work: Path) -> dict:
                     else 0.0, infinities_agree=same_inf)
 
     return dict(
-        instances=len(lps), scales="torque-space (normalized)" if normalized else "none (the paper's width)",
+        instances=len(lps), scales="the rows pre-scaled as the tick's normalised width (fractions of u_max, the CLF row in "
+        "V-rate units)" if normalized else "none (the paper's width)",
         ours=dict(name="ours (feasctrl_width, dense simplex, exact re-solve)", timer="clock_gettime in C",
                   ns=cbench.stats_ns(np.median(ours.ns, axis=0)), in_tick_phase2=cbench.stats_ns(tick_ns),
                   status_nonzero=int(np.sum(ours.items["ret"] != 0)),
@@ -370,7 +387,8 @@ def sample_instances(s, u_fig, count: int, seed: int = 8):
     rng = np.random.default_rng(seed)
     idx = rng.choice(len(states), size=min(count, len(states)), replace=False)
     target = omega_target(s.robot.spec, s.robot.spec.omega_star)
-    return [(float(states[i][0]), states[i][1], target * rng.uniform(0.5, 1.5)) for i in idx]
+    # U(0.5, 1.25): the normalised width is at most 1, and 1.25 omega_target (0.94) stays below it
+    return [(float(states[i][0]), states[i][1], target * rng.uniform(0.5, 1.25)) for i in idx]
 
 
 def reset_block(s, robot: str, u_fig, plan: Plan, work: Path) -> dict:
@@ -436,7 +454,7 @@ def reset_block(s, robot: str, u_fig, plan: Plan, work: Path) -> dict:
                     failures=sorted({r.get("status", "") for r in rs if not r["success"]}))
 
     out = dict(instances=len(inst), sampling="tests/test_qcqp.py sample_instances (seed 8): states of two closed-loop "
-               "steps, omega target x U(0.5, 1.5)", u_max=[float(v) for v in u_fig],
+               "steps, omega target x U(0.5, 1.25)", u_max=[float(v) for v in u_fig],
                parametric_nlp_vs_reference_solve_ipopt_max_rel_gap=float(max(check)) if check else None,
                c=summ("c", "ours (feasctrl_reset_solve: model, rows, SQP over embedded OSQP + refinement)",
                       f"clock_gettime in C, median of {plan.reset_reps} solves each on a fresh context"))

@@ -98,7 +98,8 @@ def sample_instances(lib, robot, scenario, x0, count):
     rng = np.random.default_rng(8)
     idx = rng.choice(len(states), size=count, replace=False)
     target = omega_target(robot.spec, robot.spec.omega_star)
-    return [(states[i][0], states[i][1], target * rng.uniform(0.5, 1.5)) for i in idx], ref
+    # U(0.5, 1.25): the normalised width is at most 1, and 1.25 omega_target (0.94) stays below it
+    return [(states[i][0], states[i][1], target * rng.uniform(0.5, 1.25)) for i in idx], ref
 
 
 def test_c_sqp_matches_ipopt(lib2d, robot2d, scenario2d, x0_2d):
