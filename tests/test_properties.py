@@ -72,6 +72,7 @@ def test_near_gait_agrees_with_the_reference(env, sample):
     assert tk.status == 0 or tk.status in H.WARNINGS, tk.status
     assert tk.info_status == tk.status
     assert not H.torque_problems(raw, tk, None)
+    ref.u_last = None   # a fresh context each sample: no last torque for the torque-rate term, in both
     u_ref, i_ref = ref.step(t, x)
     assert tk.status == i_ref.status
     assert np.all(np.abs(tk.u - u_ref) <= 1e-6 * raw.u_max), np.abs(tk.u - u_ref)
