@@ -265,7 +265,7 @@ def test_m7_double_matches_the_host(get, robot, scen):
         assert np.all(np.abs(run.alphas[k] - h.alphas[k]) <= M7_ALPHA_TOL * np.maximum(1.0, np.abs(h.alphas[k])))
     assert np.all(np.abs(run.u) <= u_max)
     if scen == "hybrid":
-        assert len(h.alphas) == 1
+        assert len(h.alphas) >= 1   # biped3d: twice since the width is a fraction of the torque range (issue 13)
 
 
 @pytest.mark.parametrize("robot,scen", ALL_M4F)
@@ -350,11 +350,12 @@ def test_qemu_counts_instructions_and_the_reset_tick_is_the_dearest(get, robot):
         assert cal["insn"] == 40000 and abs(cal["counts"] - 1000) <= 2, cal
         insn = fw.insn_per_tick(run)
         assert np.all(insn > 10000)
-    # the reset tick (M7: the reset is the host's) costs more than any plain tick after the first
+    # a reset tick (M7: the reset is the host's) costs more than any plain tick after the first
     run = get.qemu(robot, "hybrid", "m7")
     insn = fw.insn_per_tick(run)
-    k = int(np.flatnonzero(run.reset)[0])
-    assert insn[k] == insn[1:].max() > 2 * np.median(insn)
+    resets = np.flatnonzero(run.reset)
+    assert len(resets) >= 1
+    assert insn[resets].max() == insn[1:].max() > 2 * np.median(insn)
 
 
 # Undefined symbols the cross libraries may have: the C library's memory functions and the
@@ -417,5 +418,5 @@ def test_icount_gives_a_count_for_every_tick(get, robot, scen, tmp_path):
     assert np.array_equal(run.u, h.u) and np.array_equal(run.reset, h.reset)
     assert res["reset_ticks"] == [int(k) for k in np.flatnonzero(h.reset)]
     if scen == "hybrid":
-        k = res["reset_ticks"][0]
-        assert res["worst_tick"] == k and res["ir_reset_ticks"][str(k)] > 2 * res["ir_median"]
+        assert res["worst_tick"] in res["reset_ticks"]
+        assert res["ir_reset_ticks"][str(res["worst_tick"])] > 2 * res["ir_median"]
