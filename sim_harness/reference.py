@@ -252,9 +252,13 @@ class ReferenceController:
         vf = self.spec.v_floor
         s = np.r_[kappa * (d["V"] + vf), np.linalg.norm(d["A_u"] * self.u_max[None, :], axis=1)]
         s[s <= 0] = 1.0
-        b = b.copy()
-        b[0] += kappa * vf
-        return A / s[:, None], b / s
+        shifted = b.copy()
+        shifted[0] += kappa * vf
+        with np.errstate(over="ignore", invalid="ignore"):
+            As, bs = A / s[:, None], shifted / s
+        bad = ~(np.all(np.isfinite(As), axis=1) & np.isfinite(bs))   # an absurd scale: the row kept unscaled
+        As[bad], bs[bad] = A[bad], b[bad]
+        return As, bs
 
     def width(self, A: np.ndarray, b: np.ndarray, d: dict) -> float:
         return width_of(*self.width_rows(A, b, d))

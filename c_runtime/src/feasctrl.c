@@ -666,6 +666,13 @@ static void tick_cost(feasctrl_t *c, feasctrl_real width) {
     else if (width > (feasctrl_real)FEASCTRL_RATE_FULL)
         lam *= ((feasctrl_real)FEASCTRL_RATE_ONSET - width) /
                ((feasctrl_real)FEASCTRL_RATE_ONSET - (feasctrl_real)FEASCTRL_RATE_FULL);
+    /* Finite terms only (a bound of 1e-300 N m would overflow lambda / u_max^2): else no rate term. */
+    if (lam > 0 && c->have_u_last == 2)
+        for (i = 0; i < NU; ++i) {
+            feasctrl_real si = lam / (c->u_max[i] * c->u_max[i]), di = si * (w->u0[i] - c->u_last[i]);
+            for (j = 0; j < NY; ++j) di += si * w->N[i + j * NU] * w->N[i + j * NU];
+            if (!feasctrl_all_finite(1, &di)) lam = 0;
+        }
     w->rate_weight = lam;
     if (lam > 0 && c->have_u_last == 2) {
         for (i = 0; i < NU; ++i) {
@@ -862,15 +869,23 @@ int feasctrl_step(feasctrl_t *c, feasctrl_real t, const feasctrl_real *x, feasct
     PROF_MARK(c, 4);
 
     /* u = N mu + u0, (15); held within the bounds whatever the QP's accuracy. */
-    for (i = 0; i < NU; ++i) {
-        feasctrl_real s = w->u0[i], um = c->u_max[i];
-        for (j = 0; j < NY; ++j) s += w->N[i + j * NU] * w->qp_z[j];
-        if (s > um || s < -um) {
-            if (absval(s) - um > CLAMP_TOL * um) flags |= 1 << FEASCTRL_WARN_TORQUE_CLAMPED;
-            s = s > um ? um : -um;
+    {
+        feasctrl_real un[NU];
+        for (i = 0; i < NU; ++i) {
+            feasctrl_real s = w->u0[i], um = c->u_max[i];
+            for (j = 0; j < NY; ++j) s += w->N[i + j * NU] * w->qp_z[j];
+            if (s > um || s < -um) {
+                if (absval(s) - um > CLAMP_TOL * um) flags |= 1 << FEASCTRL_WARN_TORQUE_CLAMPED;
+                s = s > um ? um : -um;
+            }
+            un[i] = s;
         }
-        u[i] = s;
-        c->u_last[i] = s;
+        if (!feasctrl_all_finite(NU, un)) {
+            w->have_qp = 0;
+            return fail(c, FEASCTRL_ERR_QP_FAILED, u, info);
+        }
+        memcpy(u, un, sizeof(un));
+        memcpy(c->u_last, un, sizeof(un));
     }
     c->have_u_last = 2;
     c->u_last_check = u_last_checksum(c);

@@ -64,6 +64,11 @@ int feasctrl_width_rows(feasctrl_work_t *w) {
         if (!(s > 0)) s = 1; /* a zero normal (a contact row the torques cannot move): kept unscaled */
         for (j = 0; j < NY; ++j) w->width_A[n * NY + j] = w->A[i * NY + j] / s;
         w->width_b[n] = (w->b[i] + shift) / s;
+        if (!feasctrl_all_finite(NY, w->width_A + n * NY) || !feasctrl_all_finite(1, w->width_b + n)) {
+            /* an absurd scale (a bound of 1e-300 N m) overflows the row: kept unscaled */
+            for (j = 0; j < NY; ++j) w->width_A[n * NY + j] = w->A[i * NY + j];
+            w->width_b[n] = w->b[i];
+        }
         ++n;
     }
     return n;
