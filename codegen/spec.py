@@ -155,6 +155,11 @@ class SolverSpec:
     the width says (19) is infeasible (Galloway et al.).
     contact_relax_weight: p_c of the contact rows' relaxation zeta, used only
     when even the CLF-relaxed QP is infeasible (codegen/tick_qp.py).
+    torque_rate_weight: lambda of the tick QP's torque-rate term, min mu'mu +
+    lambda s(width) |(u - u_prev) / u_max|^2 with u = N mu + u0 and u_prev the
+    last tick's torque (README: "No chatter"); 0 leaves the paper's min mu'mu.
+    torque_rate_onset, torque_rate_full: s(width) rises linearly from 0 at
+    the (normalised) width torque_rate_onset to 1 at torque_rate_full.
     qp_warm_active_set: start each tick's QP (and each SQP subproblem) with
     the exact active-set method from the previous active set, calling OSQP
     only when that fails; false: OSQP first, every time.
@@ -170,6 +175,9 @@ class SolverSpec:
     qp_check_termination: int = 5
     relax_weight: float = 1e4
     contact_relax_weight: float = 1e8
+    torque_rate_weight: float = 1e4
+    torque_rate_onset: float = 0.8
+    torque_rate_full: float = 0.5
     qp_warm_active_set: bool = True
     lp_max_iter: int = 100
     sqp_max_iter: int = 15
@@ -200,6 +208,7 @@ class RobotSpec:
     omega_star: float
     width_mode: str
     reset_target: float          # omega_target of the QCQP (24): w >= omega_target
+    v_floor: float               # V_f: the normalised width counts the CLF's decay of V above V_f
     reset_regularization: float  # rho of the QCQP's cost (codegen/qcqp.py)
     solver: SolverSpec = field(default_factory=SolverSpec)
     model: ModelSpec = field(default_factory=ModelSpec)
@@ -472,6 +481,7 @@ def load_spec(robot_or_path: str | Path) -> RobotSpec:
     width_mode = feas.string("width", "paper", choices=WIDTH_MODES)
     reset_target = feas.number("reset_target", omega_star, lo=omega_star)
     reset_regularization = feas.number("reset_regularization", 1e-2, lo=0.0, lo_open=True)
+    v_floor = feas.number("v_floor", 1e-6, lo=0.0, lo_open=True)
     feas.reject_unknown()
 
     sol = _Reader(spec_path, top.table_of("solver", {}), "solver")
@@ -484,6 +494,9 @@ def load_spec(robot_or_path: str | Path) -> RobotSpec:
         qp_check_termination=sol.integer("qp_check_termination", d.qp_check_termination, lo=1),
         relax_weight=sol.number("relax_weight", d.relax_weight, lo=0.0, lo_open=True),
         contact_relax_weight=sol.number("contact_relax_weight", d.contact_relax_weight, lo=0.0, lo_open=True),
+        torque_rate_weight=sol.number("torque_rate_weight", d.torque_rate_weight, lo=0.0),
+        torque_rate_onset=sol.number("torque_rate_onset", d.torque_rate_onset),
+        torque_rate_full=sol.number("torque_rate_full", d.torque_rate_full, hi=sol.number("torque_rate_onset", d.torque_rate_onset), hi_open=True),
         qp_warm_active_set=_boolean(sol, "qp_warm_active_set", d.qp_warm_active_set),
         lp_max_iter=sol.integer("lp_max_iter", d.lp_max_iter, lo=1, hi=100000),
         sqp_max_iter=sol.integer("sqp_max_iter", d.sqp_max_iter, lo=1, hi=1000),
@@ -558,7 +571,7 @@ def load_spec(robot_or_path: str | Path) -> RobotSpec:
         description=description,
         joints=tuple(joints_v), outputs=outputs, epsilon=epsilon, q_weights=q_weights, lqr_r=lqr_r,
         duration=duration, degree=degree, nominal=tuple(nominal), u_max=u_max,
-        omega_star=omega_star, width_mode=width_mode, reset_target=reset_target,
+        omega_star=omega_star, width_mode=width_mode, reset_target=reset_target, v_floor=v_floor,
         reset_regularization=reset_regularization, solver=solver, model=model, contact=contact, walking=walking,
     )
 

@@ -84,8 +84,10 @@ def width_of(A: np.ndarray, b: np.ndarray, scales: np.ndarray | None = None, nor
 
 
 def solve_clf_qp(A: np.ndarray, b: np.ndarray, stage: int, relax_weight: float, contact_weight: float = 0.0,
-                 ncontact: int = 0) -> tuple[np.ndarray, float, float, str]:
-    """min mu'mu (+ p delta^2 + p_c zeta^2) s.t. A mu <= b, the C tick's three stages:
+                 ncontact: int = 0, H_mu: np.ndarray | None = None,
+                 q_mu: np.ndarray | None = None) -> tuple[np.ndarray, float, float, str]:
+    """min 1/2 mu' H_mu mu + q_mu' mu (+ p delta^2 + p_c zeta^2) s.t. A mu <= b, the C tick's three stages
+    (H_mu = I, q_mu = 0 without the torque-rate term: min mu'mu):
 
     stage 0: the QP (19) itself; 1: its first (CLF) row relaxed by delta >= 0
     (Galloway et al.); 2: the last ``ncontact`` rows (ZMP, friction) relaxed by
@@ -115,8 +117,13 @@ def solve_clf_qp(A: np.ndarray, b: np.ndarray, stage: int, relax_weight: float, 
     l = np.r_[np.full(N, -np.inf), np.zeros(nz - m)]
     u = np.r_[b, [np.inf if o else 0.0 for o in open_]]
     p = np.r_[np.ones(m), relax_weight, [contact_weight] if ncontact else []]
+    P = np.diag(p)
+    q = np.zeros(nz)
+    if H_mu is not None:
+        P[:m, :m] = H_mu
+        q[:m] = q_mu
     solver = osqp.OSQP()
-    solver.setup(sp.diags(p).tocsc(), np.zeros(nz), Afull, l, u, verbose=False, eps_abs=1e-10, eps_rel=1e-10,
+    solver.setup(sp.csc_matrix(np.triu(P)), q, Afull, l, u, verbose=False, eps_abs=1e-10, eps_rel=1e-10,
                  max_iter=20000, polishing=True, polish_refine_iter=10)
     res = solver.solve(raise_error=False)
     if res.info.status == "solved" and res.info.status_polish == 1:
@@ -129,7 +136,7 @@ def solve_clf_qp(A: np.ndarray, b: np.ndarray, stage: int, relax_weight: float, 
     Ao = Az[:, cols]
     rows = [-Ao] + [np.eye(len(cols))[m + j:m + j + 1] for j in range(len(cols) - m)]
     rhs = [-b] + [[0.0]] * (len(cols) - m)
-    zo = quadprog.solve_qp(np.diag(p[cols]), np.zeros(len(cols)), np.vstack(rows).T, np.concatenate(rhs), 0)[0]
+    zo = quadprog.solve_qp(P[np.ix_(cols, cols)], -q[cols], np.vstack(rows).T, np.concatenate(rhs), 0)[0]
     z = np.zeros(nz)
     z[cols] = zo
     return z[:m], float(z[m]), float(z[m + 1]) if ncontact else 0.0, "quadprog"
@@ -162,16 +169,35 @@ class ReferenceController:
         self.c3 = np.linalg.eigvalsh(Q).min() / np.linalg.eigvalsh(P).max()
         self.M = self.F.T @ self.P_eps + self.P_eps @ self.F + self.c3 / eps * self.P_eps
         self.qcqp = ReferenceQcqp(m, spec.degree, spec.duration, self.F, self.G, self.P_eps, self.M, spec.lqr_r,
-                                  spec.reset_regularization)
+                                  spec.reset_regularization, c3_over_eps=self.c3 / eps)
         self.normalized = spec.width_mode == "normalized"
         if spec.contact is not None:
             self.C_zmp, self.d_zmp = contact_rows(spec.contact)
         self.omega_target = omega_target(spec, self.omega_star)
+        self.u_last: np.ndarray | None = None   # the last tick's torque (the torque-rate term)
+
+    def torque_rate_cost(self, d: dict, width: float) -> tuple[np.ndarray | None, np.ndarray | None]:
+        """The torque-rate term lambda s(width) |(u - u_prev)/u_max|^2 of the tick QP (codegen/tick_qp.py),
+        u = N mu + u0, s rising linearly from 0 at the width torque_rate_onset to 1 at torque_rate_full,
+        as (H_mu, q_mu) of 1/2 mu'H mu + q'mu; None before a step's first torque or where the weight is 0."""
+        sol = self.spec.solver
+        lam = sol.torque_rate_weight
+        if not width < sol.torque_rate_onset:
+            lam = 0.0
+        elif width > sol.torque_rate_full:
+            lam *= (sol.torque_rate_onset - width) / (sol.torque_rate_onset - sol.torque_rate_full)
+        if lam <= 0 or self.u_last is None:
+            return None, None
+        N = d["A_io_inv"]
+        u0 = N @ (-d["b_io"] + d["yddd"])
+        S2 = lam / self.u_max**2
+        return np.eye(self.m) + N.T @ (S2[:, None] * N), N.T @ (S2 * (u0 - self.u_last))
 
     def begin_step(self, x: np.ndarray) -> int:
         """A new step from the (relabelled) post-impact state: alpha re-fitted (codegen/trajectory.refit_alpha)."""
         o = self.pin.outputs(x[: self.n], x[self.n:])
         self.alpha = refit_alpha(self.alpha_gait, o.y, o.J @ x[self.n:], self.spec.duration, self.spec.degree)
+        self.u_last = None   # the other leg's torque: no torque-rate term on the step's first tick
         return OK
 
     def desired(self, t: float, alpha: np.ndarray | None = None):
@@ -212,50 +238,76 @@ class ReferenceController:
         A = np.vstack([A_clf, A_mu])
         b = np.r_[b_clf, b_mu - A_mu @ yddd]
         return A, b, dict(A_io=A_io, A_io_inv=A_io_inv, b_io=b_io, yddd=yddd, eta=eta, V=V, A_mu=A_mu, b_mu=b_mu,
-                          A_u=A_u)
+                          A_u=A_u, outputs=o, yd=yd, ydd=ydd)
 
-    def width_scales(self, A: np.ndarray, A_io: np.ndarray, A_u: np.ndarray) -> np.ndarray | None:
-        """Row scales of the width: None for the paper's (11); for the normalised width the norm of
-        each row's normal in torque space (u = A_io^-1 (mu + ...)): |A_u,i| for the input rows (1 for
-        the torque bounds), |A_io' a_CLF| for the CLF row, so the width is a radius in N m."""
+    def width_rows(self, A: np.ndarray, b: np.ndarray, d: dict) -> tuple[np.ndarray, np.ndarray]:
+        """The rows the width LP solves. The paper's (11): as they stand. The normalised width
+        (c_runtime/src/width_scale.h, same definitions): every row divided by its scale, so that w is a
+        fraction of each joint's torque range on the torque rows (scale u_max_i), a distance in
+        normalised torque u/u_max on the contact rows (|u_max * A_u,i|), and on the CLF row a margin in
+        V-rate units above the floor V_f: a'mu + kappa (V + V_f) w <= b + kappa V_f, kappa = c3/eps."""
         if not self.normalized:
-            return None
-        return np.r_[np.linalg.norm(A_io.T @ A[0]), np.linalg.norm(A_u, axis=1)]
+            return A, b
+        kappa = self.c3 / self.spec.epsilon
+        vf = self.spec.v_floor
+        s = np.r_[kappa * (d["V"] + vf), np.linalg.norm(d["A_u"] * self.u_max[None, :], axis=1)]
+        s[s <= 0] = 1.0
+        shifted = b.copy()
+        shifted[0] += kappa * vf
+        with np.errstate(over="ignore", invalid="ignore"):
+            As, bs = A / s[:, None], shifted / s
+        bad = ~(np.all(np.isfinite(As), axis=1) & np.isfinite(bs))   # an absurd scale: the row kept unscaled
+        As[bad], bs[bad] = A[bad], b[bad]
+        return As, bs
+
+    def width(self, A: np.ndarray, b: np.ndarray, d: dict) -> float:
+        return width_of(*self.width_rows(A, b, d))
 
     def qcqp_scales(self, A: np.ndarray, A_u: np.ndarray) -> np.ndarray:
-        """The scales s of w in the QCQP (24): all 1 for the paper's width; for the normalised one
-        0 on the CLF row (under mu = -K e its margin vanishes with e, see codegen/qcqp.py) and the
-        input rows' torque-space norms (1 for the torque bounds)."""
+        """The scales s of w in the QCQP (24): all 1 for the paper's width; for the normalised one the
+        width LP's on the input rows and 0 on the CLF row, whose margin is in V-rate units there
+        (sv = 1: + (c3/eps) ((V(e) + V_f) w - V_f), see codegen/qcqp.py)."""
         if not self.normalized:
             return np.ones(A.shape[0])
-        return np.r_[0.0, np.linalg.norm(A_u, axis=1)]
+        return np.r_[0.0, np.linalg.norm(A_u * self.u_max[None, :], axis=1)]
 
     def reset_qcqp(self, t: float, x: np.ndarray):
         """The QCQP (24) at (t, x) and the current alpha, in the paper's form."""
         A, b, d = self.constraint_rows(t, x)
-        return self.qcqp.build(t, self.alpha, d["eta"], d["A_mu"], d["b_mu"], self.qcqp_scales(A, d["A_u"]), self.omega_target)
+        return self.qcqp.build(t, self.alpha, d["eta"], d["A_mu"], d["b_mu"], self.qcqp_scales(A, d["A_u"]),
+                               self.omega_target, sv=1.0 if self.normalized else 0.0, v_floor=self.spec.v_floor)
 
     def step(self, t: float, x: np.ndarray) -> tuple[np.ndarray, ReferenceInfo]:
         A, b, d = self.constraint_rows(t, x)
-        width = width_of(A, b, self.width_scales(A, d["A_io"], d["A_u"]))
+        width = width_before = self.width(A, b, d)
         reset, result, status = 0, None, OK
         if self.enable_reset and width <= self.omega_star:
             # The guard (29)-(30) is met: the reset map (31) re-solves alpha by the QCQP (24).
-            q = self.qcqp.build(t, self.alpha, d["eta"], d["A_mu"], d["b_mu"], self.qcqp_scales(A, d["A_u"]), self.omega_target)
+            q = self.reset_qcqp(t, x)
             result = self.qcqp.solve_ipopt(q)
             if result["success"] and result["violation"] <= 1e-8:
+                alpha_old = self.alpha
                 self.alpha = result["alpha"].copy()
                 reset = 1
                 A, b, d = self.constraint_rows(t, x)
-                width = width_of(A, b, self.width_scales(A, d["A_io"], d["A_u"]))
+                width = self.width(A, b, d)
+                if not width > self.omega_star:
+                    # Short of the promise: a warning; alpha* kept only if it widened the set (as the C library).
+                    status = WARN_RESET_FAILED
+                    if not width > width_before:
+                        self.alpha, reset = alpha_old, 0
+                        A, b, d = self.constraint_rows(t, x)
+                        width = self.width(A, b, d)
             else:
                 status = WARN_RESET_FAILED
         stage = 0 if width >= -width_tolerance(b) else 1
         nc = self.spec.nzmp
+        H_mu, q_mu = self.torque_rate_cost(d, width)
         while True:
             try:
                 mu, delta, zeta, self.last_qp_solver = solve_clf_qp(
-                    A, b, stage, self.spec.solver.relax_weight, self.spec.solver.contact_relax_weight, nc)
+                    A, b, stage, self.spec.solver.relax_weight, self.spec.solver.contact_relax_weight, nc,
+                    H_mu, q_mu)
                 break
             except ValueError:
                 # Feasible to rounding only, or torque bounds against contact rows: relax one step more.
@@ -263,6 +315,7 @@ class ReferenceController:
                     raise
                 stage += 1
         u = d["A_io_inv"] @ (-d["b_io"] + mu + d["yddd"])     # (15)
+        self.u_last = np.clip(u, -self.u_max, self.u_max)
         if stage:
             status = WARN_QP_INFEASIBLE
         if stage == 2 and zeta > 1e-6 * (1 + np.max(np.abs(b))):

@@ -172,8 +172,9 @@ def test_samples_carry_the_configuration(get, robot, scen):
     if scen == "hybrid":
         from sim_harness.experiments import setup
         assert back.enable_reset == 1 and np.array_equal(back.u_max, setup(robot).scenario.u_max)
-        # the scenario's event: the guard fires and alpha is reset once, mid-step
-        assert trace.reset.sum() == 1
+        # the scenario's event: the guard fires and alpha is reset mid-step (biped2d once; biped3d once
+        # more, ten ticks before touchdown, with the width in fractions of the torque range, issue 13)
+        assert trace.reset.sum() >= 1
         T = setup(robot).robot.spec.duration
         assert 0.2 * T < trace.t[trace.reset == 1][0] < 0.8 * T
     else:
@@ -264,7 +265,7 @@ def test_m7_double_matches_the_host(get, robot, scen):
         assert np.all(np.abs(run.alphas[k] - h.alphas[k]) <= M7_ALPHA_TOL * np.maximum(1.0, np.abs(h.alphas[k])))
     assert np.all(np.abs(run.u) <= u_max)
     if scen == "hybrid":
-        assert len(h.alphas) == 1
+        assert len(h.alphas) >= 1   # biped3d: twice since the width is a fraction of the torque range (issue 13)
 
 
 @pytest.mark.parametrize("robot,scen", ALL_M4F)
@@ -349,11 +350,12 @@ def test_qemu_counts_instructions_and_the_reset_tick_is_the_dearest(get, robot):
         assert cal["insn"] == 40000 and abs(cal["counts"] - 1000) <= 2, cal
         insn = fw.insn_per_tick(run)
         assert np.all(insn > 10000)
-    # the reset tick (M7: the reset is the host's) costs more than any plain tick after the first
+    # a reset tick (M7: the reset is the host's) costs more than any plain tick after the first
     run = get.qemu(robot, "hybrid", "m7")
     insn = fw.insn_per_tick(run)
-    k = int(np.flatnonzero(run.reset)[0])
-    assert insn[k] == insn[1:].max() > 2 * np.median(insn)
+    resets = np.flatnonzero(run.reset)
+    assert len(resets) >= 1
+    assert insn[resets].max() == insn[1:].max() > 2 * np.median(insn)
 
 
 # Undefined symbols the cross libraries may have: the C library's memory functions and the
@@ -416,5 +418,5 @@ def test_icount_gives_a_count_for_every_tick(get, robot, scen, tmp_path):
     assert np.array_equal(run.u, h.u) and np.array_equal(run.reset, h.reset)
     assert res["reset_ticks"] == [int(k) for k in np.flatnonzero(h.reset)]
     if scen == "hybrid":
-        k = res["reset_ticks"][0]
-        assert res["worst_tick"] == k and res["ir_reset_ticks"][str(k)] > 2 * res["ir_median"]
+        assert res["worst_tick"] in res["reset_ticks"]
+        assert res["ir_reset_ticks"][str(res["worst_tick"])] > 2 * res["ir_median"]

@@ -11,6 +11,7 @@
 #include "qp_refine.h"
 #include "sqp.h"
 #include "width_lp.h"
+#include "width_scale.h"
 
 #define GUARD_HEAD 0x46454153UL /* "FEAS" */
 #define GUARD_TAIL 0x4354524cUL /* "CTRL" */
@@ -121,16 +122,20 @@ static unsigned long param_checksum(const feasctrl_t *c) {
     return fnv_words(h, c->u_max, sizeof(c->u_max));
 }
 
-#ifdef FEASCTRL_USE_FLOAT
-static feasctrl_real sqrt_r(feasctrl_real v) { return sqrtf(v); }
-#else
-static feasctrl_real sqrt_r(feasctrl_real v) { return sqrt(v); }
-#endif
+
+/* The last torque is an input of the next tick (the torque-rate term), so
+ * it is checked like the parameters, though it changes every tick. */
+static unsigned long u_last_checksum(const feasctrl_t *c) {
+    unsigned long h = 2166136261UL;
+    h = fnv_words(h, &c->have_u_last, sizeof(c->have_u_last));
+    return fnv_words(h, c->u_last, sizeof(c->u_last));
+}
 
 static int check_context(const feasctrl_t *c) {
     if (!c) return FEASCTRL_ERR_NULL;
     if (c->guard_head != GUARD_HEAD) return FEASCTRL_ERR_NOT_INITIALISED;
     if (c->guard_tail != GUARD_TAIL || c->param_check != param_checksum(c)) return FEASCTRL_ERR_CORRUPTED;
+    if (c->u_last_check != u_last_checksum(c)) return FEASCTRL_ERR_CORRUPTED;
     if (!FEASCTRL_QP_TICK_BOUND(&c->qp) || !FEASCTRL_QP_SQP_BOUND(&c->qp_sqp)) return FEASCTRL_ERR_CORRUPTED;
     return FEASCTRL_OK;
 }
@@ -198,6 +203,7 @@ int feasctrl_init(feasctrl_t *c, const feasctrl_config_t *cfg) {
     c->qp_digest = FEASCTRL_QP_TICK_DIGEST(&c->qp);
     c->sqp_digest = FEASCTRL_QP_SQP_DIGEST(&c->qp_sqp);
     c->param_check = param_checksum(c);
+    c->u_last_check = u_last_checksum(c);
     c->guard_tail = GUARD_TAIL;
     c->guard_head = GUARD_HEAD;
     return FEASCTRL_OK;
@@ -268,6 +274,9 @@ int feasctrl_begin_step(feasctrl_t *c, const feasctrl_real *x) {
         if (absval(alpha[i]) > FEASCTRL_ALPHA_ABS_MAX) return FEASCTRL_ERR_BAD_STATE;
     memcpy(c->alpha, alpha, sizeof(alpha));
     c->param_check = param_checksum(c);
+    /* The last torque is the other leg's (and before the impact): no torque-rate term on the step's first tick. */
+    if (c->have_u_last) c->have_u_last = 1;
+    c->u_last_check = u_last_checksum(c);
     return FEASCTRL_OK;
 #undef K_
 }
@@ -489,54 +498,21 @@ static void rows_for_alpha(feasctrl_t *c, feasctrl_real t, const feasctrl_real *
     build_rows(w);
 }
 
-/* The width's row scales. Normalised: each row's normal in torque space,
- * u = N mu + u0, so that the width is a radius in N m: 1 for the torque rows,
- * |N^-T a_CLF| = |D^-1 J' a_CLF| for the CLF row. Returns NULL for the paper's. */
-static const feasctrl_real *width_scales(feasctrl_work_t *w) {
-#if FEASCTRL_WIDTH_NORMALIZED
-    int i, j;
-    feasctrl_real s = 0;
-    for (i = 0; i < NQ; ++i) {
-        feasctrl_real acc = 0;
-        for (j = 0; j < NY; ++j) acc += w->J[j + i * NY] * w->a_clf[j];
-        w->tmp[i] = acc;
-    }
-    memcpy(w->Dchol, w->D, sizeof(w->Dchol));
-    if (feasctrl_chol_factor(NQ, w->Dchol) != 0) return NULL;
-    feasctrl_chol_solve(NQ, w->Dchol, w->tmp);
-    for (i = 0; i < NQ; ++i) s += w->tmp[i] * w->tmp[i];
-    w->width_scale[0] = sqrt_r(s);
-    for (i = 1; i <= 2 * NU; ++i) w->width_scale[i] = 1;
-#if FEASCTRL_NZMP > 0
-    /* Contact rows in u: C W D^-1 u <= ...; their normals' norms |D^-1 W' C_k'|. */
-    {
-        int k, r;
-        for (k = 0; k < FEASCTRL_NZMP; ++k) {
-            const feasctrl_real *Ck = FEASCTRL_ZMP_C + 6 * k;
-            feasctrl_real s2 = 0;
-            for (j = 0; j < NQ; ++j) {
-                feasctrl_real a = 0;
-                for (r = 0; r < 6; ++r) a += w->W[r + j * 6] * Ck[r];
-                w->tmp[j] = a;
-            }
-            feasctrl_chol_solve(NQ, w->Dchol, w->tmp);
-            for (j = 0; j < NQ; ++j) s2 += w->tmp[j] * w->tmp[j];
-            w->width_scale[1 + 2 * NU + k] = sqrt_r(s2);
-        }
-    }
-#endif
-    return w->width_scale;
-#else
-    (void)w;
-    return NULL;
-#endif
-}
-
+/* The width (11) of this tick's rows: the paper's as they stand, or the
+ * normalised one (width_scale.h: torque rows in fractions of u_max, the CLF
+ * row in V-rate units above the floor V_f). */
 static feasctrl_real width_now(feasctrl_t *c, int *lp_iter, int *flags) {
     feasctrl_work_t *w = &c->work;
     feasctrl_real width = 0;
-    int st = feasctrl_width_lp(NR, NY, w->A, w->b, width_scales(w), FEASCTRL_LP_MAX_ITER, &w->lp, &width, NULL,
-                               lp_iter);
+    int st, n = NR;
+    const feasctrl_real *A = w->A, *b = w->b;
+    if (FEASCTRL_WIDTH_NORMALIZED) {
+        if (feasctrl_width_scales(w, c->u_max) != 0) *flags |= 1 << FEASCTRL_WARN_WIDTH_INACCURATE;
+        n = feasctrl_width_rows(w);
+        A = w->width_A;
+        b = w->width_b;
+    }
+    st = feasctrl_width_lp(n, NY, A, b, NULL, FEASCTRL_LP_MAX_ITER, &w->lp, &width, NULL, lp_iter);
     if (st < 0) *flags |= 1 << FEASCTRL_WARN_WIDTH_INACCURATE;
     return width;
 }
@@ -555,9 +531,11 @@ static void reset_setup(feasctrl_t *c, feasctrl_real t) {
     for (i = 0; i < NIN * NY; ++i) p[k++] = w->Rin[i];
     for (i = 0; i < NIN; ++i) p[k++] = w->rin[i];
     /* w's scales: 1 on every row for the paper's width; for the normalised
-     * one 0 on the CLF row (its margin under mu = -K e vanishes with e) and
-     * the rows' torque-space norms (1) on the input rows. */
+     * one the width LP's (width_scale.h) on the input rows and, on the CLF
+     * row, its V-rate margin (c3/eps) ((V(e) + V_f) w - V_f) at alpha* (sv = 1),
+     * so that the QCQP's w at alpha* bounds the guard's width there from below. */
     for (i = 0; i < NR; ++i) p[k++] = !FEASCTRL_WIDTH_NORMALIZED ? 1 : (i == 0 ? 0 : w->width_scale[i]);
+    p[k++] = FEASCTRL_WIDTH_NORMALIZED ? 1 : 0;
     p[k++] = c->omega_star * FEASCTRL_RESET_TARGET_RATIO;
     /* z0 = (alpha, w0): w0 the largest margin every row allows at alpha. */
     for (i = 0; i < FEASCTRL_NALPHA; ++i) q->z[i] = c->alpha[i];
@@ -571,7 +549,9 @@ static void reset_setup(feasctrl_t *c, feasctrl_real t) {
         FEASCTRL_GEN_QCQP_EVAL(arg, res, w->iw, w->w, 0);
     }
     for (i = 0; i < NR; ++i) {
-        feasctrl_real s = q->p[k - 1 - NR + i];
+        /* the CLF row's margin scale at alpha: s_0 + sv (c3/eps) V */
+        feasctrl_real s =
+            q->p[k - 2 - NR + i] + (i == 0 ? q->p[k - 2] * FEASCTRL_C3_OVER_EPS * (w->V + FEASCTRL_V_FLOOR) : 0);
         if (s > 0) {
             feasctrl_real wi = -q->g[i] / s;
             if (first || wi < w0) { w0 = wi; first = 0; }
@@ -609,7 +589,7 @@ int feasctrl_reset_solve(feasctrl_t *c, feasctrl_real t, const feasctrl_real *x,
     if (!(ratio > SINGULAR_RATIO)) return FEASCTRL_ERR_SINGULAR;
     rows_for_state(c);
     rows_for_alpha(c, t, x);
-    width_scales(w);
+    if (FEASCTRL_WIDTH_NORMALIZED) (void)feasctrl_width_scales(w, c->u_max);
     if (!sqp_solver_intact(c)) return FEASCTRL_ERR_CORRUPTED;
     st = reset_solve(c, t, &iters, &viol, &usable);
     for (i = 0; i < FEASCTRL_NALPHA; ++i) alpha_star[i] = w->sqp.z[i];
@@ -674,6 +654,75 @@ static void build_qp(feasctrl_t *c, int stage) {
 #endif
 }
 
+/* The tick QP's cost 1/2 z'Pz + q'z over z = (mu, delta[, zeta]): mu'mu, the
+ * relaxations' weights, and the torque-rate term lambda_w |S (N mu + u0 - u_prev)|^2,
+ * S = diag(u_max)^-1 (codegen/tick_qp.py). It acts where the bounds bind:
+ * lambda_w = lambda s(width), s rising linearly from 0 at the width
+ * FEASCTRL_RATE_ONSET to 1 at FEASCTRL_RATE_FULL, so a roomy step keeps
+ * the exact linearisation (a rate term there lags the feed-forward, and the
+ * gait's step map loses its fixed point). None on a context's or a step's
+ * first tick. P in qp_Px (the OSQP pattern: upper triangle of the mu block,
+ * then the diagonal), its Cholesky factor in qp_L, q in qp_q. */
+static void tick_cost(feasctrl_t *c, feasctrl_real width) {
+    feasctrl_work_t *w = &c->work;
+    feasctrl_real *H = w->qp_L, lam = (feasctrl_real)FEASCTRL_TORQUE_RATE_WEIGHT;
+    int i, j, k;
+    for (i = 0; i < NZ * NZ; ++i) H[i] = 0;
+    for (i = 0; i < NZ; ++i) { H[i + i * NZ] = 1; w->qp_q[i] = 0; }
+    H[NY + NY * NZ] = FEASCTRL_RELAX_WEIGHT;
+#if FEASCTRL_NZMP > 0
+    H[(NY + 1) + (NY + 1) * NZ] = FEASCTRL_CONTACT_RELAX_WEIGHT;
+#endif
+    if (width >= (feasctrl_real)FEASCTRL_RATE_ONSET || !(width == width)) lam = 0;
+    else if (width > (feasctrl_real)FEASCTRL_RATE_FULL)
+        lam *= ((feasctrl_real)FEASCTRL_RATE_ONSET - width) /
+               ((feasctrl_real)FEASCTRL_RATE_ONSET - (feasctrl_real)FEASCTRL_RATE_FULL);
+    /* Finite terms only (a bound of 1e-300 N m would overflow lambda / u_max^2): else no rate term. */
+    if (lam > 0 && c->have_u_last == 2)
+        for (i = 0; i < NU; ++i) {
+            feasctrl_real si = lam / (c->u_max[i] * c->u_max[i]), di = si * (w->u0[i] - c->u_last[i]);
+            for (j = 0; j < NY; ++j) di += si * w->N[i + j * NU] * w->N[i + j * NU];
+            if (!feasctrl_all_finite(1, &di)) lam = 0;
+        }
+    w->rate_weight = lam;
+    if (lam > 0 && c->have_u_last == 2) {
+        for (i = 0; i < NU; ++i) {
+            feasctrl_real si = lam / (c->u_max[i] * c->u_max[i]);
+            feasctrl_real di = si * (w->u0[i] - c->u_last[i]);
+            for (j = 0; j < NY; ++j) {
+                feasctrl_real nij = w->N[i + j * NU];
+                w->qp_q[j] += nij * di;
+                for (k = 0; k <= j; ++k) H[k + j * NZ] += w->N[i + k * NU] * si * nij;
+            }
+        }
+        for (j = 0; j < NY; ++j)
+            for (k = 0; k < j; ++k) H[j + k * NZ] = H[k + j * NZ];
+    }
+    for (k = 0, j = 0; j < NZ; ++j)
+        for (i = (j < NY ? 0 : j); i <= j; ++i) w->qp_Px[k++] = H[i + j * NZ];
+    /* I + PSD: positive definite; the factor overwrites H's lower triangle. */
+    (void)feasctrl_chol_factor(NZ, H);
+}
+
+/* z' = L' z + v and back: the unit form of qp_unit_dense. */
+static void to_unit(const feasctrl_work_t *w, const feasctrl_real *z, feasctrl_real *zt) {
+    int i, k;
+    for (i = 0; i < NZ; ++i) {
+        feasctrl_real acc = w->qp_v[i];
+        for (k = i; k < NZ; ++k) acc += w->qp_L[k + i * NZ] * z[k];
+        zt[i] = acc;
+    }
+}
+
+static void from_unit(const feasctrl_work_t *w, const feasctrl_real *zt, feasctrl_real *z) {
+    int i, k;
+    for (i = NZ - 1; i >= 0; --i) {
+        feasctrl_real acc = zt[i] - w->qp_v[i];
+        for (k = i + 1; k < NZ; ++k) acc -= w->qp_L[k + i * NZ] * z[k];
+        z[i] = acc / w->qp_L[i + i * NZ];
+    }
+}
+
 /* Solve the tick QP exactly. Warm path: the active-set method started from
  * the previous tick's active set (for the same stage), which is what OSQP's
  * own warm start converges to but without ADMM's iterations. Cold path (the
@@ -681,35 +730,35 @@ static void build_qp(feasctrl_t *c, int stage) {
  * then the same refinement from OSQP's answer. Returns OSQP's status value
  * (OSQP_SOLVED on the warm path), or -1 when OSQP refused the data;
  * *refine_status says whether z is exact; *iters counts ADMM iterations. */
-static int solve_qp(feasctrl_t *c, int stage, int *iters, int *refine_status, int *refine_iters) {
+static int solve_qp(feasctrl_t *c, int stage, feasctrl_real width, int *iters, int *refine_status,
+                    int *refine_iters) {
     feasctrl_work_t *w = &c->work;
     feasctrl_refine_work_t *rw = &w->refine;
     OSQPSolver *s = &c->qp.ws_solver;
-    feasctrl_real p[NZ];
+    feasctrl_real zt[NZ];
     int i, st;
     build_qp(c, stage);
-    for (i = 0; i < NZ; ++i) p[i] = 1;
-    p[NY] = FEASCTRL_RELAX_WEIGHT;
-#if FEASCTRL_NZMP > 0
-    p[NY + 1] = FEASCTRL_CONTACT_RELAX_WEIGHT;
-#endif
-    /* Unit form: z' = diag(p)^1/2 z. */
-    feasctrl_qp_unit_diag(NZ, NC, p, w->qp_C, rw->C);
+    tick_cost(c, width);
+    /* Unit form with P = L L': z' = L' z + v (qp_unit_dense). */
+    feasctrl_qp_unit_dense(NZ, NC, w->qp_L, w->qp_q, w->qp_C, w->qp_l, w->qp_u, rw->C, w->qp_v, rw->l, rw->u);
     *iters = 0;
     if (FEASCTRL_QP_WARM_ACTIVE_SET && w->have_qp && w->qp_relaxed_last == stage) {
-        for (i = 0; i < NZ; ++i) w->qp_z[i] *= sqrt_r(p[i]);
-        *refine_status = feasctrl_qp_refine(NZ, NC, rw->C, w->qp_l, w->qp_u, w->qp_z, w->qp_y,
-                                            FEASCTRL_REFINE_MAX_ITER, refine_iters, rw);
-        for (i = 0; i < NZ; ++i) w->qp_z[i] /= sqrt_r(p[i]);
-        if (*refine_status == FEASCTRL_REFINE_OK) return OSQP_SOLVED;
+        to_unit(w, w->qp_z, zt);
+        *refine_status = feasctrl_qp_refine(NZ, NC, rw->C, rw->l, rw->u, zt, w->qp_y, FEASCTRL_REFINE_MAX_ITER,
+                                            refine_iters, rw);
+        if (*refine_status == FEASCTRL_REFINE_OK) {
+            from_unit(w, zt, w->qp_z);
+            return OSQP_SOLVED;
+        }
         if (*refine_status == FEASCTRL_REFINE_INFEASIBLE) return OSQP_PRIMAL_INFEASIBLE;
     }
     if (!tick_solver_intact(c)) {
         *refine_status = FEASCTRL_REFINE_NUMERICAL;
         return -2;
     }
-    if (osqp_update_data_mat(s, NULL, NULL, 0, w->qp_Ax, NULL, FEASCTRL_QP_TICK_NNZ_A) != 0) return -1;
-    if (osqp_update_data_vec(s, NULL, w->qp_l, w->qp_u) != 0) return -1;
+    if (osqp_update_data_mat(s, w->qp_Px, NULL, FEASCTRL_QP_TICK_NNZ_P, w->qp_Ax, NULL, FEASCTRL_QP_TICK_NNZ_A) != 0)
+        return -1;
+    if (osqp_update_data_vec(s, w->qp_q, w->qp_l, w->qp_u) != 0) return -1;
     osqp_solve(s);
     st = (int)s->info->status_val;
     *iters = (int)s->info->iter;
@@ -719,11 +768,11 @@ static int solve_qp(feasctrl_t *c, int stage, int *iters, int *refine_status, in
         for (i = 0; i < NZ; ++i) w->qp_z[i] = 0;
         for (i = 0; i < NC; ++i) w->qp_y[i] = 0;
     }
-    for (i = 0; i < NZ; ++i) w->qp_z[i] *= sqrt_r(p[i]);
-    *refine_status = feasctrl_qp_refine(NZ, NC, rw->C, w->qp_l, w->qp_u, w->qp_z, w->qp_y, FEASCTRL_REFINE_MAX_ITER,
+    to_unit(w, w->qp_z, zt);
+    *refine_status = feasctrl_qp_refine(NZ, NC, rw->C, rw->l, rw->u, zt, w->qp_y, FEASCTRL_REFINE_MAX_ITER,
                                         refine_iters, rw);
-    for (i = 0; i < NZ; ++i) w->qp_z[i] /= sqrt_r(p[i]);
     if (*refine_status == FEASCTRL_REFINE_OK) {
+        from_unit(w, zt, w->qp_z);
         /* Hand the exact answer back to OSQP as its next warm start. */
         osqp_warm_start(s, w->qp_z, w->qp_y);
     }
@@ -781,12 +830,28 @@ int feasctrl_step(feasctrl_t *c, feasctrl_real t, const feasctrl_real *x, feasct
         if (!sqp_solver_intact(c)) return fail(NULL, FEASCTRL_ERR_CORRUPTED, u, info);
         sqp_st = reset_solve(c, t, &sqp_iter, &viol, &usable);
         if (usable) {
+            feasctrl_real alpha_old[FEASCTRL_NALPHA];
+            memcpy(alpha_old, c->alpha, sizeof(alpha_old));
             for (i = 0; i < FEASCTRL_NALPHA; ++i) c->alpha[i] = w->sqp.z[i];
             qcqp_w = w->sqp.z[FEASCTRL_NALPHA];
             c->param_check = param_checksum(c);
             reset = 1;
             rows_for_alpha(c, t, x);
             width = width_now(c, &lp_iter, &flags);
+            /* The promise: the guard's own width at alpha* above omega*. Short of
+             * it (the QCQP's w bounds the width from below, so only a target
+             * below omega* or an inexact solve gets here): a warning, and alpha*
+             * kept only if it widened the set. */
+            if (!(width > c->omega_star)) {
+                flags |= 1 << FEASCTRL_WARN_RESET_FAILED;
+                if (!(width > width_before)) {
+                    memcpy(c->alpha, alpha_old, sizeof(alpha_old));
+                    c->param_check = param_checksum(c);
+                    reset = 0;
+                    rows_for_alpha(c, t, x);
+                    width = width_now(c, &lp_iter, &flags);
+                }
+            }
         } else {
             flags |= 1 << FEASCTRL_WARN_RESET_FAILED;
         }
@@ -804,7 +869,7 @@ int feasctrl_step(feasctrl_t *c, feasctrl_real t, const feasctrl_real *x, feasct
             ref_st = FEASCTRL_REFINE_OK;
             break;
         }
-        qp_st = solve_qp(c, stage, &more, &ref_st, &more_ref);
+        qp_st = solve_qp(c, stage, width, &more, &ref_st, &more_ref);
         qp_iter += more;
         ref_iter += more_ref;
         if (qp_st == -2) break;
@@ -834,17 +899,26 @@ int feasctrl_step(feasctrl_t *c, feasctrl_real t, const feasctrl_real *x, feasct
     PROF_MARK(c, 4);
 
     /* u = N mu + u0, (15); held within the bounds whatever the QP's accuracy. */
-    for (i = 0; i < NU; ++i) {
-        feasctrl_real s = w->u0[i], um = c->u_max[i];
-        for (j = 0; j < NY; ++j) s += w->N[i + j * NU] * w->qp_z[j];
-        if (s > um || s < -um) {
-            if (absval(s) - um > CLAMP_TOL * um) flags |= 1 << FEASCTRL_WARN_TORQUE_CLAMPED;
-            s = s > um ? um : -um;
+    {
+        feasctrl_real un[NU];
+        for (i = 0; i < NU; ++i) {
+            feasctrl_real s = w->u0[i], um = c->u_max[i];
+            for (j = 0; j < NY; ++j) s += w->N[i + j * NU] * w->qp_z[j];
+            if (s > um || s < -um) {
+                if (absval(s) - um > CLAMP_TOL * um) flags |= 1 << FEASCTRL_WARN_TORQUE_CLAMPED;
+                s = s > um ? um : -um;
+            }
+            un[i] = s;
         }
-        u[i] = s;
-        c->u_last[i] = s;
+        if (!feasctrl_all_finite(NU, un)) {
+            w->have_qp = 0;
+            return fail(c, FEASCTRL_ERR_QP_FAILED, u, info);
+        }
+        memcpy(u, un, sizeof(un));
+        memcpy(c->u_last, un, sizeof(un));
     }
-    c->have_u_last = 1;
+    c->have_u_last = 2;
+    c->u_last_check = u_last_checksum(c);
 
     /* Multipliers in the paper's rows: OSQP's y_i > 0 is the upper torque row,
      * y_i < 0 the lower one. */

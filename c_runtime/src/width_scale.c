@@ -1,0 +1,75 @@
+#include "width_scale.h"
+
+#include <math.h>
+
+#include "linalg.h"
+
+#define NQ FEASCTRL_NQ
+#define NU FEASCTRL_NU
+#define NY FEASCTRL_NY
+#define NR FEASCTRL_NROWS
+
+#if FEASCTRL_NZMP > 0
+#ifdef FEASCTRL_USE_FLOAT
+static feasctrl_real sqrt_r(feasctrl_real v) { return sqrtf(v); }
+#else
+static feasctrl_real sqrt_r(feasctrl_real v) { return sqrt(v); }
+#endif
+
+/* |diag(u_max) D^-1 g| for g (NQ, overwritten): a torque-space normal D^-1 g in normalised torque. */
+static feasctrl_real normalised_norm(const feasctrl_work_t *w, const feasctrl_real *u_max, feasctrl_real *g) {
+    feasctrl_real s = 0;
+    int i;
+    feasctrl_chol_solve(NQ, w->Dchol, g);
+    for (i = 0; i < NQ; ++i) s += (u_max[i] * g[i]) * (u_max[i] * g[i]);
+    return sqrt_r(s);
+}
+#endif
+
+int feasctrl_width_scales(feasctrl_work_t *w, const feasctrl_real *u_max) {
+    int i;
+    for (i = 0; i < NR; ++i) w->width_scale[i] = 1;
+    /* The CLF row: kappa (V + V_f), positive whatever eta. */
+    w->width_scale[0] = FEASCTRL_C3_OVER_EPS * (w->V + (feasctrl_real)FEASCTRL_V_FLOOR);
+    for (i = 0; i < NU; ++i) w->width_scale[1 + i] = w->width_scale[1 + NU + i] = u_max[i];
+#if FEASCTRL_NZMP > 0
+    /* Contact rows in u: C W D^-1 u <= ...; their normals D^-1 W' C_k'. */
+    for (i = 0; i < NQ * NQ; ++i) w->Dchol[i] = w->D[i];
+    if (feasctrl_chol_factor(NQ, w->Dchol) != 0) {
+        for (i = 1 + 2 * NU; i < NR; ++i) w->width_scale[i] = 1;
+        return -1;
+    }
+    {
+        int j, k, r;
+        feasctrl_real g[NQ];
+        for (k = 0; k < FEASCTRL_NZMP; ++k) {
+            const feasctrl_real *Ck = FEASCTRL_ZMP_C + 6 * k;
+            for (j = 0; j < NQ; ++j) {
+                feasctrl_real a = 0;
+                for (r = 0; r < 6; ++r) a += w->W[r + j * 6] * Ck[r];
+                g[j] = a;
+            }
+            w->width_scale[1 + 2 * NU + k] = normalised_norm(w, u_max, g);
+        }
+    }
+#endif
+    return 0;
+}
+
+int feasctrl_width_rows(feasctrl_work_t *w) {
+    int i, j, n = 0;
+    for (i = 0; i < NR; ++i) {
+        feasctrl_real s = w->width_scale[i];
+        feasctrl_real shift = i == 0 ? FEASCTRL_C3_OVER_EPS * (feasctrl_real)FEASCTRL_V_FLOOR : 0;
+        if (!(s > 0)) s = 1; /* a zero normal (a contact row the torques cannot move): kept unscaled */
+        for (j = 0; j < NY; ++j) w->width_A[n * NY + j] = w->A[i * NY + j] / s;
+        w->width_b[n] = (w->b[i] + shift) / s;
+        if (!feasctrl_all_finite(NY, w->width_A + n * NY) || !feasctrl_all_finite(1, w->width_b + n)) {
+            /* an absurd scale (a bound of 1e-300 N m) overflows the row: kept unscaled */
+            for (j = 0; j < NY; ++j) w->width_A[n * NY + j] = w->A[i * NY + j];
+            w->width_b[n] = w->b[i];
+        }
+        ++n;
+    }
+    return n;
+}

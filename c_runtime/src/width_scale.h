@@ -1,0 +1,37 @@
+/*
+ * The rows of the normalised width (README: "The width near eta = 0"):
+ * every row of A mu <= b divided by its scale, so that the width LP's w is
+ *
+ *   on the torque rows    a fraction of each joint's range: the rows in
+ *                         normalised torque u~ = diag(u_max)^-1 u, scale u_max_i;
+ *   on the contact rows   a distance in that normalised torque space: scale
+ *                         |diag(u_max) n_k|, n_k the row's normal in torque space;
+ *   on the CLF row (17)   a margin in V-rate units relative to the required
+ *                         decay: scale kappa = (c3/eps) V, so w = 0.3 says that
+ *                         V can decay 30 % faster than (17) requires.
+ *
+ * The CLF row's margin counts decays of V above a floor V_f ([feasibility].v_floor):
+ *
+ *     a' mu + kappa (V + V_f) w <= b + kappa V_f,     kappa = c3/eps,
+ *
+ * i.e. V decays (1 + w) times as fast as (17) asks of V - V_f. For V >> V_f
+ * it is the V-rate margin; as eta -> 0 (a, b -> 0) it tends to w <= 1, which
+ * the torque rows already imply: the CLF row fades out continuously instead
+ * of turning into a half-space whose direction rounding decides (eta = 0 to
+ * rounding after feasctrl_begin_step: a ~ 1e-14, b ~ -1e-28).
+ */
+#ifndef FEASCTRL_WIDTH_SCALE_H
+#define FEASCTRL_WIDTH_SCALE_H
+
+#include "feasctrl_work.h"
+
+/* The scales of the normalised width in w->width_scale (NROWS); the model,
+ * N and the CLF row must be current. Returns 0, or -1 when D is not positive
+ * definite (the input rows' scales are then 1). */
+int feasctrl_width_scales(feasctrl_work_t *w, const feasctrl_real *u_max);
+
+/* The rows as the width LP solves them: w->width_A, w->width_b, divided by
+ * the scales (the CLF row's right side shifted by kappa V_f). Returns their number. */
+int feasctrl_width_rows(feasctrl_work_t *w);
+
+#endif /* FEASCTRL_WIDTH_SCALE_H */
