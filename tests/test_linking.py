@@ -153,4 +153,4 @@ def test_readme_c_example_compiles(k, tmp_path):
     run(["cc", *CFLAGS, *flags, str(src), str(stubs), str(BUILD / "lib" / "libfeasctrl.a"), "-lm", "-o", str(exe)])
     if "for (;;)" not in block:   # a program that ends: run it (the first tick)
         out = run([str(exe)]).stdout
-        assert re.match(rf"^{ROBOT}: status 0 \(ok\), V = \S+, width = \S+ N m", out), out
+        assert re.match(rf"^{ROBOT}: status 0 \(ok\), V = \S+, width = \S+ of the torque range", out), out
