@@ -168,6 +168,7 @@ extern const feasctrl_real {pre}_p_eps[FEASCTRL_NETA * FEASCTRL_NETA];
 #define FEASCTRL_TORQUE_RATE_WEIGHT {c_real(spec.solver.torque_rate_weight)}  /* lambda of |(u - u_prev)/u_max|^2 */
 #define FEASCTRL_RATE_ONSET {c_real(spec.solver.torque_rate_onset)}  /* the width below which it starts */
 #define FEASCTRL_RATE_FULL {c_real(spec.solver.torque_rate_full)}  /* the width below which it is whole */
+#define FEASCTRL_TORQUE_RATE_MAX {c_real(spec.solver.torque_rate_max)}  /* r of |u - u_prev| <= r u_max (0: off) */
 #define FEASCTRL_QP_MAX_ITER {spec.solver.qp_max_iter}
 #define FEASCTRL_QP_WARM_ACTIVE_SET {1 if spec.solver.qp_warm_active_set else 0}  /* see feasctrl.c: solve_qp */
 #define FEASCTRL_LP_MAX_ITER {spec.solver.lp_max_iter}

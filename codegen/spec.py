@@ -160,6 +160,11 @@ class SolverSpec:
     last tick's torque (README: "No chatter"); 0 leaves the paper's min mu'mu.
     torque_rate_onset, torque_rate_full: s(width) rises linearly from 0 at
     the (normalised) width torque_rate_onset to 1 at torque_rate_full.
+    torque_rate_max: r of the tick QP's slew-rate rows |u_i - u_prev,i| <=
+    r u_max,i (a motor driver's slew limit, README: "No chatter"), which
+    tighten the torque box within a step; the CLF row gives way first, the
+    rate rows only when the torque box and contact rows cannot be met within
+    them (info.rate_relaxed); 0: no rate rows.
     qp_warm_active_set: start each tick's QP (and each SQP subproblem) with
     the exact active-set method from the previous active set, calling OSQP
     only when that fails; false: OSQP first, every time.
@@ -178,6 +183,7 @@ class SolverSpec:
     torque_rate_weight: float = 1e4
     torque_rate_onset: float = 0.8
     torque_rate_full: float = 0.5
+    torque_rate_max: float = 0.1
     qp_warm_active_set: bool = True
     lp_max_iter: int = 100
     sqp_max_iter: int = 15
@@ -497,6 +503,7 @@ def load_spec(robot_or_path: str | Path) -> RobotSpec:
         torque_rate_weight=sol.number("torque_rate_weight", d.torque_rate_weight, lo=0.0),
         torque_rate_onset=sol.number("torque_rate_onset", d.torque_rate_onset),
         torque_rate_full=sol.number("torque_rate_full", d.torque_rate_full, hi=sol.number("torque_rate_onset", d.torque_rate_onset), hi_open=True),
+        torque_rate_max=sol.number("torque_rate_max", d.torque_rate_max, lo=0.0),
         qp_warm_active_set=_boolean(sol, "qp_warm_active_set", d.qp_warm_active_set),
         lp_max_iter=sol.integer("lp_max_iter", d.lp_max_iter, lo=1, hi=100000),
         sqp_max_iter=sol.integer("sqp_max_iter", d.sqp_max_iter, lo=1, hi=1000),

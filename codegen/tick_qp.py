@@ -2,7 +2,7 @@
 
     min  1/2 mu'mu + 1/2 lambda_w |S (N mu + u0 - u_prev)|^2 + 1/2 p delta^2 (+ 1/2 p_c zeta^2)
     s.t. -inf        <= a_clf' mu - delta      <= b_clf        the CLF row (17), relaxed by delta
-         -u_max - u0 <= N mu                   <= u_max - u0   the torque rows (18): u = N mu + u0
+         lo - u0     <= N mu                   <= hi - u0      the torque rows (18): u = N mu + u0
          -inf        <= R_c mu - zeta          <= b_c          the contact rows (ZMP, friction), if any
          0           <= delta                  <= 0 or +inf    0: the QP (19) itself; +inf: CLF-relaxed
          0           <= zeta                   <= 0 or +inf    +inf: contact-relaxed as well
@@ -12,14 +12,18 @@ S = diag(u_max)^-1 and u_prev the last tick's torque: the torque-rate term, weig
 (lambda_w = [solver].torque_rate_weight times a ramp from 0 at the width torque_rate_onset to 1 at
 torque_rate_full; none on a context's or a step's first tick). P's mu block I + lambda N' S^2 N is dense: its pattern is
 the upper triangle of that block (column j < m holds rows 0..j), then the diagonal of delta (and zeta).
-The torque rows are two-sided (one row per joint), which is A_u = [I; -I] of
+The torque rows' bounds are the box, lo = -u_max and hi = u_max, tightened within a step by the
+slew-rate rows |u - u_prev| <= r u_max (r = [solver].torque_rate_max): lo = max(-u_max, u_prev - r u_max),
+hi = min(u_max, u_prev + r u_max). Only l and u change, never the pattern. If (19) is empty within them the
+CLF row gives way first (delta); if that is still empty, the rate rows give way (the box alone), and only
+then the contact rows (zeta). The torque rows are two-sided (one row per joint), which is A_u = [I; -I] of
 (18) folded into OSQP's l <= Az <= u. When the width says (19) is empty the
 runtime opens delta's upper bound: the CLF-relaxed QP of Galloway et al.,
 always feasible while A_io is invertible and there are no contact rows. With
 contact rows the torque bounds and the ZMP can contradict each other; then
 zeta's bound opens too and the contact rows give way by the least uniform
 amount (the foot would tip: a warning, never an infeasible QP). The torque
-rows never relax.
+box never relaxes.
 
 This module fixes the sparsity pattern, which is the contract with the C
 runtime (c_runtime/src/feasctrl.c fills A's values in this order):

@@ -175,6 +175,7 @@ class ReferenceController:
             self.C_zmp, self.d_zmp = contact_rows(spec.contact)
         self.omega_target = omega_target(spec, self.omega_star)
         self.u_last: np.ndarray | None = None   # the last tick's torque (the torque-rate term)
+        self.rate_relaxed = 0   # 1: the last tick's slew-rate rows gave way (info.rate_relaxed)
 
     def torque_rate_cost(self, d: dict, width: float) -> tuple[np.ndarray | None, np.ndarray | None]:
         """The torque-rate term lambda s(width) |(u - u_prev)/u_max|^2 of the tick QP (codegen/tick_qp.py),
@@ -300,28 +301,48 @@ class ReferenceController:
                         width = self.width(A, b, d)
             else:
                 status = WARN_RESET_FAILED
+        # Stages as the C tick's: 0 the QP (19) within the rate rows; 1 the CLF row relaxed; 2 the rate rows
+        # dropped (only if they were on); 3 the contact rows relaxed (only with contact rows).
         stage = 0 if width >= -width_tolerance(b) else 1
         nc = self.spec.nzmp
         H_mu, q_mu = self.torque_rate_cost(d, width)
+        b_rate = self.rate_rows_b(b, d)
         while True:
             try:
                 mu, delta, zeta, self.last_qp_solver = solve_clf_qp(
-                    A, b, stage, self.spec.solver.relax_weight, self.spec.solver.contact_relax_weight, nc,
-                    H_mu, q_mu)
+                    A, b if stage >= 2 or b_rate is None else b_rate, {0: 0, 1: 1, 2: 1, 3: 2}[stage],
+                    self.spec.solver.relax_weight, self.spec.solver.contact_relax_weight, nc, H_mu, q_mu)
                 break
             except ValueError:
-                # Feasible to rounding only, or torque bounds against contact rows: relax one step more.
-                if stage >= (2 if nc else 1):
+                # Feasible to rounding only, the rate rows, or torque bounds against contact rows: relax one more.
+                nxt = stage + 1 + (1 if stage == 1 and b_rate is None else 0)
+                if nxt > (3 if nc else 2):
                     raise
-                stage += 1
+                stage = nxt
         u = d["A_io_inv"] @ (-d["b_io"] + mu + d["yddd"])     # (15)
         self.u_last = np.clip(u, -self.u_max, self.u_max)
+        self.rate_relaxed = int(stage >= 2 and b_rate is not None)
         if stage:
             status = WARN_QP_INFEASIBLE
-        if stage == 2 and zeta > 1e-6 * (1 + np.max(np.abs(b))):
+        if stage == 3 and zeta > 1e-6 * (1 + np.max(np.abs(b))):
             status = WARN_CONTACT_RELAXED
         return u, ReferenceInfo(status=status, width=width, V=float(d["V"]), mu=mu, delta=delta, zeta=zeta,
                                 reset=reset, reset_result=result, rows_A=A, rows_b=b)
+
+    def rate_rows_b(self, b: np.ndarray, d: dict) -> np.ndarray | None:
+        """The slew-rate rows |u_i - u_prev,i| <= r u_max,i ([solver].torque_rate_max = r) as the torque rows
+        tightened to the box intersected with u_prev +- r u_max (the C tick's build_qp); None when off (r = 0,
+        or no last torque of this step)."""
+        r = self.spec.solver.torque_rate_max
+        if not r > 0 or self.u_last is None:
+            return None
+        n = self.n
+        lo = np.maximum(-self.u_max, self.u_last - r * self.u_max)
+        hi = np.minimum(self.u_max, self.u_last + r * self.u_max)
+        out = b.copy()
+        out[1:1 + n] -= self.u_max - hi          # u <= hi
+        out[1 + n:1 + 2 * n] -= self.u_max + lo  # -u <= -lo
+        return out
 
 
 def omega_target(spec, omega_star: float) -> float:

@@ -96,6 +96,8 @@ typedef struct {
     feasctrl_real qcqp_w;      /* the margin w the QCQP (24) reached (0 without a reset)             */
     feasctrl_real width_before;/* the width before this tick's reset (= width without one; NaN on error) */
     feasctrl_real mu[FEASCTRL_NY];  /* the virtual input mu of (15)                                  */
+    int rate_relaxed;          /* 1: the slew-rate rows |u - u_prev| <= r u_max gave way (the torque box
+                                  and contact rows could not be met within them); 0 otherwise       */
 } feasctrl_info_t;
 
 /* How a reset's SQP ended (info.sqp_status). A reset is applied when the SQP

@@ -28,7 +28,13 @@
 #define NZ FEASCTRL_QP_TICK_NZ
 #define NC FEASCTRL_QP_TICK_NC
 #define ROW_DELTA (1 + NU + FEASCTRL_NZMP)
-#define MAX_STAGE (FEASCTRL_NZMP > 0 ? 2 : 1)
+/* The tick QP's stages, in the order its rows give way: the QP (19) within
+ * the slew-rate rows; the CLF row relaxed; the rate rows dropped (only when
+ * they were on); the contact rows relaxed. */
+#define STAGE_CLF 1
+#define STAGE_RATE 2
+#define STAGE_CONTACT 3
+#define MAX_STAGE (FEASCTRL_NZMP > 0 ? STAGE_CONTACT : STAGE_RATE)
 #define FEASCTRL_REFINE_MAX_ITER (4 * NC)
 
 #ifdef FEASCTRL_USE_FLOAT
@@ -606,11 +612,28 @@ int feasctrl_reset_solve(feasctrl_t *c, feasctrl_real t, const feasctrl_real *x,
 
 /* ---- the tick QP ------------------------------------------------------------- */
 
+/* The slew-rate rows |u_i - u_prev,i| <= r u_max,i (r = FEASCTRL_TORQUE_RATE_MAX)
+ * are on within a step (from its second tick: the last torque is this leg
+ * assignment's) when r > 0 and every bound is finite. */
+static int rate_rows_on(const feasctrl_t *c) {
+    feasctrl_real r = (feasctrl_real)FEASCTRL_TORQUE_RATE_MAX;
+    int i;
+    if (!(r > 0) || c->have_u_last != 2) return 0;
+    for (i = 0; i < NU; ++i) {
+        feasctrl_real d = r * c->u_max[i];
+        if (!feasctrl_all_finite(1, &d) || !feasctrl_all_finite(1, &c->u_last[i])) return 0;
+    }
+    return 1;
+}
+
 /* The QP data in codegen/tick_qp.py's layout over z = (mu, delta[, zeta]).
- * stage 0: the QP (19) itself; 1: the CLF row relaxed; 2: the contact rows too. */
+ * stage 0: the QP (19) within the rate rows; STAGE_CLF: the CLF row relaxed;
+ * STAGE_RATE: the rate rows dropped too; STAGE_CONTACT: the contact rows too.
+ * The rate rows tighten the torque rows' bounds to the intersection of the
+ * box and u_prev +- r u_max (never empty: u_prev is within the box). */
 static void build_qp(feasctrl_t *c, int stage) {
     feasctrl_work_t *w = &c->work;
-    int i, j, k = 0;
+    int i, j, k = 0, rate = stage < STAGE_RATE && rate_rows_on(c);
     for (j = 0; j < NY; ++j) {
         w->qp_Ax[k++] = w->a_clf[j];
         for (i = 0; i < NU; ++i) w->qp_Ax[k++] = w->N[i + j * NU];
@@ -625,18 +648,24 @@ static void build_qp(feasctrl_t *c, int stage) {
     w->qp_l[0] = -OSQP_INFTY;
     w->qp_u[0] = w->b_clf;
     for (i = 0; i < NU; ++i) {
-        w->qp_l[1 + i] = -c->u_max[i] - w->u0[i];
-        w->qp_u[1 + i] = c->u_max[i] - w->u0[i];
+        feasctrl_real lo = -c->u_max[i], hi = c->u_max[i];
+        if (rate) {
+            feasctrl_real d = (feasctrl_real)FEASCTRL_TORQUE_RATE_MAX * c->u_max[i];
+            if (c->u_last[i] - d > lo) lo = c->u_last[i] - d;
+            if (c->u_last[i] + d < hi) hi = c->u_last[i] + d;
+        }
+        w->qp_l[1 + i] = lo - w->u0[i];
+        w->qp_u[1 + i] = hi - w->u0[i];
     }
     for (i = 0; i < FEASCTRL_NZMP; ++i) {
         w->qp_l[1 + NU + i] = -OSQP_INFTY;
         w->qp_u[1 + NU + i] = w->b[1 + 2 * NU + i];
     }
     w->qp_l[ROW_DELTA] = 0;
-    w->qp_u[ROW_DELTA] = stage >= 1 ? OSQP_INFTY : 0;
+    w->qp_u[ROW_DELTA] = stage >= STAGE_CLF ? OSQP_INFTY : 0;
 #if FEASCTRL_NZMP > 0
     w->qp_l[ROW_DELTA + 1] = 0;
-    w->qp_u[ROW_DELTA + 1] = stage >= 2 ? OSQP_INFTY : 0;
+    w->qp_u[ROW_DELTA + 1] = stage >= STAGE_CONTACT ? OSQP_INFTY : 0;
 #endif
     /* The same constraints, dense and row-major, for the refinement. */
     for (i = 0; i < NC * NZ; ++i) w->qp_C[i] = 0;
@@ -796,7 +825,7 @@ int feasctrl_step(feasctrl_t *c, feasctrl_real t, const feasctrl_real *x, feasct
     feasctrl_work_t *w;
     feasctrl_real ratio, width, width_before, bmax = 1, delta, qcqp_w = 0, viol = 0;
     int st, i, j, lp_iter = 0, relaxed, stage, qp_st = 0, qp_iter = 0, ref_st = 0, ref_iter = 0, flags = 0, status;
-    int guard = 0, reset = 0, sqp_st = FEASCTRL_RESET_NONE, sqp_iter = 0;
+    int guard = 0, reset = 0, sqp_st = FEASCTRL_RESET_NONE, sqp_iter = 0, rate_relaxed = 0;
     feasctrl_real zeta = 0;
 
     st = check_context(c);
@@ -876,7 +905,10 @@ int feasctrl_step(feasctrl_t *c, feasctrl_real t, const feasctrl_real *x, feasct
         /* The width said feasible to rounding, or the relaxed set is still
          * empty (torque bounds against contact rows): relax one step more. */
         if (stage < MAX_STAGE && (ref_st == FEASCTRL_REFINE_INFEASIBLE || qp_st == OSQP_PRIMAL_INFEASIBLE)) {
-            ++stage;
+            int next = stage + 1;
+            if (next == STAGE_RATE && !rate_rows_on(c)) ++next; /* no rate rows to drop */
+            if (next > MAX_STAGE) break;
+            stage = next;
             continue;
         }
         break;
@@ -889,12 +921,13 @@ int feasctrl_step(feasctrl_t *c, feasctrl_real t, const feasctrl_real *x, feasct
         return fail(c, FEASCTRL_ERR_QP_FAILED, u, info);
     }
     relaxed = stage > 0;
+    rate_relaxed = stage >= STAGE_RATE && rate_rows_on(c);
     if (ref_st != FEASCTRL_REFINE_OK && qp_st != OSQP_SOLVED) flags |= 1 << FEASCTRL_WARN_QP_INACCURATE;
     if (relaxed) flags |= 1 << FEASCTRL_WARN_QP_INFEASIBLE;
     delta = w->qp_z[NY];
 #if FEASCTRL_NZMP > 0
     zeta = w->qp_z[NY + 1];
-    if (stage == 2 && zeta > CLAMP_TOL * (1 + bmax)) flags |= 1 << FEASCTRL_WARN_CONTACT_RELAXED;
+    if (stage == STAGE_CONTACT && zeta > CLAMP_TOL * (1 + bmax)) flags |= 1 << FEASCTRL_WARN_CONTACT_RELAXED;
 #endif
     PROF_MARK(c, 4);
 
@@ -963,6 +996,7 @@ int feasctrl_step(feasctrl_t *c, feasctrl_real t, const feasctrl_real *x, feasct
         info->qcqp_w = qcqp_w;
         info->width_before = width_before;
         for (j = 0; j < NY; ++j) info->mu[j] = w->qp_z[j];
+        info->rate_relaxed = rate_relaxed;
     }
     PROF_MARK(c, 5);
     return status;
