@@ -29,7 +29,7 @@ ROOT = Path(__file__).resolve().parent.parent
 BUILD_ROOT = ROOT / "build"
 
 INFO_FIELDS = ("status", "width", "reset", "V", "qp_iter", "qp_relaxed", "qp_refined", "refine_iter", "delta", "zeta", "lp_iter",
-               "pivot_ratio", "guard", "sqp_status", "sqp_iter", "qcqp_w", "width_before")
+               "pivot_ratio", "guard", "sqp_status", "sqp_iter", "qcqp_w", "width_before", "rate_relaxed")
 
 
 class LibraryNotBuilt(RuntimeError):
@@ -161,6 +161,7 @@ class CInfo:
     sqp_iter: int
     qcqp_w: float
     width_before: float
+    rate_relaxed: int
     mu: np.ndarray
 
 

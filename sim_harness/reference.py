@@ -175,6 +175,7 @@ class ReferenceController:
             self.C_zmp, self.d_zmp = contact_rows(spec.contact)
         self.omega_target = omega_target(spec, self.omega_star)
         self.u_last: np.ndarray | None = None   # the last tick's torque (the torque-rate term)
+        self.first_tick = False  # a step's first tick (after begin_step): no torque-rate cost
         self.rate_relaxed = 0   # 1: the last tick's slew-rate rows gave way (info.rate_relaxed)
 
     def torque_rate_cost(self, d: dict, width: float) -> tuple[np.ndarray | None, np.ndarray | None]:
@@ -187,7 +188,7 @@ class ReferenceController:
             lam = 0.0
         elif width > sol.torque_rate_full:
             lam *= (sol.torque_rate_onset - width) / (sol.torque_rate_onset - sol.torque_rate_full)
-        if lam <= 0 or self.u_last is None:
+        if lam <= 0 or self.u_last is None or self.first_tick:
             return None, None
         N = d["A_io_inv"]
         u0 = N @ (-d["b_io"] + d["yddd"])
@@ -198,7 +199,11 @@ class ReferenceController:
         """A new step from the (relabelled) post-impact state: alpha re-fitted (codegen/trajectory.refit_alpha)."""
         o = self.pin.outputs(x[: self.n], x[self.n:])
         self.alpha = refit_alpha(self.alpha_gait, o.y, o.J @ x[self.n:], self.spec.duration, self.spec.degree)
-        self.u_last = None   # the other leg's torque: no torque-rate term on the step's first tick
+        # The last torque in the new labels, R u_last (a signed permutation: R^-T = R), for the slew-rate
+        # rows across the leg swap; no torque-rate cost on the step's first tick (the C library's have_u_last 1).
+        w = self.spec.walking
+        self.u_last = None if self.u_last is None or w is None else np.asarray(w.relabel, float) @ self.u_last
+        self.first_tick = True
         return OK
 
     def desired(self, t: float, alpha: np.ndarray | None = None):
@@ -321,6 +326,7 @@ class ReferenceController:
                 stage = nxt
         u = d["A_io_inv"] @ (-d["b_io"] + mu + d["yddd"])     # (15)
         self.u_last = np.clip(u, -self.u_max, self.u_max)
+        self.first_tick = False
         self.rate_relaxed = int(stage >= 2 and b_rate is not None)
         if stage:
             status = WARN_QP_INFEASIBLE

@@ -208,6 +208,20 @@ def test_walks_three_steps_with_the_leg_swap(robot):
         y = [f[1] for f in r.footfalls]
         assert y[0] > 0.1 and y[1] < 0.05 and y[2] > 0.1      # left, right, left
     assert set(np.unique(r.ticks["step"])) == {0, 1, 2}
+    rmax = s.robot.spec.solver.torque_rate_max
+    if rmax > 0:      # the slew-rate rows hold within steps and, relabelled by begin_step, across touchdowns
+        assert np.max(r.ticks["torque_rate"]) <= rmax + 1e-9
+
+
+def test_biped3d_step_on_mujoco_within_the_torque_rate(s3d):
+    """The Figs. 2-3 step (90 N m) on MuJoCo, hybrid: it completes, and the torque stays within 0.1 u_max
+    per tick (2.0 before the slew-rate rows)."""
+    um = s3d.scenario.u_max
+    ctrl = CController(s3d.lib, enable_reset=1, u_max=um)
+    r = run_mujoco(ctrl, s3d.robot, s3d.x0, 1, u_max=um, control_dt=s3d.scenario.control_dt,
+                   touchdown_after=s3d.scenario.touchdown_after)
+    assert r.failure is None and r.completed, (r.failure, r.detail)
+    assert np.max(r.ticks["torque_rate"]) <= 0.1 + 1e-9
 
 
 def test_biped2d_runs_on_its_footed_stand_in():

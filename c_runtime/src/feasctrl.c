@@ -280,8 +280,24 @@ int feasctrl_begin_step(feasctrl_t *c, const feasctrl_real *x) {
         if (absval(alpha[i]) > FEASCTRL_ALPHA_ABS_MAX) return FEASCTRL_ERR_BAD_STATE;
     memcpy(c->alpha, alpha, sizeof(alpha));
     c->param_check = param_checksum(c);
-    /* The last torque is the other leg's (and before the impact): no torque-rate term on the step's first tick. */
+    /* The last torque was the other leg assignment's. A step begins at the leg swap x+ = (R q, R qdot)
+     * ([walking]): torques are generalised forces on q, and R is a signed permutation (R^-T = R), so the
+     * last torque in the new labels is R u_last, and the slew-rate rows hold across the touchdown too
+     * (a real motor's torque is continuous there). The torque-rate cost stays off on the step's first
+     * tick (have_u_last 1); without [walking] the last torque is dropped from the rate rows as well. */
+#if FEASCTRL_HAS_RELABEL
+    if (c->have_u_last) {
+        feasctrl_real v[NU];
+        for (i = 0; i < NU; ++i) {
+            v[i] = 0;
+            for (j = 0; j < NU; ++j) v[i] += FEASCTRL_RELABEL[i * NU + j] * c->u_last[j];
+        }
+        memcpy(c->u_last, v, sizeof(v));
+        c->have_u_last = 1;
+    }
+#else
     if (c->have_u_last) c->have_u_last = 1;
+#endif
     c->u_last_check = u_last_checksum(c);
     return FEASCTRL_OK;
 #undef K_
@@ -613,12 +629,13 @@ int feasctrl_reset_solve(feasctrl_t *c, feasctrl_real t, const feasctrl_real *x,
 /* ---- the tick QP ------------------------------------------------------------- */
 
 /* The slew-rate rows |u_i - u_prev,i| <= r u_max,i (r = FEASCTRL_TORQUE_RATE_MAX)
- * are on within a step (from its second tick: the last torque is this leg
- * assignment's) when r > 0 and every bound is finite. */
+ * are on when r > 0, every bound is finite and there is a last torque in
+ * this step's labels: within a step, and across a leg swap (begin_step
+ * relabels it, [walking] robots only). */
 static int rate_rows_on(const feasctrl_t *c) {
     feasctrl_real r = (feasctrl_real)FEASCTRL_TORQUE_RATE_MAX;
     int i;
-    if (!(r > 0) || c->have_u_last != 2) return 0;
+    if (!(r > 0) || c->have_u_last == 0 || (c->have_u_last == 1 && !FEASCTRL_HAS_RELABEL)) return 0;
     for (i = 0; i < NU; ++i) {
         feasctrl_real d = r * c->u_max[i];
         if (!feasctrl_all_finite(1, &d) || !feasctrl_all_finite(1, &c->u_last[i])) return 0;
