@@ -228,6 +228,10 @@ class CController:
         L = self.L
         return int(L.lib.feasctrl_begin_step(self.ctx, L.array(np.asarray(x, float))))
 
+    def forget_torque(self) -> int:
+        """feasctrl_forget_torque: no slew-rate rows or torque-rate cost on the next tick; returns the status."""
+        return int(self.L.lib.feasctrl_forget_torque(self.ctx))
+
     @property
     def alpha(self) -> np.ndarray:
         a = self.L.array(self.L.nalpha)

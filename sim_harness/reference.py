@@ -206,6 +206,11 @@ class ReferenceController:
         self.first_tick = True
         return OK
 
+    def forget_torque(self) -> int:
+        """As feasctrl_forget_torque: no slew-rate rows or torque-rate cost on the next tick."""
+        self.u_last = None
+        return OK
+
     def desired(self, t: float, alpha: np.ndarray | None = None):
         """(y^d, ydot^d, yddot^d) of (35) at t."""
         a = (self.alpha if alpha is None else alpha).reshape(self.m, -1)

@@ -61,7 +61,8 @@ def fig3(s3d):
 
 def test_fig2_without_reset_the_set_empties(s3d, fig2):
     neg = np.flatnonzero(fig2.width < 0)
-    assert len(neg) and fig2.t[neg[0]] < s3d.robot.spec.duration
+    # With the slew-rate rows the set empties at 0.523 s, late in the step (T = 0.5 s, touchdown at 0.534 s).
+    assert len(neg) and fig2.t[neg[0]] < fig2.t_end
     assert np.all(fig2.status[neg] >= 1)                      # reported: the CLF-relaxed QP (or worse)
     assert np.all(np.abs(fig2.u) <= s3d.scenario.u_max * (1 + 1e-12))
 

@@ -19,6 +19,7 @@ def samples(robot2d, x0_2d):
     ref = ReferenceController(robot2d)
     far = []
     for t, x in random_states(robot2d, x0_2d, 4000, seed=22, dq=1.0, dqd=8.0):
+        ref.u_last = None   # each state stands alone (no slew-rate rows from the last sample's torque)
         if ref.step(t, x)[1].status == 1:
             far.append((t, x))
             if len(far) == 30:

@@ -198,6 +198,7 @@ def test_c_and_reference_agree_while_walking(s2d):
         du.append(np.max(np.abs(u - u_ref)))
 
     w = Walker(s2d.robot, s2d.scenario)
-    walk = w.walk(c, g.x0, 3, on_tick=check, on_begin_step=ref.begin_step)
+    # The walker forgets the C library's last torque after each begin_step (the ideal impact): the reference too.
+    walk = w.walk(c, g.x0, 3, on_tick=check, on_begin_step=lambda x: (ref.begin_step(x), ref.forget_torque()))
     assert walk.completed == 3
     assert len(du) > 1000 and max(du) < 1e-6 * np.min(g.u_max)

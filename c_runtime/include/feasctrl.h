@@ -208,6 +208,16 @@ int feasctrl_reset_solve(feasctrl_t *c, feasctrl_real t, const feasctrl_real *x,
  * have degree < 4) leaving alpha as it was. */
 int feasctrl_begin_step(feasctrl_t *c, const feasctrl_real *x);
 
+/* Forget the last torque: the next tick has neither the slew-rate rows
+ * |u - u_prev| <= r u_max ([solver].torque_rate_max) nor the torque-rate
+ * cost. feasctrl_begin_step keeps the last torque (relabelled by the leg swap),
+ * so that the rate limit holds across a touchdown on a plant whose impact
+ * lasts (a real foot, MuJoCo); call this after it where the impact is an
+ * instantaneous map that makes the torque jump (the welded plant's ideal
+ * impact), or whenever the last torque no longer applies. Returns FEASCTRL_OK
+ * or the context's error. */
+int feasctrl_forget_torque(feasctrl_t *c);
+
 /* The leg swap of the robot's spec ([walking]): x_out = (R q, R qdot) for
  * x_in = (q, qdot) (FEASCTRL_NX each; they may be the same array), the
  * pre-impact state in the new stance leg's coordinates. Returns FEASCTRL_OK,

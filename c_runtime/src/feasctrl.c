@@ -303,6 +303,14 @@ int feasctrl_begin_step(feasctrl_t *c, const feasctrl_real *x) {
 #undef K_
 }
 
+int feasctrl_forget_torque(feasctrl_t *c) {
+    int st = check_context(c);
+    if (st != FEASCTRL_OK) return st;
+    c->have_u_last = 0;
+    c->u_last_check = u_last_checksum(c);
+    return FEASCTRL_OK;
+}
+
 int feasctrl_relabel_state(const feasctrl_real *x_in, feasctrl_real *x_out) {
     feasctrl_real y[FEASCTRL_NX];
     int i, j, h;
