@@ -136,7 +136,8 @@ def test_a_reset_that_cannot_reach_omega_star_says_so(s2d):
 def test_short_walks_are_smooth(s2d):
     """Two steps of the walk, flat ground with the robot's bounds and under the tight ones, hybrid:
     within each step, outside reset ticks, the torque changes by at most 10 % of u_max and the width by
-    at most 10 % of its median per tick (measured: flat 0.4 % and 0.08 %, tight 2.8 % and 6.1 %)."""
+    at most 10 % of its median per tick (measured with the slew-rate rows: flat 0.4 % and 0.08 %, tight
+    10 % (the rows bind) and 6.1 %)."""
     g, walker = Gait(s2d), Walker(s2d.robot, s2d.scenario)
     for um in (g.u_max, s2d.scenario.u_max):
         w = walker.walk(g.controller(1, um), g.x0, 2)
@@ -144,13 +145,8 @@ def test_short_walks_are_smooth(s2d):
         med = np.median(np.concatenate([r.trace.width for r in w.steps]))
         for r in w.steps:
             assert np.max(torque_rate(r.trace.u, um, r.trace.reset)) <= 0.1 + 1e-9
-            # After a touchdown the slew-rate rows (u_last relabelled by begin_step) hold the torque that the
-            # impact would make jump: the CLF row gives way there (status 1) for the first few ticks only.
-            assert np.all(np.isin(r.trace.status, (0, 1)))
-            assert np.all(r.trace.status[20:] == 0)
-            # The step's first change (from the post-impact state, on the trajectory: width 1) is left out:
-            # with the slew-rate rows held across the touchdown it is 17.9 % on the tight walk's second step.
-            assert np.max(jumps_outside_resets(r.trace.width, r.trace.reset)[1:]) <= 0.1 * med
+            assert np.all(r.trace.status == 0)
+            assert np.max(jumps_outside_resets(r.trace.width, r.trace.reset)) <= 0.1 * med
 
 
 def test_figs23_hybrid_width_is_continuous(s3d):
