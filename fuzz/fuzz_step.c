@@ -537,6 +537,16 @@ static void do_begin_step(reader_t *r) {
     if (st == FEASCTRL_OK) {
         for (i = 0; i < NA; ++i)
             if (!finite_real(a1[i])) FAIL("begin_step: alpha[%d] = %g", i, (double)a1[i]);
+        /* begin_step keeps the last torque in the new labels, R u (the slew-rate rows across the leg
+         * swap), so the safe torque is that: R u by relabel_state on (u, 0) (NU = NQ). */
+        if (have_u && rs == FEASCTRL_OK) {
+            real xu[NX], xo[NX];
+            memset(xu, 0, sizeof xu);
+            memcpy(xu, last_u, sizeof last_u);
+            if (feasctrl_relabel_state(xu, xo) == FEASCTRL_OK)
+                for (i = 0; i < NU; ++i) /* clamped to the new joint's bound, as begin_step does */
+                    last_u[i] = xo[i] > cur_umax[i] ? cur_umax[i] : (xo[i] < -cur_umax[i] ? -cur_umax[i] : xo[i]);
+        }
     } else if (memcmp(a0, a1, sizeof a0) != 0) {
         FAIL("begin_step returned %d but changed alpha", st);
     }

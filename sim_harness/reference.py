@@ -202,7 +202,8 @@ class ReferenceController:
         # The last torque in the new labels, R u_last (a signed permutation: R^-T = R), for the slew-rate
         # rows across the leg swap; no torque-rate cost on the step's first tick (the C library's have_u_last 1).
         w = self.spec.walking
-        self.u_last = None if self.u_last is None or w is None else np.asarray(w.relabel, float) @ self.u_last
+        self.u_last = (None if self.u_last is None or w is None
+                       else np.clip(np.asarray(w.relabel, float) @ self.u_last, -self.u_max, self.u_max))
         self.first_tick = True
         return OK
 

@@ -291,6 +291,9 @@ int feasctrl_begin_step(feasctrl_t *c, const feasctrl_real *x) {
         for (i = 0; i < NU; ++i) {
             v[i] = 0;
             for (j = 0; j < NU; ++j) v[i] += FEASCTRL_RELABEL[i * NU + j] * c->u_last[j];
+            /* within the new joint's bound (the legs' bounds may differ): the rate box stays non-empty */
+            if (v[i] > c->u_max[i]) v[i] = c->u_max[i];
+            if (v[i] < -c->u_max[i]) v[i] = -c->u_max[i];
         }
         memcpy(c->u_last, v, sizeof(v));
         c->have_u_last = 1;
