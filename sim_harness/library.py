@@ -29,7 +29,7 @@ ROOT = Path(__file__).resolve().parent.parent
 BUILD_ROOT = ROOT / "build"
 
 INFO_FIELDS = ("status", "width", "reset", "V", "qp_iter", "qp_relaxed", "qp_refined", "refine_iter", "delta", "zeta", "lp_iter",
-               "pivot_ratio", "guard", "sqp_status", "sqp_iter", "qcqp_w", "width_before")
+               "pivot_ratio", "guard", "sqp_status", "sqp_iter", "qcqp_w", "width_before", "rate_relaxed")
 
 
 class LibraryNotBuilt(RuntimeError):
@@ -161,6 +161,7 @@ class CInfo:
     sqp_iter: int
     qcqp_w: float
     width_before: float
+    rate_relaxed: int
     mu: np.ndarray
 
 
@@ -226,6 +227,10 @@ class CController:
         """feasctrl_begin_step: a new step from the (relabelled) post-impact state x; returns the status."""
         L = self.L
         return int(L.lib.feasctrl_begin_step(self.ctx, L.array(np.asarray(x, float))))
+
+    def forget_torque(self) -> int:
+        """feasctrl_forget_torque: no slew-rate rows or torque-rate cost on the next tick; returns the status."""
+        return int(self.L.lib.feasctrl_forget_torque(self.ctx))
 
     @property
     def alpha(self) -> np.ndarray:

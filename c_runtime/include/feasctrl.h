@@ -96,6 +96,8 @@ typedef struct {
     feasctrl_real qcqp_w;      /* the margin w the QCQP (24) reached (0 without a reset)             */
     feasctrl_real width_before;/* the width before this tick's reset (= width without one; NaN on error) */
     feasctrl_real mu[FEASCTRL_NY];  /* the virtual input mu of (15)                                  */
+    int rate_relaxed;          /* 1: the slew-rate rows |u - u_prev| <= r u_max gave way (the torque box
+                                  and contact rows could not be met within them); 0 otherwise       */
 } feasctrl_info_t;
 
 /* How a reset's SQP ended (info.sqp_status). A reset is applied when the SQP
@@ -205,6 +207,16 @@ int feasctrl_reset_solve(feasctrl_t *c, feasctrl_real t, const feasctrl_real *x,
  * usable trajectory; FEASCTRL_ERR_BAD_CONFIG when the robot's polynomials
  * have degree < 4) leaving alpha as it was. */
 int feasctrl_begin_step(feasctrl_t *c, const feasctrl_real *x);
+
+/* Forget the last torque: the next tick has neither the slew-rate rows
+ * |u - u_prev| <= r u_max ([solver].torque_rate_max) nor the torque-rate
+ * cost. feasctrl_begin_step keeps the last torque (relabelled by the leg swap),
+ * so that the rate limit holds across a touchdown on a plant whose impact
+ * lasts (a real foot, MuJoCo); call this after it where the impact is an
+ * instantaneous map that makes the torque jump (the welded plant's ideal
+ * impact), or whenever the last torque no longer applies. Returns FEASCTRL_OK
+ * or the context's error. */
+int feasctrl_forget_torque(feasctrl_t *c);
 
 /* The leg swap of the robot's spec ([walking]): x_out = (R q, R qdot) for
  * x_in = (q, qdot) (FEASCTRL_NX each; they may be the same array), the
