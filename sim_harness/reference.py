@@ -271,20 +271,27 @@ class ReferenceController:
             return np.ones(A.shape[0])
         return np.r_[0.0, np.linalg.norm(A_u * self.u_max[None, :], axis=1)]
 
-    def reset_qcqp(self, t: float, x: np.ndarray):
-        """The QCQP (24) at (t, x) and the current alpha, in the paper's form."""
+    def reset_qcqp(self, t: float, x: np.ndarray, target: float | None = None):
+        """The QCQP (24) at (t, x) and the current alpha, in the paper's form (target: omega_target)."""
         A, b, d = self.constraint_rows(t, x)
         return self.qcqp.build(t, self.alpha, d["eta"], d["A_mu"], d["b_mu"], self.qcqp_scales(A, d["A_u"]),
-                               self.omega_target, sv=1.0 if self.normalized else 0.0, v_floor=self.spec.v_floor)
+                               self.omega_target if target is None else target,
+                               sv=1.0 if self.normalized else 0.0, v_floor=self.spec.v_floor)
 
     def step(self, t: float, x: np.ndarray) -> tuple[np.ndarray, ReferenceInfo]:
         A, b, d = self.constraint_rows(t, x)
         width = width_before = self.width(A, b, d)
         reset, result, status = 0, None, OK
         if self.enable_reset and width <= self.omega_star:
-            # The guard (29)-(30) is met: the reset map (31) re-solves alpha by the QCQP (24).
-            q = self.reset_qcqp(t, x)
-            result = self.qcqp.solve_ipopt(q)
+            # The guard (29)-(30) is met: the reset map (31) re-solves alpha by the QCQP (24), unless the
+            # input rows alone (their margin is the state's: alpha moves only the CLF row) cap the width
+            # below the target, as the C library (input_margin).
+            As, bs = self.width_rows(A, b, d)
+            w_in = width_of(As[1:], bs[1:])
+            if w_in > self.omega_target:
+                result = self.qcqp.solve_ipopt(self.reset_qcqp(t, x))
+            else:
+                result = {"success": False, "violation": np.inf, "input_margin": w_in}
             if result["success"] and result["violation"] <= 1e-8:
                 alpha_old = self.alpha
                 self.alpha = result["alpha"].copy()

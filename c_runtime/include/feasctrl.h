@@ -40,7 +40,9 @@ enum feasctrl_status {
     FEASCTRL_WARN_TORQUE_CLAMPED = 5,   /* u left the bounds by more than rounding and was clamped */
     FEASCTRL_WARN_RESET_FAILED = 6,     /* the guard fired and the reset could not bring the width above
                                            omega*: no alpha* (alpha kept), or one short of it (kept only
-                                           if it widened the set; info.reset says which) */
+                                           if it widened the set; info.reset says which), or the torque and
+                                           contact rows alone cap the width below the reset's target, which
+                                           no alpha can change (no SQP run: info.sqp_status RESET_NONE) */
     FEASCTRL_WARN_CONTACT_RELAXED = 7,  /* torque bounds and contact rows contradict: the contact rows gave
                                            way (info.zeta); the foot would tip */
     FEASCTRL_WARN_LAST = 8,             /* sentinel */

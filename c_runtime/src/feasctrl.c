@@ -517,10 +517,26 @@ static feasctrl_real width_now(feasctrl_t *c, int *lp_iter, int *flags) {
     return width;
 }
 
+/* The margin of the input rows alone (torque and contact rows: the width
+ * LP's rows but the CLF row). mu ranges over all of R^m and u = N (mu + ...) + h
+ * over all of R^n, so this margin is the state's: alpha moves only the CLF
+ * row, and no reset can raise the width above it. Evaluated after width_now
+ * (its scaled rows). */
+static feasctrl_real input_margin(feasctrl_t *c, int *flags) {
+    feasctrl_work_t *w = &c->work;
+    feasctrl_real margin = 0;
+    int iters = 0;
+    const feasctrl_real *A = FEASCTRL_WIDTH_NORMALIZED ? w->width_A : w->A;
+    const feasctrl_real *b = FEASCTRL_WIDTH_NORMALIZED ? w->width_b : w->b;
+    if (feasctrl_width_lp(NR - 1, NY, A + NY, b + 1, NULL, FEASCTRL_LP_MAX_ITER, &w->lp, &margin, NULL, &iters) < 0)
+        *flags |= 1 << FEASCTRL_WARN_WIDTH_INACCURATE;
+    return margin;
+}
+
 /* ---- the reset: the QCQP (24) by the SQP ---------------------------------- */
 
 /* The QCQP's parameters p (codegen/qcqp.py: QcqpLayout.p_parts) and the start z0 = (alpha, w0). */
-static void reset_setup(feasctrl_t *c, feasctrl_real t) {
+static void reset_setup(feasctrl_t *c, feasctrl_real t, feasctrl_real target) {
     feasctrl_work_t *w = &c->work;
     feasctrl_sqp_work_t *q = &w->sqp;
     feasctrl_real *p = q->p, w0 = 0;
@@ -536,7 +552,7 @@ static void reset_setup(feasctrl_t *c, feasctrl_real t) {
      * so that the QCQP's w at alpha* bounds the guard's width there from below. */
     for (i = 0; i < NR; ++i) p[k++] = !FEASCTRL_WIDTH_NORMALIZED ? 1 : (i == 0 ? 0 : w->width_scale[i]);
     p[k++] = FEASCTRL_WIDTH_NORMALIZED ? 1 : 0;
-    p[k++] = c->omega_star * FEASCTRL_RESET_TARGET_RATIO;
+    p[k++] = target;
     /* z0 = (alpha, w0): w0 the largest margin every row allows at alpha. */
     for (i = 0; i < FEASCTRL_NALPHA; ++i) q->z[i] = c->alpha[i];
     q->z[FEASCTRL_NALPHA] = 0;
@@ -562,10 +578,11 @@ static void reset_setup(feasctrl_t *c, feasctrl_real t) {
 
 /* Runs the SQP; the answer is in c->work.sqp.z. Returns the reset status and
  * whether the answer may be applied (converged, or feasible and on target). */
-static int reset_solve(feasctrl_t *c, feasctrl_real t, int *iters, feasctrl_real *viol, int *usable) {
+static int reset_solve(feasctrl_t *c, feasctrl_real t, feasctrl_real target, int *iters, feasctrl_real *viol,
+                       int *usable) {
     feasctrl_work_t *w = &c->work;
     int st;
-    reset_setup(c, t);
+    reset_setup(c, t, target);
     st = feasctrl_sqp_solve(&w->sqp, &c->qp_sqp, &w->refine, w->iw, w->w, FEASCTRL_SQP_ITER_CAP, SQP_TOL,
                             iters, viol);
     *usable = feasctrl_all_finite(FEASCTRL_SQP_NZ, w->sqp.z) &&
@@ -591,7 +608,7 @@ int feasctrl_reset_solve(feasctrl_t *c, feasctrl_real t, const feasctrl_real *x,
     rows_for_alpha(c, t, x);
     if (FEASCTRL_WIDTH_NORMALIZED) (void)feasctrl_width_scales(w, c->u_max);
     if (!sqp_solver_intact(c)) return FEASCTRL_ERR_CORRUPTED;
-    st = reset_solve(c, t, &iters, &viol, &usable);
+    st = reset_solve(c, t, c->omega_star * FEASCTRL_RESET_TARGET_RATIO, &iters, &viol, &usable);
     for (i = 0; i < FEASCTRL_NALPHA; ++i) alpha_star[i] = w->sqp.z[i];
     if (r) {
         r->status = st;
@@ -826,10 +843,21 @@ int feasctrl_step(feasctrl_t *c, feasctrl_real t, const feasctrl_real *x, feasct
     PROF_MARK(c, 2);
     if (c->enable_reset && width <= c->omega_star) {
         int usable = 0;
+        feasctrl_real w_in = input_margin(c, &flags), target = c->omega_star * FEASCTRL_RESET_TARGET_RATIO;
         guard = 1;
         if (!sqp_solver_intact(c)) return fail(NULL, FEASCTRL_ERR_CORRUPTED, u, info);
-        sqp_st = reset_solve(c, t, &sqp_iter, &viol, &usable);
-        if (usable) {
+        if (!(w_in > target)) {
+            /* The torque and contact rows alone cap the width below the target:
+             * no alpha reaches it (the SQP's first subproblem is infeasible), so
+             * none is run (sqp_status NONE) and alpha is kept. A target lowered
+             * towards w_in was tried on MuJoCo and rejected: the QCQP's feedback
+             * mu = -K e (22) then needs metres of change in y^d (README "The
+             * physical plant"). */
+            flags |= 1 << FEASCTRL_WARN_RESET_FAILED;
+        } else {
+            sqp_st = reset_solve(c, t, target, &sqp_iter, &viol, &usable);
+        }
+        if (sqp_st != FEASCTRL_RESET_NONE && usable) {
             feasctrl_real alpha_old[FEASCTRL_NALPHA];
             memcpy(alpha_old, c->alpha, sizeof(alpha_old));
             for (i = 0; i < FEASCTRL_NALPHA; ++i) c->alpha[i] = w->sqp.z[i];
@@ -852,7 +880,7 @@ int feasctrl_step(feasctrl_t *c, feasctrl_real t, const feasctrl_real *x, feasct
                     width = width_now(c, &lp_iter, &flags);
                 }
             }
-        } else {
+        } else if (sqp_st != FEASCTRL_RESET_NONE) {
             flags |= 1 << FEASCTRL_WARN_RESET_FAILED;
         }
     }
