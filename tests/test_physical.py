@@ -1,0 +1,101 @@
+"""The feasibility controller on the physical plant (MuJoCo) and the welded one.
+
+* Where the torque and contact rows alone cap the width below the reset's
+  target (their margin is the state's: alpha moves only the CLF row), the
+  guard fires but no SQP is run: status 6, sqp_status NONE, alpha kept. The
+  cap is checked independently (HiGHS on the reference's rows, CLF row left
+  out). Before, every such reset ran the SQP to an infeasible first
+  subproblem (sqp_status 3), which is what "every hybrid reset failed" on
+  MuJoCo was.
+* biped2d_flat on MuJoCo: the 25 N m step completes with every controller and
+  a short flat walk with relaxed and hybrid (with the torque-rate term on,
+  lambda 1e4, the step diverged at 0.171 s and the walk stopped after 4 steps).
+* The guard tick's reproducibility under 1e-6 perturbations of the initial
+  state (issue 13: the same tick within 5 ms): NOT reached, a strict xfail.
+  Measured on the welded biped2d_flat step: resets at 0.029, 0.127, 0.144 s
+  and none; on biped3d's Figs. 2-3 (welded) 0.284, none, 0.425, 0.423 s; on
+  biped3d's MuJoCo tight walk one run of three resets. The events are
+  one-tick width dips in a chattering closed loop (README "The physical plant").
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from sim_harness.closed_loop import run_step
+from sim_harness.experiments import setup
+from sim_harness.library import CController
+from sim_harness.mujoco_loop import run_mujoco
+from sim_harness.reference import ReferenceController, width_of
+from sim_harness.walk_demo import Gait
+
+RESET_NONE = -1
+WARN_RESET_FAILED = 6
+
+
+@pytest.fixture(scope="module")
+def flat():
+    return setup("biped2d_flat")
+
+
+def test_reset_skipped_where_the_contact_rows_cap_the_width():
+    s = setup("biped3d")
+    sc = s.scenario
+    omega = 0.3                                   # above the MuJoCo step's contact cap (~0.27-0.32)
+    ctrl = CController(s.lib, enable_reset=1, u_max=sc.u_max, omega_star=omega)
+    ref = ReferenceController(s.robot, u_max=sc.u_max, omega_star=omega)
+    guards = []
+
+    def tick(t, x, u, info):
+        if info.guard and len(guards) < 40:
+            guards.append((t, np.array(x), ctrl.alpha.copy(), info))
+
+    run_mujoco(ctrl, s.robot, s.x0, 1, u_max=sc.u_max, control_dt=sc.control_dt,
+               touchdown_after=sc.touchdown_after, on_tick=tick, t_max=0.45)
+    assert len(guards) >= 10
+    skipped = 0
+    for t, x, alpha, info in guards:
+        ref.alpha = alpha
+        A, b, d = ref.constraint_rows(t, x)
+        As, bs = ref.width_rows(A, b, d)
+        w_in = width_of(As[1:], bs[1:])
+        assert info.width_before <= omega
+        if info.sqp_status == RESET_NONE:
+            skipped += 1
+            assert w_in <= ref.omega_target + 1e-9, (t, w_in)
+            assert info.status == WARN_RESET_FAILED and info.reset == 0
+        else:
+            assert w_in > ref.omega_target - 1e-9, (t, w_in)
+    assert skipped >= 10
+
+
+def test_biped2d_flat_step_and_walk_on_mujoco(flat):
+    s, sc = flat, flat.scenario
+    for policy, er in (("naive", 0), ("relaxed", 0), ("relaxed", 1)):
+        ctrl = CController(s.lib, enable_reset=er, u_max=sc.u_max, infeasible_policy=policy)
+        r = run_mujoco(ctrl, s.robot, s.x0, 1, u_max=sc.u_max, control_dt=sc.control_dt,
+                       touchdown_after=sc.touchdown_after)
+        assert r.completed, (policy, er, r.failure, r.t_failure, r.detail)
+    g = Gait(s)
+    for er in (0, 1):
+        ctrl = CController(s.lib, alpha0=g.alpha, enable_reset=er, u_max=g.u_max)
+        r = run_mujoco(ctrl, s.robot, g.x0, 6, u_max=g.u_max, control_dt=sc.control_dt,
+                       touchdown_after=sc.touchdown_after)
+        assert r.completed, (er, r.steps_completed, r.failure, r.detail)
+
+
+@pytest.mark.xfail(strict=True, reason="the guard event is a one-tick dip of a chattering loop: 1e-6 perturbations "
+                   "move it by 0.1 s or remove it (README 'The physical plant (MuJoCo)')")
+def test_welded_biped2d_flat_guard_tick_is_reproducible(flat):
+    s, sc = flat, flat.scenario
+    rng = np.random.default_rng(7)
+    first = []
+    for k in range(4):
+        x0 = np.array(s.x0) + (0.0 if k == 0 else 1e-6 * rng.standard_normal(len(s.x0)))
+        ctrl = CController(s.lib, enable_reset=1, u_max=sc.u_max)
+        resets = []
+        run_step(ctrl, s.robot, sc, x0, on_tick=lambda t, x, u, info: resets.append(t) if info.reset else None)
+        assert resets, k
+        first.append(resets[0])
+    assert max(first) - min(first) <= 0.005 + 1e-9, first
