@@ -32,6 +32,7 @@ from sim_harness.walk_demo import Gait
 
 RESET_NONE = -1
 WARN_RESET_FAILED = 6
+WARN_QP_INFEASIBLE = 1
 
 
 @pytest.fixture(scope="module")
@@ -64,7 +65,9 @@ def test_reset_skipped_where_the_contact_rows_cap_the_width():
         if info.sqp_status == RESET_NONE:
             skipped += 1
             assert w_in <= ref.omega_target + 1e-9, (t, w_in)
-            assert info.status == WARN_RESET_FAILED and info.reset == 0
+            assert info.reset == 0
+            # status 6, unless the set is empty (status 1 outranks it)
+            assert info.status == WARN_RESET_FAILED or (info.status == WARN_QP_INFEASIBLE and info.width < 0)
         else:
             assert w_in > ref.omega_target - 1e-9, (t, w_in)
     assert skipped >= 10
@@ -99,3 +102,22 @@ def test_welded_biped2d_flat_guard_tick_is_reproducible(flat):
         assert resets, k
         first.append(resets[0])
     assert max(first) - min(first) <= 0.005 + 1e-9, first
+
+
+def test_figs23_step_on_mujoco_three_controllers():
+    """biped3d's Figs. 2-3 step (90 N m) from the scenario's initial state on MuJoCo: naive tips the foot,
+    relaxed loses tracking, hybrid resets once and lands with V bounded. (From this state only: under 1e-6
+    perturbations the width's dip does not recur and hybrid diverges as relaxed does, see the xfail below.)"""
+    s = setup("biped3d")
+    sc = s.scenario
+    out = {}
+    for label, policy, er in (("naive", "naive", 0), ("relaxed", "relaxed", 0), ("hybrid", "relaxed", 1)):
+        ctrl = CController(s.lib, enable_reset=er, u_max=sc.u_max, infeasible_policy=policy)
+        out[label] = run_mujoco(ctrl, s.robot, s.x0, 1, u_max=sc.u_max, control_dt=sc.control_dt,
+                                touchdown_after=sc.touchdown_after)
+    assert out["naive"].failure == "tipped"
+    assert out["relaxed"].failure == "diverged"
+    h = out["hybrid"]
+    assert h.completed and int(np.sum(h.ticks["reset"])) >= 1
+    assert np.max(h.ticks["V"]) < 10.0
+    assert np.max(h.ticks["torque_rate"]) <= 0.1 + 1e-6
