@@ -11,7 +11,8 @@
   a short flat walk with relaxed and hybrid (with the torque-rate term on,
   lambda 1e4, the step diverged at 0.171 s and the walk stopped after 4 steps).
 * The guard tick's reproducibility under 1e-6 perturbations of the initial
-  state (issue 13: the same tick within 5 ms): NOT reached, a strict xfail.
+  state (issue 13: the same tick within 5 ms): Fig. 1 on the welded plant,
+  yes; biped2d_flat's welded step, NOT reached, a strict xfail.
   Measured on the welded biped2d_flat step: resets at 0.029, 0.127, 0.144 s
   and none; on biped3d's Figs. 2-3 (welded) 0.284, none, 0.425, 0.423 s; on
   biped3d's MuJoCo tight walk one run of three resets. The events are
@@ -121,3 +122,20 @@ def test_figs23_step_on_mujoco_three_controllers():
     assert h.completed and int(np.sum(h.ticks["reset"])) >= 1
     assert np.max(h.ticks["V"]) < 10.0
     assert np.max(h.ticks["torque_rate"]) <= 0.1 + 1e-6
+
+
+def test_welded_fig1_guard_tick_is_reproducible():
+    """Fig. 1 (biped2d, welded): the width falls smoothly to omega*, so the guard tick survives 1e-6
+    perturbations of the initial state (measured: 0.194 s in 4 of 4 runs)."""
+    s = setup("biped2d")
+    sc = s.scenario
+    rng = np.random.default_rng(3)
+    first = []
+    for k in range(3):
+        x0 = np.array(s.x0) + (0.0 if k == 0 else 1e-6 * rng.standard_normal(len(s.x0)))
+        ctrl = CController(s.lib, enable_reset=1, u_max=sc.u_max)
+        resets = []
+        run_step(ctrl, s.robot, sc, x0, on_tick=lambda t, x, u, info: resets.append(t) if info.reset else None)
+        assert resets, k
+        first.append(resets[0])
+    assert max(first) - min(first) <= 0.005 + 1e-9, first
