@@ -291,6 +291,9 @@ int feasctrl_begin_step(feasctrl_t *c, const feasctrl_real *x) {
         for (i = 0; i < NU; ++i) {
             v[i] = 0;
             for (j = 0; j < NU; ++j) v[i] += FEASCTRL_RELABEL[i * NU + j] * c->u_last[j];
+            /* within the new joint's bound (the legs' bounds may differ): the rate box stays non-empty */
+            if (v[i] > c->u_max[i]) v[i] = c->u_max[i];
+            if (v[i] < -c->u_max[i]) v[i] = -c->u_max[i];
         }
         memcpy(c->u_last, v, sizeof(v));
         c->have_u_last = 1;
@@ -301,6 +304,14 @@ int feasctrl_begin_step(feasctrl_t *c, const feasctrl_real *x) {
     c->u_last_check = u_last_checksum(c);
     return FEASCTRL_OK;
 #undef K_
+}
+
+int feasctrl_forget_torque(feasctrl_t *c) {
+    int st = check_context(c);
+    if (st != FEASCTRL_OK) return st;
+    c->have_u_last = 0;
+    c->u_last_check = u_last_checksum(c);
+    return FEASCTRL_OK;
 }
 
 int feasctrl_relabel_state(const feasctrl_real *x_in, feasctrl_real *x_out) {
