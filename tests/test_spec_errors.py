@@ -94,7 +94,7 @@ def test_a_failure_midway_leaves_no_half_written_output(tmp_path, monkeypatch):
 MISSPELT = [
     ("required_key", "epsilon = 0.1", "epsilonn = 0.1", "[clf].epsilonn: unknown key; did you mean 'epsilon'?"),
     ("required_section", "[clf]", "[clff]", "[clff]: unknown section; did you mean [clf]?"),
-    ("required_key_feasibility", "omega_star = 20.0", "omega_sta = 20.0",
+    ("required_key_feasibility", "omega_star = 0.6", "omega_sta = 0.6",
      "[feasibility].omega_sta: unknown key; did you mean 'omega_star'?"),
     ("optional_key", "lqr_r = 0.01", "lqr_rr = 0.01", "[clf].lqr_rr: unknown key; did you mean 'lqr_r'?"),
     ("optional_section", "[torque]", "[torqe]", "[torqe]: unknown section; did you mean [torque]?"),
