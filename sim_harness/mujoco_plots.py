@@ -11,6 +11,9 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
 
+# The width axis stops at -WIDTH_CLIP (5 torque ranges): a one-tick dip far below would flatten the rest.
+WIDTH_CLIP = 5.0
+
 STYLE = {"naive": "-", "relaxed": "--", "hybrid": ":"}   # identical runs stay visible on top of each other
 
 
@@ -21,14 +24,15 @@ def plot_overview(path: Path, title: str, runs: list[tuple[str, object]], omega_
         tk = r.ticks
         ls = STYLE.get(label, "-")
         end = f" ({r.failure} at {r.t_failure:.3f} s)" if r.failure else " (completed)"
-        axes[0].plot(tk["t"], np.clip(tk["width"], -200, None), ls, lw=0.9, label=label + end)
+        axes[0].plot(tk["t"], np.clip(tk["width"], -WIDTH_CLIP, None), ls, lw=0.9, label=label + end)
         axes[1].semilogy(tk["t"], np.maximum(tk["V"], 1e-6), ls, lw=0.9, label=label)
         axes[2].plot(tk["t"], tk["zmp"][:, 0], ls, lw=0.9, label=f"{label}: ZMP x")
         axes[3].plot(tk["t"], tk["torque_rate"], ls, lw=0.7, label=label)
     if omega_star is not None:
         axes[0].axhline(omega_star, color="k", ls="--", lw=0.8, label=r"$\omega^*$")
     axes[0].axhline(0, color="r", lw=0.6, label="width 0 (QP (19) empty below)")
-    axes[0].set_ylabel("width (11), normalised [N m]\n(clipped at -200)")
+    clipped = any(np.nanmin(np.asarray(r.ticks["width"], float)) < -WIDTH_CLIP for _, r in runs)
+    axes[0].set_ylabel("width, normalised\n[fraction of the torque range]" + (f"\n(clipped at {-WIDTH_CLIP:g})" if clipped else ""))
     axes[0].set_title(title)
     axes[1].set_ylabel("V [-]")
     axes[1].set_title("CLF value V = eta' P eta (log scale)")

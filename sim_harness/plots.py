@@ -18,9 +18,9 @@ RESET_STYLE = dict(color="g", ls="-.", lw=1)
 
 
 def width_label(width_mode: str = "normalized") -> str:
-    """The width's axis label with its unit: the normalised width is a radius in torque space."""
+    """The width's axis label with its unit: the normalised width is a fraction of the torque range."""
     if width_mode == "normalized":
-        return "width of the feasible set [N m]"
+        return "width of the feasible set [fraction of the torque range]"
     return "width (11) of the feasible set [units of mu: m/s², rad/s²]"
 
 

@@ -14,7 +14,7 @@ from matplotlib.animation import FuncAnimation, PillowWriter  # noqa: E402
 
 
 def plot_walk_width(path: Path, walks: list[tuple[str, object]], omega_star: float | None,
-                    title: str | None = None, width_label: str = "width of the feasible set [N m]",
+                    title: str | None = None, width_label: str = "width of the feasible set [fraction of the torque range]",
                     clip: float = -200.0) -> None:
     """The width (11) against the walk's time, steps marked, one line per controller."""
     fig, ax = plt.subplots(figsize=(10, 3.8))
