@@ -63,7 +63,7 @@ def test_width_figure(tmp_path, figures):
     plots.plot_width(tmp_path / "w.png", [("with reset", t, w + 30), ("without reset", t, w)], 20.0, [0.2],
                      width_mode="normalized", title="width")
     texts = check_readable(figures[-1])
-    assert "N m" in figures[-1].axes[0].get_ylabel()
+    assert "fraction of the torque range" in figures[-1].axes[0].get_ylabel()
     assert any("omega" in s for s in texts) and any(s.startswith("0") for s in texts) and any("reset" in s for s in texts)
     assert any("infinite width not drawn" in tx.get_text() for tx in figures[-1].axes[0].texts)
     plots.plot_width(tmp_path / "w2.png", [("run", t, w)], 20.0, width_mode="paper")
@@ -77,7 +77,7 @@ def test_torque_and_output_figures(tmp_path, figures):
                        title="torques WITH the reset")
     texts = check_readable(figures[-1])
     assert any("u_{max}" in s for s in texts) and any("reset" in s for s in texts)
-    assert "N m" in figures[-1].axes[0].get_ylabel()
+    assert "fraction of the torque range" in figures[-1].axes[0].get_ylabel()
     y = np.c_[t, 0.1 * t]
     plots.plot_outputs(tmp_path / "y.png", t, y, y + 0.01, ["com_x", "torso_pitch"], yd_original=y,
                        units=["m", "rad"], reset_times=[0.2])
