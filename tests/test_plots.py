@@ -77,7 +77,7 @@ def test_torque_and_output_figures(tmp_path, figures):
                        title="torques WITH the reset")
     texts = check_readable(figures[-1])
     assert any("u_{max}" in s for s in texts) and any("reset" in s for s in texts)
-    assert "fraction of the torque range" in figures[-1].axes[0].get_ylabel()
+    assert "N m" in figures[-1].axes[0].get_ylabel()
     y = np.c_[t, 0.1 * t]
     plots.plot_outputs(tmp_path / "y.png", t, y, y + 0.01, ["com_x", "torso_pitch"], yd_original=y,
                        units=["m", "rad"], reset_times=[0.2])
