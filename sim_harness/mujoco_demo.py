@@ -46,7 +46,7 @@ import tomllib  # noqa: E402
 from pathlib import Path  # noqa: E402
 
 import numpy as np  # noqa: E402
-from tqdm import tqdm  # noqa: E402
+from codegen.progress import bar as progress_bar  # noqa: E402
 
 from codegen.errors import SpecError  # noqa: E402
 from codegen.spec import ROBOTS_DIR  # noqa: E402
@@ -106,7 +106,7 @@ def run(robot: str, steps: int | None, out: Path, animation: bool = True,
         n_steps = kw.pop("steps")
         ctrl = CController(s.lib, alpha0=alpha, enable_reset=er, u_max=u_max, infeasible_policy=policy)
         total = int(round(n_steps * T / sc.control_dt))
-        with tqdm(total=total, desc=f"{name} {exp:6s} {label:7s}", unit="tick", leave=False,
+        with progress_bar(total=total, desc=f"{name} {exp:6s} {label:7s}", unit="tick", leave=False,
                   bar_format="{desc} {bar} {n_fmt}/{total_fmt} ticks [{elapsed}]") as bar:
             r = run_mujoco(ctrl, s.robot, x0, n_steps, u_max=u_max, control_dt=sc.control_dt,
                            touchdown_after=sc.touchdown_after, params=params,
@@ -237,10 +237,21 @@ def main(argv: list[str] | None = None) -> int:
     print(f"MuJoCo plant: {summary['plant_robot']} (for {summary['robot']}), timestep {summary['plant']['timestep']} s, "
           f"{summary['wall_time_s']:.0f} s")
     print(table(summary))
-    print("written:")
-    for w in summary["written"]:
-        print("  " + str(Path(w).relative_to(ROOT) if Path(w).is_relative_to(ROOT) else w))
+    print(written_line(out, summary["written"]))
     return 0
+
+
+def written_line(out: Path, written: list) -> str:
+    """One closing line: the folder and what kinds of file went into it (the full list is in summary.json)."""
+    out = Path(out)
+    shown = out.relative_to(ROOT) if out.is_relative_to(ROOT) else out
+    names = [Path(w).name for w in written]
+    runs = sum(n.endswith(".json") and n != "summary.json" for n in names)
+    pngs = sum(n.endswith(".png") for n in names)
+    rest = sorted(n for n in names if not n.endswith((".json", ".png")))
+    parts = [f"{runs} runs (<experiment>-<controller>.json)", "summary.json" if "summary.json" in names else None,
+             f"{pngs} plots (<experiment>_overview.png, <experiment>_torques.png)" if pngs else None, *rest]
+    return f"wrote {shown}/: " + ", ".join(p for p in parts if p)
 
 
 if __name__ == "__main__":

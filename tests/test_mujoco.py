@@ -228,3 +228,11 @@ def test_biped2d_runs_on_its_footed_stand_in():
     from sim_harness.mujoco_demo import plant_robot
     assert plant_robot("biped2d") == "biped2d_flat"
     assert plant_robot("biped3d") == "biped3d"
+
+
+def test_demo_closing_line_names_the_folder_and_counts_what_it_wrote(tmp_path):
+    from sim_harness.mujoco_demo import written_line
+    names = ["step-naive.json", "step-hybrid.json", "summary.json", "step_overview.png", "step_torques.png", "walk.gif"]
+    line = written_line(tmp_path, [str(tmp_path / n) for n in names])
+    assert line.startswith(f"wrote {tmp_path}/: ") and "\n" not in line
+    assert "2 runs" in line and "summary.json" in line and "2 plots" in line and line.endswith("walk.gif")
