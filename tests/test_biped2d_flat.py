@@ -14,9 +14,8 @@ from codegen.pipeline import derive_all
 from codegen.relabel import relabel_error
 from codegen.robot_model import load_robot
 from codegen.spec import ROBOTS_DIR, load_spec
-from conftest import random_states
+from conftest import contact_rows_error
 from sim_harness.experiments import compare_in_loop, run_c, setup
-from sim_harness.library import CController
 from sim_harness.pin_numerics import PinNumerics
 from sim_harness.walk_demo import Gait
 from sim_harness.walking import Walker
@@ -92,26 +91,7 @@ def test_generated_model_matches_pinocchio(sf):
 
 def test_contact_rows_match_pinocchio(sf):
     """The tick's contact rows R_c mu <= b_c equal C w(u) <= d with w from Pinocchio's ABA and RNEA."""
-    robot, lib = sf.robot, sf.lib
-    n = robot.n
-    C, d = contact_rows(robot.spec.contact)
-    pn = PinNumerics(robot)
-    rng = np.random.default_rng(5)
-    worst = 0.0
-    for t, x in random_states(robot, sf.x0, 30, seed=41, dq=0.1, dqd=0.5):
-        c = CController(lib, enable_reset=0)
-        c.step(t, x)
-        A, b, _ = c.last_qp()
-        N = A[1:1 + n]
-        u0 = robot.u_max - b[1:1 + n]          # the torque rows are u_max - u0 >= N mu
-        Rc, bc = A[1 + 2 * n:], b[1 + 2 * n:]
-        assert Rc.shape == (5, n)
-        for _ in range(3):
-            mu = rng.normal(0, 2.0, n)
-            u = N @ mu + u0
-            w = pn.contact_wrench(x[:n], x[n:], pn.forward_dynamics(x[:n], x[n:], u))
-            lhs, rhs = Rc @ mu - bc, C @ w - d
-            worst = max(worst, float(np.max(np.abs(lhs - rhs)) / (1 + np.max(np.abs(rhs)))))
+    worst = contact_rows_error(sf, 30, expect_rows=5)
     assert worst < 1e-9, worst
 
 

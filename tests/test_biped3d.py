@@ -5,8 +5,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from codegen.contact import contact_rows, zmp
-from conftest import random_states
+from codegen.contact import zmp
+from conftest import contact_rows_error
 from sim_harness.closed_loop import run_step
 from sim_harness.experiments import compare_in_loop, run_c, setup
 from sim_harness.library import CController, load_library
@@ -27,25 +27,7 @@ def plant_contact(s, tr):
 
 def test_contact_rows_match_pinocchio(s3d):
     """The tick's contact rows R_c mu <= b_c equal C w(u) <= d with w from Pinocchio's ABA and RNEA."""
-    robot, lib = s3d.robot, s3d.lib
-    n = robot.n
-    C, d = contact_rows(robot.spec.contact)
-    pn = PinNumerics(robot)
-    rng = np.random.default_rng(5)
-    worst = 0.0
-    for t, x in random_states(robot, s3d.x0, 60, seed=41, dq=0.1, dqd=0.5):
-        c = CController(lib, enable_reset=0)
-        c.step(t, x)
-        A, b, _ = c.last_qp()
-        N = A[1:1 + n]
-        u0 = robot.u_max - b[1:1 + n]          # the torque rows are u_max - u0 >= N mu
-        Rc, bc = A[1 + 2 * n:], b[1 + 2 * n:]
-        for _ in range(3):
-            mu = rng.normal(0, 2.0, n)
-            u = N @ mu + u0
-            w = pn.contact_wrench(x[:n], x[n:], pn.forward_dynamics(x[:n], x[n:], u))
-            lhs, rhs = Rc @ mu - bc, C @ w - d
-            worst = max(worst, float(np.max(np.abs(lhs - rhs)) / (1 + np.max(np.abs(rhs)))))
+    worst = contact_rows_error(s3d, 60, expect_rows=9)
     assert worst < 1e-9, worst
 
 

@@ -89,19 +89,25 @@ def test_biped2d_flat_step_and_walk_on_mujoco(flat):
         assert r.completed, (er, r.steps_completed, r.failure, r.detail)
 
 
+def first_reset_times(s, runs: int, seed: int) -> list[float]:
+    """The first reset's time of the welded hybrid step from x0, then from x0 + 1e-6 noise (runs - 1 times)."""
+    rng = np.random.default_rng(seed)
+    first = []
+    for k in range(runs):
+        x0 = np.array(s.x0) + (0.0 if k == 0 else 1e-6 * rng.standard_normal(len(s.x0)))
+        ctrl = CController(s.lib, enable_reset=1, u_max=s.scenario.u_max)
+        resets = []
+        run_step(ctrl, s.robot, s.scenario, x0,
+                 on_tick=lambda t, x, u, info: resets.append(t) if info.reset else None)
+        assert resets, k
+        first.append(resets[0])
+    return first
+
+
 @pytest.mark.xfail(strict=True, reason="the guard event is a one-tick dip of a chattering loop: 1e-6 perturbations "
                    "move it by 0.1 s or remove it (README 'The physical plant (MuJoCo)')")
 def test_welded_biped2d_flat_guard_tick_is_reproducible(flat):
-    s, sc = flat, flat.scenario
-    rng = np.random.default_rng(7)
-    first = []
-    for k in range(4):
-        x0 = np.array(s.x0) + (0.0 if k == 0 else 1e-6 * rng.standard_normal(len(s.x0)))
-        ctrl = CController(s.lib, enable_reset=1, u_max=sc.u_max)
-        resets = []
-        run_step(ctrl, s.robot, sc, x0, on_tick=lambda t, x, u, info: resets.append(t) if info.reset else None)
-        assert resets, k
-        first.append(resets[0])
+    first = first_reset_times(flat, runs=4, seed=7)
     assert max(first) - min(first) <= 0.005 + 1e-9, first
 
 
@@ -126,16 +132,6 @@ def test_figs23_step_on_mujoco_three_controllers():
 
 def test_welded_fig1_guard_tick_is_reproducible():
     """Fig. 1 (biped2d, welded): the width falls smoothly to omega*, so the guard tick survives 1e-6
-    perturbations of the initial state (measured: 0.194 s in 4 of 4 runs)."""
-    s = setup("biped2d")
-    sc = s.scenario
-    rng = np.random.default_rng(3)
-    first = []
-    for k in range(3):
-        x0 = np.array(s.x0) + (0.0 if k == 0 else 1e-6 * rng.standard_normal(len(s.x0)))
-        ctrl = CController(s.lib, enable_reset=1, u_max=sc.u_max)
-        resets = []
-        run_step(ctrl, s.robot, sc, x0, on_tick=lambda t, x, u, info: resets.append(t) if info.reset else None)
-        assert resets, k
-        first.append(resets[0])
+    perturbations of the initial state (measured: 0.194 s in 4 of 4 runs; the test runs 3)."""
+    first = first_reset_times(setup("biped2d"), runs=3, seed=3)
     assert max(first) - min(first) <= 0.005 + 1e-9, first
