@@ -135,10 +135,15 @@ def test_c_and_reference_agree_on_the_nominal_step(sf, nominal):
 
 def test_tight_scenario_keeps_every_torque_within_its_bound(sf):
     um = sf.scenario.u_max
+    max_V = {}
     for reset in (0, 1):
         tr = run_c(sf, enable_reset=reset, u_max=um)[0]
         assert tr.end_reason == "touchdown" and np.all(tr.status >= 0)
         assert tr.torque_violations == 0 and np.all(np.abs(tr.u) <= um * (1 + 1e-12))
+        max_V[reset] = float(np.max(tr.V))
+    # What the loop did, not only its statuses (measured: V at most 3.26 with the reset, 55.3 without it;
+    # V starts at 0.116). The torque rate is not asserted: biped2d_flat has no slew-rate rows (2.0 u_max/tick).
+    assert max_V[1] < 5.0 and max_V[1] < 0.1 * max_V[0], max_V
 
 
 def test_walks_three_steps_with_the_zmp_inside_the_sole(sf):
