@@ -20,6 +20,9 @@
 ##   make icount ROBOT=r                x86-64 instructions per tick under callgrind
 ##   make sanitize / memcheck ROBOT=r   the C driver under ASan+UBSan (clang) / valgrind memcheck
 ##   make fuzz / fuzz-regress / fuzz-coverage ROBOT=r   libFuzzer on feasctrl_init/feasctrl_step
+##   make campaign ROBOT=r [RUNS=N] [SCHEDULER=tcp://host:port]
+##                                      N perturbed MuJoCo runs x 3 controllers on Dask: results/r/campaign/
+##   make bench-campaign ROBOT=r        campaign runs/s: 1 and 2 local workers, and through a scheduler
 ##   make sysdeps [SYSDEPS_GROUPS=test] only check/install the system packages (mk/sysdeps.sh)
 ##   make clean                         remove build/, generated/<robot>/ and results/
 
