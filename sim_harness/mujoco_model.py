@@ -137,14 +137,24 @@ def _inertial(I: pin.Inertia) -> str:
             f'fullinertia="{_fmt([diag[0], diag[1], diag[2], J[0, 1], J[0, 2], J[1, 2]])}"/>')
 
 
+def swing_sole(robot: RobotModel) -> str | None:
+    """The swing sole: [walking].swing_frame, or for a robot that does not walk the scenario's [touchdown].frame."""
+    spec = robot.spec
+    if spec.walking is not None:
+        return spec.walking.swing_frame
+    from .scenario import load_scenario
+    return load_scenario(robot).touchdown_frame if (spec.folder / "scenario.toml").is_file() else None
+
+
 def sole_frames(robot: RobotModel) -> list[str]:
     """The frames that get a collision sole: the stance (root) frame and the swing frame."""
     spec = robot.spec
     out = []
     if spec.model.root_frame is not None:
         out.append(spec.model.root_frame)
-    if spec.walking is not None and spec.walking.swing_frame not in out:
-        out.append(spec.walking.swing_frame)
+    swing = swing_sole(robot)
+    if swing is not None and swing not in out:
+        out.append(swing)
     return out
 
 

@@ -29,7 +29,7 @@ import pinocchio as pin
 
 from codegen.robot_model import RobotModel
 
-from .mujoco_model import GroundStep, PlantParams, is_planar, mjcf, published_model, root_body_name, sole_frames
+from .mujoco_model import GroundStep, PlantParams, is_planar, mjcf, published_model, root_body_name, sole_frames, swing_sole
 
 
 @dataclass
@@ -76,7 +76,7 @@ class MujocoPlant:
 
     @property
     def swing_frame(self) -> str:
-        return self.spec.walking.swing_frame if self.spec.walking is not None else None
+        return swing_sole(self.robot)
 
     # -- the controller's side: encoders and motors --------------------------------------------------
     def measure(self) -> np.ndarray:
