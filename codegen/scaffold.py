@@ -1,0 +1,394 @@
+"""``python -m codegen new NAME --urdf PATH --stance FRAME --swing FRAME [--lock JOINT=VALUE ...]``.
+
+Writes a robot folder (``robot.toml`` and ``scenario.toml``) for a 3D biped
+from its URDF, a first draft that generates and builds as it stands and
+that a user then checks field by field (every field they must check says
+``CHECK`` in its comment):
+
+* the legs: the joints on the kinematic path from the stance foot to the
+  swing foot are kept, every other joint is locked (at 0, or at the value
+  ``--lock`` gives; ``--lock`` on a leg joint locks it too: a hip yaw, say);
+  the kept joints are listed in the re-rooted model's order (codegen/reroot.py:
+  the stance leg from ankle to hip, then the swing leg);
+* the torque bounds: each joint's URDF effort limit;
+* the soles: a frame below each foot frame, at the lowest point of the
+  foot's collision boxes and spheres (the foot's link and the links fixed
+  to it), and the ``[contact]`` rectangle those points span; a foot with
+  mesh collisions only gets its sole at the foot frame and a placeholder
+  rectangle, said in the file;
+* the outputs: COM x, y, z, the pelvis' roll and pitch, the swing sole's
+  x, y, z, roll and pitch (10 leg joints), plus the pelvis' and the swing
+  sole's yaw (12 leg joints);
+* the nominal step and the gait: jvrc1's and biped3d's hand-tuned steps
+  scaled by the straight-leg pelvis height L and COM height (COM height
+  0.9 x the straight-leg one, COM x from -0.06 L to 0.12 L, swing sole x
+  from -0.18 L to 0.18 L at the feet's width, 0.06 L apex, T = 0.5 s x
+  sqrt(L / 0.95 m));
+* ``[initial].q_guess``: knees bent forward by 0.6 rad, ankle and hip
+  pitch 0.3 rad back, the signs from each joint's axis.
+
+The walking scenario is not written: walking needs a mirror-symmetric
+robot today (README "Adding a robot"), and published URDFs are not.
+Nothing is written unless the whole folder can be: the files are built in
+memory, loaded back through the spec reader and the model loader, and only
+then written; an existing folder is refused unless ``--force``.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import re
+import xml.etree.ElementTree as ET
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import pinocchio as pin
+
+from .errors import SpecError, UrdfError
+from .reroot import lock_joints, reroot
+from .spec import ROBOTS_DIR
+
+# jvrc1's and biped3d's steps in units of L (the straight-leg pelvis height above the stance sole).
+COM_HEIGHT_FRACTION = 0.9      # of the straight-leg COM height
+COM_X = (-0.06, 0.12)
+SWING_X = (-0.18, 0.18)
+APEX = 0.06
+T_REF, L_REF = 0.5, 0.95       # s, m
+KNEE_BEND = 0.6                # rad
+PITCH_BACK = 0.3               # rad
+
+
+@dataclass
+class Sole:
+    name: str
+    parent: str
+    z: float                    # the sole's origin below the foot frame (m, negative)
+    rect: tuple[float, float, float, float] | None    # x_min, x_max, y_min, y_max in the sole frame
+    source: str                 # where the rectangle came from, said in the file
+
+
+def _fail(field: str, message: str, urdf: Path) -> None:
+    raise UrdfError(urdf, field, message)
+
+
+def _xyz_rpy(el) -> pin.SE3:
+    if el is None:
+        return pin.SE3.Identity()
+    xyz = np.array([float(v) for v in el.get("xyz", "0 0 0").split()])
+    rpy = np.array([float(v) for v in el.get("rpy", "0 0 0").split()])
+    return pin.SE3(pin.rpy.rpyToMatrix(rpy), xyz)
+
+
+def _rigid_links(model: pin.Model, frame_id: int) -> list[str]:
+    """The URDF links rigidly attached to the frame: the bodies of its parent joint."""
+    joint = model.frames[frame_id].parentJoint
+    return [f.name for f in model.frames if f.parentJoint == joint and f.type == pin.FrameType.BODY]
+
+
+def _sole(model: pin.Model, data: pin.Data, urdf_xml: ET.Element, frame: str, name: str) -> Sole:
+    """The sole under a foot frame, from the collision boxes and spheres of the foot's rigid body."""
+    fid = model.getFrameId(frame)
+    oMframe = data.oMf[fid]
+    points = []
+    links = {el.get("name"): el for el in urdf_xml.findall("link")}
+    for link in _rigid_links(model, fid):
+        el = links.get(link)
+        if el is None:
+            continue
+        oMlink = data.oMf[model.getFrameId(link)]
+        for col in el.findall("collision"):
+            M = oMframe.inverse() * oMlink * _xyz_rpy(col.find("origin"))
+            geo = col.find("geometry")
+            box, sph = geo.find("box"), geo.find("sphere")
+            if box is not None:
+                hx, hy, hz = (0.5 * float(v) for v in box.get("size").split())
+                for sx in (-1, 1):
+                    for sy in (-1, 1):
+                        for sz in (-1, 1):
+                            points.append(M.act(np.array([sx * hx, sy * hy, sz * hz])))
+            elif sph is not None:
+                r = float(sph.get("radius"))
+                c = M.translation
+                points.append(c - np.array([0.0, 0.0, r]))
+    if not points:
+        return Sole(name, frame, 0.0, None, "the foot has no box or sphere collision geometry: the sole is at "
+                    f"the frame {frame!r} and its rectangle is a placeholder. CHECK both")
+    P = np.array(points)
+    z = float(P[:, 2].min())
+    low = P[P[:, 2] <= z + 1e-3]
+    rect = (float(low[:, 0].min()), float(low[:, 0].max()), float(low[:, 1].min()), float(low[:, 1].max()))
+    return Sole(name, frame, z, rect, f"the lowest points of the foot's collision geometry ({len(low)} of {len(P)})")
+
+
+def _path_joints(model: pin.Model, stance: int, swing: int) -> tuple[list[int], list[int]]:
+    """The joints from the stance foot up to the common ancestor, and from it down to the swing foot."""
+    def chain(j):
+        out = []
+        while j > 0:
+            out.append(j)
+            j = model.parents[j]
+        return out
+    a, b = chain(model.frames[stance].parentJoint), chain(model.frames[swing].parentJoint)
+    common = set(a) & set(b)
+    return [j for j in a if j not in common], [j for j in reversed(b) if j not in common]
+
+
+def _sole_names(stance: str, swing: str, taken: set[str]) -> tuple[str, str]:
+    def side(s):
+        low = s.lower()
+        if "right" in low or re.match(r"^r[_\W]", low):
+            return "right"
+        if "left" in low or re.match(r"^l[_\W]", low):
+            return "left"
+        return None
+    a, b = side(stance), side(swing)
+    names = (f"{a}_sole", f"{b}_sole") if a and b and a != b else ("stance_sole", "swing_sole")
+    return tuple(n if n not in taken else n + "_contact" for n in names)
+
+
+def _fmt(v: float) -> str:
+    return repr(round(float(v), 4))
+
+
+def _list(vs) -> str:
+    return "[" + ", ".join(_fmt(v) for v in vs) + "]"
+
+
+def _urdf_reference(urdf: Path, folder: Path) -> str:
+    """package://<pkg>/<rel> when an installed package holds the file (portable), else a relative path."""
+    from .package_path import candidates
+
+    parts = urdf.resolve().parts
+    for i in range(len(parts) - 1, 0, -1):
+        pkg, rel = parts[i - 1], "/".join(parts[i:])
+        for _, p in candidates(pkg, rel):
+            if p is not None and p.is_file() and p.resolve() == urdf.resolve():
+                return f"package://{pkg}/{rel}"
+    return os.path.relpath(urdf.resolve(), folder.resolve())
+
+
+def scaffold(name: str, urdf: Path, stance: str, swing: str, lock: dict[str, float],
+             out_root: Path = ROBOTS_DIR, force: bool = False) -> Path:
+    """Write out_root/NAME/{robot.toml, scenario.toml}; returns the folder."""
+    if not re.fullmatch(r"[A-Za-z_][A-Za-z0-9_]*", name):
+        raise SpecError(out_root / name, "NAME", f"must be an identifier (letters, digits, _), got {name!r}")
+    urdf = Path(urdf)
+    if not urdf.is_file():
+        raise UrdfError(urdf, "--urdf", "no such file")
+    folder = Path(out_root) / name
+    if folder.exists() and not force:
+        raise SpecError(folder, "NAME", "the robot folder exists already (--force overwrites robot.toml and scenario.toml)")
+    try:
+        model = pin.buildModelFromUrdf(str(urdf))
+        xml = ET.parse(urdf).getroot()
+    except Exception as e:
+        raise UrdfError(urdf, "(parse)", f"could not be read: {e}") from None
+    for flag, f in (("--stance", stance), ("--swing", swing)):
+        if not model.existFrame(f):
+            bodies = sorted(fr.name for fr in model.frames if fr.type == pin.FrameType.BODY)
+            raise UrdfError(urdf, flag, f"no frame {f!r} in the URDF (links: {', '.join(bodies)})")
+    names = [model.names[i] for i in range(1, model.njoints)]
+    for j in lock:
+        if j not in names:
+            raise UrdfError(urdf, f"--lock {j}", f"no such joint (joints: {', '.join(names)})")
+    data = model.createData()
+    q0 = pin.neutral(model)
+    for j, v in lock.items():
+        q0[model.joints[model.getJointId(j)].idx_q] = v
+    pin.framesForwardKinematics(model, data, q0)
+    up, down = _path_joints(model, model.getFrameId(stance), model.getFrameId(swing))
+    if not up or not down:
+        raise UrdfError(urdf, "--stance/--swing", "one foot is an ancestor of the other: give two feet on two legs")
+    keep = [j for j in up + down if model.names[j] not in lock]
+    locked = {model.names[i]: float(lock.get(model.names[i], 0.0)) for i in range(1, model.njoints) if i not in keep}
+    for fl, f in (("--stance", stance), ("--swing", swing)):
+        R = data.oMf[model.getFrameId(f)].rotation
+        if R[2, 2] < 1 - 1e-6:
+            raise UrdfError(urdf, fl, f"the frame {f!r} is not level at the locked pose (its z axis is "
+                            f"{np.round(R[:, 2], 4).tolist()} in the base frame): give the sole's frame, or a level one")
+    taken = {f.name for f in model.frames}
+    sole_names = _sole_names(stance, swing, taken)
+    soles = [_sole(model, data, xml, f, n) for f, n in zip((stance, swing), sole_names)]
+
+    # The controller's model, as codegen/robot_model.py builds it from the spec written below.
+    cm = model.copy()
+    for s in soles:
+        parent = cm.frames[cm.getFrameId(s.parent)]
+        cm.addFrame(pin.Frame(s.name, parent.parentJoint, cm.getFrameId(s.parent),
+                              parent.placement * pin.SE3(np.eye(3), np.array([0.0, 0.0, s.z])), pin.FrameType.OP_FRAME))
+    cm = lock_joints(cm, locked)
+    cm = reroot(cm, soles[0].name)
+    joints = [cm.names[i] for i in range(1, cm.njoints)]
+    n = len(joints)
+    if n not in (10, 12):
+        raise UrdfError(urdf, "--stance/--swing/--lock",
+                        f"the legs keep {n} joints ({', '.join(joints)}); the scaffold's outputs are for a 3D biped "
+                        "with 10 or 12 leg joints (lock hip yaws with --lock to get 10), write [[outputs]] by hand otherwise")
+    efforts = {model.names[i]: float(model.effortLimit[model.joints[i].idx_v]) for i in range(1, model.njoints)}
+    u_max = [efforts[j] for j in joints]
+    bad = [j for j, u in zip(joints, u_max) if not (math.isfinite(u) and u > 0)]
+
+    cd = cm.createData()
+    qc = pin.neutral(cm)
+    pin.framesForwardKinematics(cm, cd, qc)
+    com0 = pin.centerOfMass(cm, cd, qc)
+    root_link = _root_link(xml) or xml.find("link").get("name")
+    if not cm.existFrame(root_link):
+        raise UrdfError(urdf, "(root link)", f"the URDF's root link {root_link!r} is not a frame of the model")
+    L = float(cd.oMf[cm.getFrameId(root_link)].translation[2])
+    swing_y = float(cd.oMf[cm.getFrameId(soles[1].name)].translation[1])
+    mass = float(sum(cm.inertias[i].mass for i in range(1, cm.njoints)) + cm.inertias[0].mass)
+    T = T_REF * math.sqrt(max(L, 0.1) / L_REF)
+
+    # q_guess: knees forward. Per leg, the pitch joints (axis along the base's y at the locked pose) in
+    # chain order from the stance sole: stance ankle, knee, hip; then swing hip, knee, ankle.
+    guess = np.zeros(n)
+    pitch = []
+    for i in range(1, cm.njoints):
+        a = cd.oMi[i].rotation @ _axis_of(cm.joints[i])
+        if abs(abs(a[1]) - 1.0) < 1e-6:
+            pitch.append((i - 1, math.copysign(1.0, a[1])))
+    n_stance = len([j for j in up if model.names[j] not in lock])
+    legs = ([p for p in pitch if p[0] < n_stance], [p for p in pitch if p[0] >= n_stance])
+    guess_note = "knees forward, from the joints' axes"
+    if all(len(leg) == 3 for leg in legs):
+        for (k, s), ang in zip(legs[0] + legs[1], (PITCH_BACK, -KNEE_BEND, PITCH_BACK, -PITCH_BACK, KNEE_BEND, -PITCH_BACK)):
+            guess[k] = s * ang
+    else:
+        guess_note = f"zeros: the legs do not have 3 pitch joints each ({[len(leg) for leg in legs]}). CHECK"
+
+    ref = _urdf_reference(urdf, folder)
+    robot_toml = _robot_toml(name, ref, stance, swing, joints, locked, soles, root_link, u_max, bad, com0, L, swing_y,
+                             T, mass, urdf)
+    scenario_toml = _scenario_toml(name, guess, soles[1].name, guess_note)
+
+    # Check the draft through the real loaders before writing anything.
+    import tempfile
+
+    from .robot_model import load_robot
+    from .spec import load_spec
+    with tempfile.TemporaryDirectory(prefix=f"feasctrl-new-{name}-") as tmp:
+        draft = Path(tmp) / name
+        draft.mkdir()
+        ref_draft = ref if ref.startswith("package://") else os.path.relpath((folder / ref).resolve(), draft)
+        (draft / "robot.toml").write_text(robot_toml.replace(f'urdf = "{ref}"', f'urdf = "{ref_draft}"'))
+        (draft / "scenario.toml").write_text(scenario_toml)
+        robot = load_robot(load_spec(draft))
+        if list(robot.spec.joints) != joints:
+            raise UrdfError(urdf, "(joints)", f"the model's joint order {list(robot.spec.joints)} differs from the draft's")
+    folder.mkdir(parents=True, exist_ok=True)
+    for fname, text in (("robot.toml", robot_toml), ("scenario.toml", scenario_toml)):
+        tmpf = folder / f".{fname}.tmp"
+        tmpf.write_text(text)
+        os.replace(tmpf, folder / fname)
+    return folder
+
+
+def _axis_of(jm) -> np.ndarray:
+    jd = jm.createData()
+    jm.calc(jd, np.zeros(jm.nq))
+    S = np.asarray(jd.S).reshape(6)
+    return S[3:6] / max(np.linalg.norm(S[3:6]), 1e-12)
+
+
+def _root_link(xml: ET.Element) -> str | None:
+    children = {j.find("child").get("link") for j in xml.findall("joint")}
+    roots = [el.get("name") for el in xml.findall("link") if el.get("name") not in children]
+    return roots[0] if len(roots) == 1 else None
+
+
+def _robot_toml(name, ref, stance, swing, joints, locked, soles, root_link, u_max, bad, com0, L, swing_y, T, mass,
+                urdf) -> str:
+    st, sw = soles
+    lines = [
+        f"# {name}: written by `python -m codegen new` from {urdf.name}. A draft: every field marked",
+        "# CHECK is an estimate the scaffold could not verify. README \"Adding a robot\" says how to choose them.",
+        "",
+        "[robot]",
+        f'name = "{name}"',
+        f'urdf = "{ref}"',
+        f'description = "{name}: legs of {urdf.name} from {stance} to {swing}, re-rooted at {st.name}"',
+        "# The re-rooted model's joint order: the stance leg from the sole up, then the swing leg.",
+        "joints = [" + ", ".join(f'"{j}"' for j in joints) + "]",
+        "",
+        "[model]",
+        f'root_frame = "{st.name}"',
+        "lock_others = true     # every joint not in [robot].joints is locked, at 0 unless [model.lock] says",
+    ]
+    nonzero = {k: v for k, v in locked.items() if v != 0.0}
+    if nonzero:
+        lines += ["", "[model.lock]"] + [f"{k} = {_fmt(v)}" for k, v in nonzero.items()]
+    for s in soles:
+        lines += ["", "[[model.frames]]", f'name = "{s.name}"', f'parent = "{s.parent}"',
+                  f"xyz = [0.0, 0.0, {_fmt(s.z)}]     # from {s.source}"]
+    outs = [("com_x", "com", "x", None), ("com_y", "com", "y", None), ("com_z", "com", "z", None),
+            ("pelvis_roll", "frame_rpy", "roll", root_link), ("pelvis_pitch", "frame_rpy", "pitch", root_link),
+            ("swing_foot_x", "frame_position", "x", sw.name), ("swing_foot_y", "frame_position", "y", sw.name),
+            ("swing_foot_z", "frame_position", "z", sw.name), ("swing_foot_roll", "frame_rpy", "roll", sw.name),
+            ("swing_foot_pitch", "frame_rpy", "pitch", sw.name)]
+    if len(joints) == 12:
+        outs += [("pelvis_yaw", "frame_rpy", "yaw", root_link), ("swing_foot_yaw", "frame_rpy", "yaw", sw.name)]
+    lines += ["", f"# {len(outs)} outputs for {len(joints)} joints (A_io must be square): the COM, the pelvis kept upright,",
+              "# the swing sole's pose."]
+    for o, kind, axis, frame in outs:
+        lines += ["", "[[outputs]]", f'name = "{o}"', f'kind = "{kind}"', f'axis = "{axis}"']
+        if frame:
+            lines.append(f'frame = "{frame}"')
+    com_z = COM_HEIGHT_FRACTION * com0[2]
+    nominal = {"com_x": ("linear", COM_X[0] * L, COM_X[1] * L), "com_y": ("constant", 0.0),
+               "com_z": ("constant", com_z), "pelvis_roll": ("constant", 0.0), "pelvis_pitch": ("constant", 0.0),
+               "swing_foot_x": ("linear", SWING_X[0] * L, SWING_X[1] * L), "swing_foot_y": ("constant", swing_y),
+               "swing_foot_z": ("parabola", 0.0, 0.0, APEX * L), "swing_foot_roll": ("constant", 0.0),
+               "swing_foot_pitch": ("constant", 0.0), "pelvis_yaw": ("constant", 0.0),
+               "swing_foot_yaw": ("constant", 0.0)}
+    lines += ["", "[clf]", "epsilon = 0.1", "q_weights = 1.0", "lqr_r = 0.01",
+              "", "# The nominal step, jvrc1's and biped3d's scaled by the straight-leg pelvis height",
+              f"# L = {L:.3f} m (codegen/scaffold.py). CHECK: the COM over the stance sole, the step length, the apex.",
+              "[trajectory]", f"duration = {_fmt(T)}", "degree = 4"]
+    for o, *_ in outs:
+        v = nominal[o]
+        lines += ["", f"[trajectory.nominal.{o}]", f'shape = "{v[0]}"']
+        if v[0] == "constant":
+            lines.append(f"value = {_fmt(v[1])}")
+        else:
+            lines += [f"start = {_fmt(v[1])}", f"end = {_fmt(v[2])}"]
+            if v[0] == "parabola":
+                lines.append(f"apex = {_fmt(v[3])}")
+    lines += ["", "[torque]", "# The URDF's effort limits." + (
+        f" CHECK: {', '.join(bad)} had none (> 0) and got 1 N m." if bad else " CHECK that they are the motors' real ones."),
+              "u_max = " + _list([u if u > 0 and math.isfinite(u) else 1.0 for u in u_max])]
+    rect = st.rect or (-0.08, 0.12, -0.05, 0.05)
+    lines += ["", "[contact]", f"# The stance sole's rectangle, from {st.source}.",
+              f"x_min = {_fmt(rect[0])}", f"x_max = {_fmt(rect[1])}", f"y_min = {_fmt(rect[2])}", f"y_max = {_fmt(rect[3])}",
+              "margin = 0.01", "friction = 0.7     # CHECK: the floor's", f"fz_min = {_fmt(0.1 * mass * 9.81)}     # 10 % of the weight",
+              "", "[feasibility]",
+              "# omega* as a fraction of the torque range: biped3d's value. CHECK on the robot's own scenarios",
+              "# (README \"The hybrid feasibility controller\").",
+              'width = "normalized"', "omega_star = 0.15", "reset_target = 0.1875", ""]
+    return "\n".join(lines)
+
+
+def _scenario_toml(name, guess, swing_sole, guess_note) -> str:
+    return "\n".join([
+        f"# The closed-loop scenario for {name} (written by `python -m codegen new`): one step from the",
+        "# nominal post-impact state. No [walking]: walking needs a mirror-symmetric robot today.",
+        "", "[plant]", "dt = 1e-4", "", "[controller]", "rate = 1000.0", "",
+        "[initial]", f"# Newton's method on y^a(q0) = y^d(0) starts here: {guess_note}.",
+        "q_guess = " + _list(guess), "",
+        "[touchdown]", f'frame = "{swing_sole}"', "after = 0.5", ""])
+
+
+def parse_locks(items: list[str]) -> dict[str, float]:
+    out = {}
+    for it in items:
+        joint, sep, value = it.partition("=")
+        try:
+            out[joint] = float(value) if sep else 0.0
+        except ValueError:
+            raise SpecError(Path("--lock"), it, "must be JOINT=VALUE with VALUE a number (rad or m)") from None
+    return out
+
+
+__all__ = ["parse_locks", "scaffold"]
