@@ -1,11 +1,14 @@
 """Smoothness of the closed loop (README: "The width near eta = 0", "No chatter"), the C library on the welded plant.
 
-    python -m sim_harness.smoothness ROBOT [fig] [walk] [tight]
+    python -m sim_harness.smoothness ROBOT [fig] [walk] [tight] [probe] [mujoco] [repro]
 
 fig: the scenario's step (Fig. 1 / Figs. 2-3) with and without the reset; walk / tight: 3 steps of the
 walk with the walk's / the scenario's torque bounds, with and without the reset. Per run: the width's
 median and minimum, its largest change per tick outside reset ticks relative to the median (and where:
 step, tick), the largest |u_k - u_k-1| / u_max per tick within a step, resets, statuses and V.
+probe / mujoco: the scenario's step on the welded plant / on MuJoCo with naive, relaxed and hybrid, the
+C width's and the candidate w_K's (lqr_margin) largest change per tick; repro: the first reset and w_K's
+first crossing of 0 from x0 and from three x0 + 1e-6 N(0, I), on both plants.
 """
 import json
 import sys
@@ -34,6 +37,86 @@ def metrics(segs, um):
         if len(du): rnr = max(rnr, du.max())
     return dict(median=float(med), min=float(allw.min()), max_jump_rel=float(jmax / abs(med)), at=where,
                 max_rate=float(rmax), rate_at=rwhere, max_rate_outside_resets=float(rnr))
+
+def max_jump(width, reset) -> tuple[float, int | None]:
+    """The width's largest change per tick outside reset ticks, relative to |median| (issue 13's continuity
+    measure), and the tick it arrives at. The change into a reset tick is the reset's own and left out;
+    ticks with a non-finite width count as an infinite change."""
+    w, r = np.asarray(width, float), np.asarray(reset, int)
+    if len(w) < 2:
+        return 0.0, None
+    d = np.abs(np.diff(w))
+    d[~np.isfinite(d)] = np.inf
+    d[r[1:] == 1] = 0.0
+    k = int(np.argmax(d))
+    med = abs(float(np.median(w[np.isfinite(w)])))
+    return float(d[k] / med) if med > 0 else np.inf, k + 1
+
+
+def lqr_margin(ref, A: np.ndarray, b: np.ndarray, d: dict) -> float:
+    """The candidate width w_K (README "The width near eta = 0", evidence): the input rows' margin at the
+    paper's explicit feedback mu = -K eta (22), in the normalised width's units (a fraction of every
+    joint's torque range; contact rows in normalised torque). This is the margin the QCQP (24) asks of
+    alpha*, evaluated at the current alpha; unlike the LP width it does not let mu range freely, so it
+    sees the feed-forward and feedback torque the trajectory demands."""
+    mu = -ref.qcqp.K @ d["eta"]
+    s = np.linalg.norm(d["A_u"] * ref.u_max[None, :], axis=1)
+    s[s <= 0] = 1.0
+    return float(np.min((b[1:] - A[1:] @ mu) / s))
+
+
+class Probe:
+    """on_tick callback: records the C tick's width and reset, and the reference's w_K at the same (t, x)
+    under the controller's current alpha."""
+
+    def __init__(self, robot, ctrl, u_max):
+        from .reference import ReferenceController
+        self.ctrl, self.ref = ctrl, ReferenceController(robot, u_max=u_max)
+        self.t, self.width, self.reset, self.wk, self.V = [], [], [], [], []
+
+    def __call__(self, t, x, u, info):
+        self.ref.alpha = self.ctrl.alpha.copy()
+        A, b, d = self.ref.constraint_rows(t, x)
+        self.t.append(t); self.width.append(float(info.width)); self.reset.append(int(info.reset))
+        self.wk.append(lqr_margin(self.ref, A, b, d)); self.V.append(float(info.V))
+
+    def summary(self) -> dict:
+        jw, kw = max_jump(self.width, self.reset)
+        jk, kk = max_jump(self.wk, self.reset)
+        t = np.array(self.t)
+        return dict(width_median=float(np.median(self.width)), width_min=float(np.min(self.width)),
+                    width_max_jump_rel=jw, width_jump_t=None if kw is None else float(t[kw]),
+                    wK_median=float(np.median(self.wk)), wK_max_jump_rel=jk,
+                    wK_jump_t=None if kk is None else float(t[kk]),
+                    resets=[float(v) for v in t[np.array(self.reset) == 1]], Vmax=float(np.max(self.V)))
+
+
+def first_crossing(t, w, level: float) -> float | None:
+    """The first time the width is <= level (the guard (29)-(30) of a width w), None if never."""
+    w = np.asarray(w, float)
+    k = np.flatnonzero(w <= level)
+    return float(np.asarray(t)[k[0]]) if len(k) else None
+
+
+def run_fig(s, plant: str, enable_reset: int, x0=None, policy: str = "relaxed", t_max: float | None = None):
+    """The scenario's single step (its torque bounds) on the welded plant ('welded') or MuJoCo ('mujoco'),
+    probed; returns (Probe, outcome dict)."""
+    from .closed_loop import run_step
+    from .library import CController
+    from .mujoco_loop import run_mujoco
+    sc = s.scenario
+    x0 = s.x0 if x0 is None else x0
+    ctrl = CController(s.lib, enable_reset=enable_reset, u_max=sc.u_max, infeasible_policy=policy)
+    p = Probe(s.robot, ctrl, sc.u_max)
+    if plant == "welded":
+        tr = run_step(ctrl, s.robot, sc, x0, on_tick=p, t_max=t_max)
+        out = dict(completed=bool(tr.step_completed), end=tr.end_reason, t_end=float(tr.t_end))
+    else:
+        r = run_mujoco(ctrl, s.robot, x0, 1, u_max=sc.u_max, control_dt=sc.control_dt,
+                       touchdown_after=sc.touchdown_after, on_tick=p, t_max=t_max)
+        out = dict(completed=bool(r.completed), end=r.failure or "touchdown", t_end=r.t_failure)
+    return p, out
+
 
 if __name__ == "__main__":
     robot = sys.argv[1]
@@ -67,5 +150,24 @@ if __name__ == "__main__":
                          first_tick_width=[float(r.trace.width[0]) for r in w.steps],
                          first_status=[int(r.trace.status[0]) for r in w.steps])
                 out[f"{name}_reset{er}"] = m
+    for plant in ("welded", "mujoco"):
+        if plant not in what and not (plant == "welded" and "probe" in what):
+            continue
+        for label, policy, er in (("naive", "naive", 0), ("relaxed", "relaxed", 0), ("hybrid", "relaxed", 1)):
+            p, o = run_fig(s, plant, er, policy=policy)
+            out[f"{plant}_{label}"] = dict(o, **p.summary())
+    if "repro" in what:
+        # The guard's tick under 1e-6 perturbations of the initial state, on both plants: the C hybrid's
+        # first reset, and the first tick where w_K (on the run without the reset) falls to 0.
+        rng = np.random.default_rng(7)
+        for plant in ("welded", "mujoco"):
+            first, cross = [], []
+            for k in range(4):
+                x0 = np.array(s.x0) + (0.0 if k == 0 else 1e-6 * rng.standard_normal(len(s.x0)))
+                p, _ = run_fig(s, plant, 1, x0=x0)
+                first.append(p.summary()["resets"][:1])
+                p, _ = run_fig(s, plant, 0, x0=x0)
+                cross.append(first_crossing(p.t, p.wk, 0.0))
+            out[f"repro_{plant}"] = dict(first_reset=first, wK_crossing_0=cross)
     for k, v in out.items():
         print(k, json.dumps(v))

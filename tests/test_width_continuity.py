@@ -1,0 +1,99 @@
+"""The width's continuity along closed-loop trajectories (issue 13: outside reset ticks, at most 10 % of its
+median per tick), measured by sim_harness.smoothness.max_jump on the C library's width, welded plant.
+
+Measured (python -m sim_harness.smoothness ROBOT probe, and ROBOT fig):
+* Fig. 1 (biped2d, 55 N m): with the reset 6.1 % (into tick 193, the guard's neighbourhood); without it
+  83 % (tick 271), after the set has emptied (0.205 s on): in the relaxed QP's regime the CLF row's normal
+  in normalised torque is only 1-4 (it was 13 at 0.15 s), so its V-rate margin swings with the
+  rate-limited torques.
+* biped2d_flat's step (25 N m): with the reset 3.3 %; without it 74 %: a one-tick dip to 0.168 at
+  0.029 s, where the QP (19) itself (status 0) flips the swing hip from -16.9 to +25 N m and the swing
+  ankle to -19.1 N m (no slew-rate rows on biped2d_flat): the light foot's velocity jumps from -0.96 to
+  -6.65 rad/s and V from 0.34 to 55. The width reports a real loss of authority (the CLF row's normal
+  falls from 1900 to 26 in one tick); the jump is the loop's chatter, not the LP's.
+* biped3d's Figs. 2-3 (90 N m): 8.9 % with and without the reset (the guard, omega* 0.15, never fires).
+The two failing cases are strict xfails below, so a fix that passes them has to turn them into tests.
+
+The candidate w_K (smoothness.lqr_margin: the input rows' margin at the paper's explicit feedback
+mu = -K eta, (22), the margin the QCQP (24) constrains) changes by 1.9 % per tick on Fig. 1 without the
+reset, and 0.8-1.5 % on biped3d's welded step (but its median there is -10: the LQR torque is 11 u_max).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from sim_harness.experiments import setup
+from sim_harness.smoothness import first_crossing, max_jump, run_fig
+
+LIMIT = 0.10
+
+
+def test_max_jump_measures_the_largest_change_outside_resets():
+    t = np.arange(100)
+    ramp = 1.0 - 0.002 * t                          # median 0.901, steps of 0.002
+    j, k = max_jump(ramp, np.zeros(100))
+    assert abs(j - 0.002 / np.median(ramp)) < 1e-12
+    dip = ramp.copy()
+    dip[40] = 0.2                                   # a one-tick dip: counted, both ways
+    j, k = max_jump(dip, np.zeros(100))
+    assert k in (40, 41) and j > 0.7
+    reset = np.zeros(100, int)
+    jumped = ramp.copy()
+    jumped[60:] += 0.5                              # a reset's jump into tick 60: left out
+    reset[60] = 1
+    assert max_jump(jumped, reset)[0] < 0.003
+    assert max_jump(jumped, np.zeros(100))[0] > 0.5
+    bad = ramp.copy()
+    bad[10] = -np.inf                               # an empty-set report of -inf is an infinite change
+    assert max_jump(bad, np.zeros(100))[0] == np.inf
+    assert first_crossing(t, ramp, 0.95) == 25
+
+
+@pytest.fixture(scope="module")
+def biped2d():
+    return setup("biped2d")
+
+
+@pytest.fixture(scope="module")
+def flat():
+    return setup("biped2d_flat")
+
+
+def test_fig1_width_continuous_with_the_reset(biped2d):
+    p, out = run_fig(biped2d, "welded", 1)
+    assert out["completed"]
+    assert len(p.summary()["resets"]) == 1
+    assert max_jump(p.width, p.reset)[0] <= LIMIT
+
+
+def test_biped2d_flat_step_width_continuous_with_the_reset(flat):
+    p, out = run_fig(flat, "welded", 1)
+    assert out["completed"] and p.summary()["resets"]
+    assert max_jump(p.width, p.reset)[0] <= LIMIT
+
+
+@pytest.mark.xfail(strict=True, reason="after the set empties (0.205 s) the relaxed loop's width swings by "
+                   "up to 83 % of its median per tick (module docstring)")
+def test_fig1_width_continuous_without_the_reset(biped2d):
+    p, _ = run_fig(biped2d, "welded", 0)
+    assert max_jump(p.width, p.reset)[0] <= LIMIT
+
+
+@pytest.mark.xfail(strict=True, reason="the QP (19) flips the swing hip and ankle torques at 0.029 s (no "
+                   "slew-rate rows on biped2d_flat): V jumps x160 and the width dips to 0.168 for one tick")
+def test_biped2d_flat_step_width_continuous_without_the_reset(flat):
+    p, _ = run_fig(flat, "welded", 0)
+    assert max_jump(p.width, p.reset)[0] <= LIMIT
+
+
+def test_lqr_margin_is_continuous_where_the_width_is_not(biped2d):
+    """The candidate w_K on Fig. 1 without the reset: within 10 % per tick where the C width is not, and
+    falling from the start as the saturated hip's demand stays above its bound (measured 1.9 %, from
+    0.11 at t = 0 through 0 at 0.035 s)."""
+    p, _ = run_fig(biped2d, "welded", 0, t_max=0.3)
+    assert max_jump(p.wk, p.reset)[0] <= LIMIT
+    assert max_jump(p.width, p.reset)[0] > LIMIT
+    wk = np.array(p.wk)
+    assert wk[0] > 0 and np.all(np.diff(wk[:100]) < 0)
