@@ -160,7 +160,7 @@ if __name__ == "__main__":
         # The guard's tick under 1e-6 perturbations of the initial state, on both plants: the C hybrid's
         # first reset, and the first tick where w_K (on the run without the reset) falls to 0.
         rng = np.random.default_rng(7)
-        for plant in ("welded", "mujoco"):
+        for plant in ("welded", "mujoco") if s.robot.spec.contact is not None else ("welded",):
             first, cross = [], []
             for k in range(4):
                 x0 = np.array(s.x0) + (0.0 if k == 0 else 1e-6 * rng.standard_normal(len(s.x0)))

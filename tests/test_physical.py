@@ -12,7 +12,7 @@
   lambda 1e4, the step diverged at 0.171 s and the walk stopped after 4 steps).
 * The guard tick's reproducibility under 1e-6 perturbations of the initial
   state (issue 13: the same tick within 5 ms): Fig. 1 on the welded plant,
-  yes; biped2d_flat's welded step, NOT reached, a strict xfail.
+  yes; biped2d_flat's welded step and biped3d's MuJoCo step, NOT reached, strict xfails.
   Measured on the welded biped2d_flat step: resets at 0.029, 0.127, 0.144 s
   and none; on biped3d's Figs. 2-3 (welded) 0.284, none, 0.425, 0.423 s; on
   biped3d's MuJoCo tight walk one run of three resets. The events are
@@ -111,23 +111,41 @@ def test_welded_biped2d_flat_guard_tick_is_reproducible(flat):
     assert max(first) - min(first) <= 0.005 + 1e-9, first
 
 
-def test_figs23_step_on_mujoco_three_controllers():
-    """biped3d's Figs. 2-3 step (90 N m) from the scenario's initial state on MuJoCo: naive tips the foot,
-    relaxed loses tracking, hybrid resets once and lands with V bounded. (From this state only: under 1e-6
-    perturbations the width's dip does not recur and hybrid diverges as relaxed does, see the xfail below.)"""
-    s = setup("biped3d")
+def _figs23_mujoco(s, x0, policy, er):
     sc = s.scenario
-    out = {}
-    for label, policy, er in (("naive", "naive", 0), ("relaxed", "relaxed", 0), ("hybrid", "relaxed", 1)):
-        ctrl = CController(s.lib, enable_reset=er, u_max=sc.u_max, infeasible_policy=policy)
-        out[label] = run_mujoco(ctrl, s.robot, s.x0, 1, u_max=sc.u_max, control_dt=sc.control_dt,
-                                touchdown_after=sc.touchdown_after)
-    assert out["naive"].failure == "tipped"
-    assert out["relaxed"].failure == "diverged"
-    h = out["hybrid"]
-    assert h.completed and int(np.sum(h.ticks["reset"])) >= 1
-    assert np.max(h.ticks["V"]) < 10.0
-    assert np.max(h.ticks["torque_rate"]) <= 0.1 + 1e-6
+    ctrl = CController(s.lib, enable_reset=er, u_max=sc.u_max, infeasible_policy=policy)
+    return run_mujoco(ctrl, s.robot, x0, 1, u_max=sc.u_max, control_dt=sc.control_dt,
+                      touchdown_after=sc.touchdown_after)
+
+
+def test_figs23_step_on_mujoco_fails_without_the_reset():
+    """biped3d's Figs. 2-3 step (90 N m) on MuJoCo without the reset: naive (the paper's CLF-QP, u clipped)
+    loses the foot, relaxed loses tracking (measured on 204ae17: naive slipped at 0.453 s, relaxed diverged
+    at 0.494 s; the README of branch physical had naive tipped at 0.410 s, relaxed diverged at 0.516 s)."""
+    s = setup("biped3d")
+    naive = _figs23_mujoco(s, s.x0, "naive", 0)
+    relaxed = _figs23_mujoco(s, s.x0, "relaxed", 0)
+    assert naive.failure in ("tipped", "slipped", "fell"), naive.failure
+    assert relaxed.failure == "diverged", relaxed.failure
+
+
+@pytest.mark.xfail(strict=True, reason="no guard fires on MuJoCo's Figs. 2-3 step: the width stays >= 0.26 (median 0.35) "
+                   "(the contact rows cap it), above omega* 0.15, and hybrid diverges as relaxed does; the "
+                   "one-tick dip to -0.085 at 0.413 s once measured does not recur under 1e-6 perturbations")
+def test_figs23_step_on_mujoco_hybrid_lands_reproducibly():
+    """With the reset the step lands with V bounded from x0 and from x0 + 1e-6 N(0, I), the guard's tick
+    within 5 ms (issue 13)."""
+    s = setup("biped3d")
+    rng = np.random.default_rng(11)
+    first = []
+    for k in range(2):
+        x0 = np.array(s.x0) + (0.0 if k == 0 else 1e-6 * rng.standard_normal(len(s.x0)))
+        h = _figs23_mujoco(s, x0, "relaxed", 1)
+        assert h.completed and int(np.sum(h.ticks["reset"])) >= 1, (k, h.failure, h.t_failure)
+        assert np.max(h.ticks["V"]) < 10.0
+        assert np.max(h.ticks["torque_rate"]) <= 0.1 + 1e-6
+        first.append(float(h.ticks["t"][np.flatnonzero(h.ticks["reset"])[0]]))
+    assert max(first) - min(first) <= 0.005 + 1e-9, first
 
 
 def test_welded_fig1_guard_tick_is_reproducible():
