@@ -67,8 +67,9 @@ def test_reset_skipped_where_the_contact_rows_cap_the_width():
             skipped += 1
             assert w_in <= ref.omega_target + 1e-9, (t, w_in)
             assert info.reset == 0
-            # status 6, unless the set is empty (status 1 outranks it)
-            assert info.status == WARN_RESET_FAILED or (info.status == WARN_QP_INFEASIBLE and info.width < 0)
+            # status 6, unless the tick's QP had to relax its CLF row (status 1 outranks it): the set is
+            # empty, or (19) is empty within the slew-rate rows, which the width does not count
+            assert info.status == WARN_RESET_FAILED or (info.status == WARN_QP_INFEASIBLE and info.qp_relaxed >= 1)
         else:
             assert w_in > ref.omega_target - 1e-9, (t, w_in)
     assert skipped >= 10
