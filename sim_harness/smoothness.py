@@ -1,6 +1,6 @@
 """Smoothness of the closed loop (README: "The width near eta = 0", "No chatter"), the C library on the welded plant.
 
-    python -m sim_harness.smoothness ROBOT [fig] [walk] [tight] [probe] [mujoco] [repro]
+    python -m sim_harness.smoothness ROBOT [fig] [walk] [tight] [probe] [mujoco] [repro] [parts] [divergence]
 
 fig: the scenario's step (Fig. 1 / Figs. 2-3) with and without the reset; walk / tight: 3 steps of the
 walk with the walk's / the scenario's torque bounds, with and without the reset. Per run: the width's
@@ -8,7 +8,9 @@ median and minimum, its largest change per tick outside reset ticks relative to 
 step, tick), the largest |u_k - u_k-1| / u_max per tick within a step, resets, statuses and V.
 probe / mujoco: the scenario's step on the welded plant / on MuJoCo with naive, relaxed and hybrid, the
 C width's and the candidate w_K's (lqr_margin) largest change per tick; repro: the first reset and w_K's
-first crossing of 0 from x0 and from three x0 + 1e-6 N(0, I), on both plants.
+first crossing of 0 from x0 and from three x0 + 1e-6 N(0, I), on both plants; parts: the width beside
+the input rows' cap and the CLF + torque rows' width (width_parts); divergence: how fast the relaxed
+welded loop amplifies a 1e-6 perturbation of x0.
 """
 import json
 import sys
@@ -118,6 +120,37 @@ def run_fig(s, plant: str, enable_reset: int, x0=None, policy: str = "relaxed", 
     return p, out
 
 
+def width_parts(ref, A: np.ndarray, b: np.ndarray, d: dict) -> tuple[float, float]:
+    """(the input rows' cap, the CLF and torque rows' width): the width LP (HiGHS, the reference's scaled
+    rows) without the CLF row, and without the contact rows. alpha moves only the CLF row, so the first is
+    what no reset can raise; the width is at most the smaller of the two."""
+    from .reference import width_of
+    As, bs = ref.width_rows(A, b, d)
+    nt = 1 + 2 * ref.n
+    return width_of(As[1:], bs[1:]), width_of(As[:nt], bs[:nt])
+
+
+def divergence(s, seed: int = 7, t_max: float | None = None) -> dict:
+    """How fast the relaxed closed loop amplifies a 1e-6 N(0, I) perturbation of x0: the first time the
+    state error max |x - x'| exceeds 1e-5, 1e-3 and 1e-1 (None: never within the step)."""
+    rng = np.random.default_rng(seed)
+    xs = []
+    for k in range(2):
+        x0 = np.array(s.x0) + (0.0 if k == 0 else 1e-6 * rng.standard_normal(len(s.x0)))
+        from .closed_loop import run_step
+        from .library import CController
+        ctrl = CController(s.lib, enable_reset=0, u_max=s.scenario.u_max)
+        tr = run_step(ctrl, s.robot, s.scenario, x0, t_max=t_max)
+        xs.append(tr)
+    n = min(len(xs[0].x), len(xs[1].x))
+    dx = np.max(np.abs(xs[0].x[:n] - xs[1].x[:n]), axis=1)
+    out = {}
+    for thr in (1e-5, 1e-3, 1e-1):
+        k = np.flatnonzero(dx > thr)
+        out[f"t_dx_above_{thr:g}"] = float(xs[0].t[k[0]]) if len(k) else None
+    return out
+
+
 if __name__ == "__main__":
     robot = sys.argv[1]
     what = sys.argv[2:] or ["fig", "walk"]
@@ -169,5 +202,24 @@ if __name__ == "__main__":
                 p, _ = run_fig(s, plant, 0, x0=x0)
                 cross.append(first_crossing(p.t, p.wk, 0.0))
             out[f"repro_{plant}"] = dict(first_reset=first, wK_crossing_0=cross)
+    if "parts" in what:
+        # The width against its two parts along the relaxed welded step, every 20th tick.
+        from .closed_loop import run_step
+        from .library import CController
+        from .reference import ReferenceController
+        ctrl = CController(s.lib, enable_reset=0, u_max=s.scenario.u_max)
+        ref = ReferenceController(s.robot, u_max=s.scenario.u_max)
+        rows = []
+
+        def part_tick(t, x, u, info):
+            if int(round(t / s.scenario.control_dt)) % 20 == 0:
+                A, b, d = ref.constraint_rows(t, x)
+                cap, clf = width_parts(ref, A, b, d)
+                rows.append([round(t, 3), round(float(info.width), 4), round(cap, 4), round(clf, 4),
+                             round(float(info.V), 4)])
+        run_step(ctrl, s.robot, s.scenario, s.x0, on_tick=part_tick)
+        out["parts_t_width_cap_clftorque_V"] = rows
+    if "divergence" in what:
+        out["divergence_welded"] = divergence(s)
     for k, v in out.items():
         print(k, json.dumps(v))

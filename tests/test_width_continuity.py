@@ -25,7 +25,8 @@ import numpy as np
 import pytest
 
 from sim_harness.experiments import setup
-from sim_harness.smoothness import first_crossing, max_jump, run_fig
+from sim_harness.reference import ReferenceController
+from sim_harness.smoothness import divergence, first_crossing, max_jump, run_fig, width_parts
 
 LIMIT = 0.10
 
@@ -97,3 +98,37 @@ def test_lqr_margin_is_continuous_where_the_width_is_not(biped2d):
     assert max_jump(p.width, p.reset)[0] > LIMIT
     wk = np.array(p.wk)
     assert wk[0] > 0 and np.all(np.diff(wk[:100]) < 0)
+
+
+def test_the_loops_amplification_decides_reproducibility(biped2d):
+    """Why the guard's tick is reproducible on Fig. 1 and not on biped3d: the relaxed welded loop from x0
+    and from x0 + 1e-6 N(0, I). Fig. 1 stays within 1e-5 until its guard (0.194 s; measured: 1e-5 at
+    0.195 s, when the set empties); biped3d's Figs. 2-3, saturated from t = 0 (stance knee 166 N m against
+    90), parts by 0.1 within 0.04 s (measured 0.038 s; biped2d_flat's 25 N m step 0.025 s)."""
+    d2 = divergence(biped2d, t_max=0.2)
+    assert d2["t_dx_above_1e-05"] is None or d2["t_dx_above_1e-05"] > 0.19
+    d3 = divergence(setup("biped3d"), t_max=0.06)
+    assert d3["t_dx_above_0.1"] is not None and d3["t_dx_above_0.1"] < 0.06
+
+
+def test_biped3d_width_is_the_input_rows_cap():
+    """On biped3d's welded Figs. 2-3 step the width is the cap of the input rows alone (the ZMP rows,
+    falling from 0.40 as the step proceeds), which alpha cannot move; the CLF and torque rows alone allow
+    about 1.0: the guard cannot fire below the cap by the CLF row. Every 20th tick of the first 0.2 s."""
+    from sim_harness.closed_loop import run_step
+    from sim_harness.library import CController
+    s = setup("biped3d")
+    ctrl = CController(s.lib, enable_reset=0, u_max=s.scenario.u_max)
+    ref = ReferenceController(s.robot, u_max=s.scenario.u_max)
+    rows = []
+
+    def tick(t, x, u, info):
+        if int(round(t / s.scenario.control_dt)) % 20 == 0:
+            A, b, d = ref.constraint_rows(t, x)
+            rows.append((info.width, *width_parts(ref, A, b, d)))
+    run_step(ctrl, s.robot, s.scenario, s.x0, on_tick=tick, t_max=0.2)
+    w, cap, clf = np.array(rows).T
+    assert len(w) >= 10
+    assert np.all(np.abs(w - cap) < 0.01) and np.all(w <= cap + 1e-6)
+    assert np.all(clf > 0.85)
+    assert cap[-1] < cap[0] - 0.01
