@@ -1,6 +1,6 @@
 """Smoothness of the closed loop (README: "The width near eta = 0", "No chatter"), the C library on the welded plant.
 
-    python -m sim_harness.smoothness ROBOT [fig] [walk] [tight] [probe] [mujoco] [repro] [parts] [divergence]
+    python -m sim_harness.smoothness ROBOT [fig] [walk] [tight] [probe] [mujoco] [repro] [parts] [divergence] [mujoco_walk]
 
 fig: the scenario's step (Fig. 1 / Figs. 2-3) with and without the reset; walk / tight: 3 steps of the
 walk with the walk's / the scenario's torque bounds, with and without the reset. Per run: the width's
@@ -10,7 +10,8 @@ probe / mujoco: the scenario's step on the welded plant / on MuJoCo with naive, 
 C width's and the candidate w_K's (lqr_margin) largest change per tick; repro: the first reset and w_K's
 first crossing of 0 from x0 and from three x0 + 1e-6 N(0, I), on both plants; parts: the width beside
 the input rows' cap and the CLF + torque rows' width (width_parts); divergence: how fast the relaxed
-welded loop amplifies a 1e-6 perturbation of x0.
+welded loop amplifies a 1e-6 perturbation of x0; mujoco_walk: 3 flat steps on MuJoCo, the width's
+largest change per tick within each step.
 """
 import json
 import sys
@@ -219,6 +220,22 @@ if __name__ == "__main__":
                              round(float(info.V), 4)])
         run_step(ctrl, s.robot, s.scenario, s.x0, on_tick=part_tick)
         out["parts_t_width_cap_clftorque_V"] = rows
+    if "mujoco_walk" in what:
+        # The flat walk on MuJoCo (the walk's own bounds, 3 steps), with and without the reset: the width's
+        # largest change per tick within a step (the change across a touchdown's begin_step left out).
+        from .library import CController
+        from .mujoco_loop import run_mujoco
+        g = Gait(s)
+        for er in (1, 0):
+            ctrl = g.controller(er)
+            r = run_mujoco(ctrl, s.robot, g.x0, 3, u_max=g.u_max, control_dt=s.scenario.control_dt,
+                           touchdown_after=s.scenario.touchdown_after)
+            tk = r.ticks
+            jumps = [max_jump(tk["width"][tk["step"] == k], tk["reset"][tk["step"] == k])[0]
+                     for k in np.unique(tk["step"])]
+            out[f"mujoco_walk_reset{er}"] = dict(steps=r.steps_completed, failure=r.failure,
+                                                 max_jump_rel_per_step=[round(j, 4) for j in jumps],
+                                                 resets=int(np.sum(tk["reset"])))
     if "divergence" in what:
         out["divergence_welded"] = divergence(s)
     for k, v in out.items():
