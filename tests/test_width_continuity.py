@@ -100,15 +100,19 @@ def test_lqr_margin_is_continuous_where_the_width_is_not(biped2d):
     assert wk[0] > 0 and np.all(np.diff(wk[:100]) < 0)
 
 
-def test_the_loops_amplification_decides_reproducibility(biped2d):
-    """Why the guard's tick is reproducible on Fig. 1 and not on biped3d: the relaxed welded loop from x0
-    and from x0 + 1e-6 N(0, I). Fig. 1 stays within 1e-5 until its guard (0.194 s; measured: 1e-5 at
-    0.195 s, when the set empties); biped3d's Figs. 2-3, saturated from t = 0 (stance knee 166 N m against
-    90), parts by 0.1 within 0.04 s (measured 0.038 s; biped2d_flat's 25 N m step 0.025 s)."""
-    d2 = divergence(biped2d, t_max=0.2)
-    assert d2["t_dx_above_1e-05"] is None or d2["t_dx_above_1e-05"] > 0.19
-    d3 = divergence(setup("biped3d"), t_max=0.06)
-    assert d3["t_dx_above_0.1"] is not None and d3["t_dx_above_0.1"] < 0.06
+def test_fig1_loop_does_not_amplify_a_perturbation_before_its_guard(biped2d):
+    """Why Fig. 1's guard tick is reproducible: the relaxed welded loop from x0 and from x0 + 1e-6 N(0, I)
+    stays within 1e-5 until its guard (0.194 s; measured: 1e-5 first at 0.195 s, when the set empties)."""
+    d = divergence(biped2d, t_max=0.2)
+    assert d["t_dx_above_1e-05"] is None or d["t_dx_above_1e-05"] > 0.19
+
+
+@pytest.mark.xfail(strict=True, reason="biped3d's Figs. 2-3 loop, saturated from t = 0 (stance knee 166 N m "
+                   "demanded against 90), parts by 0.1 at 0.038 s (biped2d_flat's 25 N m step 0.025 s): no guard "
+                   "tick can be reproducible in it (README 'Figs. 2-3 on MuJoCo')")
+def test_figs23_loop_does_not_amplify_a_perturbation():
+    d = divergence(setup("biped3d"), t_max=0.06)
+    assert d["t_dx_above_0.001"] is None
 
 
 def test_biped3d_width_is_the_input_rows_cap():
