@@ -56,13 +56,21 @@ def max_jump(width, reset) -> tuple[float, int | None]:
     return float(d[k] / med) if med > 0 else np.inf, k + 1
 
 
-def lqr_margin(ref, A: np.ndarray, b: np.ndarray, d: dict) -> float:
+def lqr_gain(ref, r: float) -> np.ndarray:
+    """K = G'S / r, S from the CARE on (F, G) with state weight P_eps and input weight r I: (22) with
+    another r than the QCQP's [clf].lqr_r (a gentler feedback for the candidate w_K)."""
+    import scipy.linalg
+    S = scipy.linalg.solve_continuous_are(ref.F, ref.G, ref.P_eps, r * np.eye(ref.m))
+    return ref.G.T @ S / r
+
+
+def lqr_margin(ref, A: np.ndarray, b: np.ndarray, d: dict, K: np.ndarray | None = None) -> float:
     """The candidate width w_K (README "The width near eta = 0", evidence): the input rows' margin at the
     paper's explicit feedback mu = -K eta (22), in the normalised width's units (a fraction of every
     joint's torque range; contact rows in normalised torque). This is the margin the QCQP (24) asks of
     alpha*, evaluated at the current alpha; unlike the LP width it does not let mu range freely, so it
     sees the feed-forward and feedback torque the trajectory demands."""
-    mu = -ref.qcqp.K @ d["eta"]
+    mu = -(ref.qcqp.K if K is None else K) @ d["eta"]
     s = np.linalg.norm(d["A_u"] * ref.u_max[None, :], axis=1)
     s[s <= 0] = 1.0
     return float(np.min((b[1:] - A[1:] @ mu) / s))
