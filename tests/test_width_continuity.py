@@ -28,7 +28,7 @@ import pytest
 
 from sim_harness.experiments import setup
 from sim_harness.reference import ReferenceController
-from sim_harness.smoothness import divergence, first_crossing, max_jump, run_fig, width_parts
+from sim_harness.smoothness import divergence, first_crossing, lqr_gain, max_jump, run_fig, width_parts
 
 LIMIT = 0.10
 
@@ -83,6 +83,15 @@ def test_fig1_width_continuous_without_the_reset(biped2d):
 def test_biped2d_flat_step_width_continuous_without_the_reset(flat):
     p, _ = run_fig(flat, "welded", 0)
     assert max_jump(p.width, p.reset)[0] <= LIMIT
+
+
+def test_lqr_gain_with_the_spec_weight_is_the_qcqps_gain(biped2d):
+    """w_K's gain at [clf].lqr_r is the QCQP's K (22), so w_K is the margin the reset's QCQP constrains;
+    a gentler r gives a smaller gain."""
+    ref = ReferenceController(biped2d.robot)
+    K = lqr_gain(ref, biped2d.robot.spec.lqr_r)
+    assert np.allclose(K, ref.qcqp.K, rtol=1e-9, atol=1e-9)
+    assert np.linalg.norm(lqr_gain(ref, 100.0)) < 0.5 * np.linalg.norm(K)
 
 
 def test_lqr_margin_is_continuous_where_the_width_is_not(biped2d):
