@@ -1,0 +1,144 @@
+"""The width's continuity along closed-loop trajectories (issue 13: outside reset ticks, at most 10 % of its
+median per tick), measured by sim_harness.smoothness.max_jump on the C library's width, welded plant.
+
+Measured (python -m sim_harness.smoothness ROBOT probe, and ROBOT fig):
+* Fig. 1 (biped2d, 55 N m): with the reset 6.1 % (into tick 193, the guard's neighbourhood); without it
+  83 % (tick 271), after the set has emptied (0.205 s on): in the relaxed QP's regime the CLF row's normal
+  in normalised torque is only 1-4 (it was 13 at 0.15 s), so its V-rate margin swings with the
+  rate-limited torques.
+* biped2d_flat's step (25 N m): with the reset 3.3 % (not asserted: its one reset, at 0.029 s, is itself
+  the chatter's event and does not survive 1e-6 perturbations, test_physical); without it 74 %: a one-tick dip to 0.168 at
+  0.029 s, where the QP (19) itself (status 0) flips the swing hip from -16.9 to +25 N m and the swing
+  ankle to -19.1 N m (no slew-rate rows on biped2d_flat): the light foot's velocity jumps from -0.96 to
+  -6.65 rad/s and V from 0.34 to 55. The width reports a real loss of authority (the CLF row's normal
+  falls from 1900 to 26 in one tick); the jump is the loop's chatter, not the LP's.
+* biped3d's Figs. 2-3 (90 N m): 8.9 % with and without the reset (the guard, omega* 0.15, never fires
+  here; on the machine of branch physical a one-tick dip at 0.523 s fired it: the loop is chaotic).
+The two failing cases are strict xfails below, so a fix that passes them has to turn them into tests.
+
+The candidate w_K (smoothness.lqr_margin: the input rows' margin at the paper's explicit feedback
+mu = -K eta, (22), the margin the QCQP (24) constrains) changes by 1.9 % per tick on Fig. 1 without the
+reset, and 0.8-1.5 % on biped3d's welded step (but its median there is -10: the LQR torque is 11 u_max).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from sim_harness.experiments import setup
+from sim_harness.reference import ReferenceController
+from sim_harness.smoothness import divergence, first_crossing, lqr_gain, max_jump, run_fig, width_parts
+
+LIMIT = 0.10
+
+
+def test_max_jump_measures_the_largest_change_outside_resets():
+    t = np.arange(100)
+    ramp = 1.0 - 0.002 * t                          # median 0.901, steps of 0.002
+    j, k = max_jump(ramp, np.zeros(100))
+    assert abs(j - 0.002 / np.median(ramp)) < 1e-12
+    dip = ramp.copy()
+    dip[40] = 0.2                                   # a one-tick dip: counted, both ways
+    j, k = max_jump(dip, np.zeros(100))
+    assert k in (40, 41) and j > 0.7
+    reset = np.zeros(100, int)
+    jumped = ramp.copy()
+    jumped[60:] += 0.5                              # a reset's jump into tick 60: left out
+    reset[60] = 1
+    assert max_jump(jumped, reset)[0] < 0.003
+    assert max_jump(jumped, np.zeros(100))[0] > 0.5
+    bad = ramp.copy()
+    bad[10] = -np.inf                               # an empty-set report of -inf is an infinite change
+    assert max_jump(bad, np.zeros(100))[0] == np.inf
+    assert first_crossing(t, ramp, 0.95) == 25
+
+
+@pytest.fixture(scope="module")
+def biped2d():
+    return setup("biped2d")
+
+
+@pytest.fixture(scope="module")
+def flat():
+    return setup("biped2d_flat")
+
+
+def test_fig1_width_continuous_with_the_reset(biped2d):
+    p, out = run_fig(biped2d, "welded", 1)
+    assert out["completed"]
+    assert len(p.summary()["resets"]) == 1
+    assert max_jump(p.width, p.reset)[0] <= LIMIT
+
+
+@pytest.mark.xfail(strict=True, reason="after the set empties (0.205 s) the relaxed loop's width swings by "
+                   "up to 83 % of its median per tick (module docstring)")
+def test_fig1_width_continuous_without_the_reset(biped2d):
+    p, _ = run_fig(biped2d, "welded", 0)
+    assert max_jump(p.width, p.reset)[0] <= LIMIT
+
+
+@pytest.mark.xfail(strict=True, reason="the QP (19) flips the swing hip and ankle torques at 0.029 s (no "
+                   "slew-rate rows on biped2d_flat): V jumps x160 and the width dips to 0.168 for one tick")
+def test_biped2d_flat_step_width_continuous_without_the_reset(flat):
+    p, _ = run_fig(flat, "welded", 0)
+    assert max_jump(p.width, p.reset)[0] <= LIMIT
+
+
+def test_lqr_gain_with_the_spec_weight_is_the_qcqps_gain(biped2d):
+    """w_K's gain at [clf].lqr_r is the QCQP's K (22), so w_K is the margin the reset's QCQP constrains;
+    a gentler r gives a smaller gain."""
+    ref = ReferenceController(biped2d.robot)
+    K = lqr_gain(ref, biped2d.robot.spec.lqr_r)
+    assert np.allclose(K, ref.qcqp.K, rtol=1e-9, atol=1e-9)
+    assert np.linalg.norm(lqr_gain(ref, 100.0)) < 0.5 * np.linalg.norm(K)
+
+
+def test_lqr_margin_is_continuous_where_the_width_is_not(biped2d):
+    """The candidate w_K on Fig. 1 without the reset: within 10 % per tick where the C width is not, and
+    falling from the start as the saturated hip's demand stays above its bound (measured 1.9 %, from
+    0.11 at t = 0 through 0 at 0.035 s)."""
+    p, _ = run_fig(biped2d, "welded", 0, t_max=0.3)
+    assert max_jump(p.wk, p.reset)[0] <= LIMIT
+    assert max_jump(p.width, p.reset)[0] > LIMIT
+    wk = np.array(p.wk)
+    assert wk[0] > 0 and np.all(np.diff(wk[:100]) < 0)
+
+
+def test_fig1_loop_does_not_amplify_a_perturbation_before_its_guard(biped2d):
+    """Why Fig. 1's guard tick is reproducible: the relaxed welded loop from x0 and from x0 + 1e-6 N(0, I)
+    stays within 1e-5 until its guard (0.194 s; measured: 1e-5 first at 0.195 s, when the set empties)."""
+    d = divergence(biped2d, t_max=0.2)
+    assert d["t_dx_above_1e-05"] is None or d["t_dx_above_1e-05"] > 0.19
+
+
+@pytest.mark.xfail(strict=True, reason="biped3d's Figs. 2-3 loop, saturated from t = 0 (stance knee 166 N m "
+                   "demanded against 90), parts by 0.1 at 0.038 s (biped2d_flat's 25 N m step 0.025 s): no guard "
+                   "tick can be reproducible in it (README 'Figs. 2-3 on MuJoCo')")
+def test_figs23_loop_does_not_amplify_a_perturbation():
+    d = divergence(setup("biped3d"), t_max=0.06)
+    assert d["t_dx_above_0.001"] is None
+
+
+def test_biped3d_width_is_the_input_rows_cap():
+    """On biped3d's welded Figs. 2-3 step the width is the cap of the input rows alone (the ZMP rows,
+    falling from 0.40 as the step proceeds), which alpha cannot move; the CLF and torque rows alone allow
+    about 1.0: the guard cannot fire below the cap by the CLF row. Every 20th tick of the first 0.2 s."""
+    from sim_harness.closed_loop import run_step
+    from sim_harness.library import CController
+    s = setup("biped3d")
+    ctrl = CController(s.lib, enable_reset=0, u_max=s.scenario.u_max)
+    ref = ReferenceController(s.robot, u_max=s.scenario.u_max)
+    rows = []
+
+    def tick(t, x, u, info):
+        if int(round(t / s.scenario.control_dt)) % 20 == 0:
+            A, b, d = ref.constraint_rows(t, x)
+            rows.append((info.width, *width_parts(ref, A, b, d)))
+    run_step(ctrl, s.robot, s.scenario, s.x0, on_tick=tick, t_max=0.2)
+    w, cap, clf = np.array(rows).T
+    assert len(w) >= 10
+    assert np.all(w <= cap + 1e-6)                      # the LP's invariant: the input rows cap the width
+    assert np.mean(np.abs(w - cap) < 0.01) >= 0.8       # measured: every sampled tick (the loop is chaotic)
+    assert np.median(clf) > 0.9                         # measured: 0.88-1.0, median 0.997
+    assert cap[-1] < cap[0] - 0.01
