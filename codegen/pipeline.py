@@ -149,7 +149,8 @@ def derive_all(robot: RobotModel) -> tuple[list[ca.Function], ResClf, Lqr, QcqpL
     clf = res_clf(spec.n_outputs, spec.epsilon, spec.q_weights)
     lq = lqr(clf, spec.lqr_r)
     check_lqr(robot, lq)
-    layout = QcqpLayout(n=robot.n, m=spec.n_outputs, nalpha=spec.n_outputs * (spec.degree + 1), nzmp=spec.nzmp)
+    layout = QcqpLayout(n=robot.n, m=spec.n_outputs, nalpha=spec.n_outputs * (spec.degree + 1), nzmp=spec.nzmp,
+                        free_input=spec.reset_input == "free")
     return derive_functions(robot, clf, lq, layout), clf, lq, layout
 
 

@@ -1,28 +1,40 @@
 """The feasible-parameter optimisation (24), derived in CasADi from its definition.
 
-At a tick (t, x) with parameters alpha, find new parameters alpha* and a
-margin w:
+Two forms, chosen by [feasibility].reset_input. "lqr" (the default, the
+paper's): mu = -K e (22), z = (alpha*, w), the CLF row e'We + s_0 w <= 0 with
+W = sym(M - 2 P_eps G K) (see _lqr_expressions). "free": the input is a decision
+variable, as in the width LP (11). At a tick (t, x) with parameters alpha, find
+new parameters alpha*, a law input v and a margin w:
 
     min   (alpha* - alpha)' (T'T + rho Gamma(t)) (alpha* - alpha)
-    s.t.  e' W e + s_0 w <= 0                        CLF (20)-(21) under mu = -K e, (22)
-          R_i (mu + yddot^d(t, alpha*)) + r_i + s_i w <= 0   input rows (18) at alpha*
-          omega_target - w <= 0                      the width target, (24)
+    s.t.  e' M e + 2 e' P_eps G mu + s_0 w <= 0          CLF (20)-(21), mu = v - yddot^d(t, alpha*)
+          R_i v + r_i + s_i w <= 0                      input rows (18) in v = mu + yddot^d
+          omega_target - w <= 0                         the width target, (24)
 
 where e = eta(t, x, alpha*) = eta + T (alpha* - alpha) is the output error the
-new trajectory gives (exact: y^d is linear in alpha), T = d eta / d alpha,
-mu = -K e with K the LQR gain of (F, G) for state weight P_eps and input
-weight R (22), W = sym(M - 2 P_eps G K). The input rows are (18) written in
-v = mu + yddot^d: every input constraint A_u u <= b_u is affine in u, and u
-is affine in v by (15), u = N (v - Jdot qdot) + h, so the rows are
-R v + r <= 0 with R and r computed by the C runtime from the tick's data
-(torque bounds: R = +-N, r = +-(h - N Jdot qdot) - u_max; ZMP rows likewise
-through the contact wrench). The row scales s are 1 for the paper's width
-(11); for the normalised width the input rows' norms in normalised torque
-space (u_max_i on the torque rows) and, on the CLF row, s_0 = 0 with the
-margin in V-rate units instead: e' W e + sv (c3/eps) ((V(e) + V_f) w - V_f) <= 0
-(sv = 1), the width LP's CLF row a'mu + (c3/eps) (V + V_f) w <= b + (c3/eps) V_f
-at mu = -K e. So the margin w
-the QCQP reaches at alpha* is a lower bound of the guard's width there.
+new trajectory gives (exact: y^d is linear in alpha), T = d eta / d alpha.
+These are the width LP's rows (11) at alpha*, with mu a decision variable as
+the width lets it be: the width at alpha* is at least the QCQP's w, so
+w >= omega_target > omega* is the guard's promise. The paper instead fixes
+the input, mu = -K e (22), which turns the CLF row into the quadratic e'We <= 0,
+W = sym(M - 2 P_eps G K), but makes the QCQP's w a lower bound of the width
+that can be far below it: a target between omega* and the input rows' cap
+then needed metres of change of y^d on biped3d (README, "Why the resets
+failed on MuJoCo"). With mu free the CLF row is bilinear in (e, mu), so the
+QCQP is nonconvex on every robot where that row is active.
+
+The input rows are (18) written in v = mu + yddot^d: every input constraint
+A_u u <= b_u is affine in u, and u is affine in v by (15), u = N (v - Jdot qdot) + h,
+so the rows are R v + r <= 0 with R and r computed by the C runtime from the
+tick's data (torque bounds: R = +-N, r = +-(h - N Jdot qdot) - u_max; ZMP rows
+likewise through the contact wrench). They do not depend on alpha*: the
+input rows' own margin (the width LP without the CLF row) caps what any
+reset can reach, and the runtime checks it first. The row scales s are 1
+for the paper's width (11); for the normalised width the input rows' norms
+in normalised torque space (u_max_i on the torque rows) and, on the CLF row,
+s_0 = 0 with the margin in V-rate units instead:
+e'Me + 2 e'P_eps G mu + sv (c3/eps) ((V(e) + V_f) w - V_f) <= 0 (sv = 1), the
+width LP's CLF row a'mu + (c3/eps) (V + V_f) w <= b + (c3/eps) V_f.
 
 The paper's cost (alpha* - alpha)' tau' tau (alpha* - alpha) has rank 2m < nalpha:
 only the shift of eta at this instant is priced, and the other nalpha - 2m
@@ -35,14 +47,14 @@ nothing, so the new trajectory keeps the offset the reset chose rather than
 steering back to the old plan (which re-creates the infeasibility a tick
 later). Evidence, on the Fig. 1 scenario (README): regularising the change
 of y^d itself, or of ydot^d, makes the reference hybrid controller reset on
-about 120 of the step's ticks; of yddot^d, once.
+about 120 of the step's ticks; of yddot^d, once. v does not enter the cost.
 
 Sign note. The paper writes eta* = tau (alpha* - alpha) with tau = d eta / d alpha
 and the shifted CLF V* = (eta - eta*)' P_eps (eta - eta*). Its H, k, d, A, b
 follow from e = eta - tau (alpha* - alpha), which is the new output error only
 if tau = -d eta / d alpha = d(y^d, ydot^d)/d alpha: with tau as (23) states, the
 shift would move the trajectory the wrong way. We derive from e = eta(alpha*)
-and check the paper's expressions with tau = d(y^d, ydot^d)/d alpha.
+and check against the reference's paper-form rows with tau = d(y^d, ydot^d)/d alpha.
 """
 
 from __future__ import annotations
@@ -62,7 +74,7 @@ class Lqr:
     K: np.ndarray
     S: np.ndarray
     W: np.ndarray       # sym(M - 2 P_eps G K)
-    W_plus: np.ndarray  # its positive semidefinite part (for the convexified Hessian)
+    W_plus: np.ndarray  # its positive semidefinite part
 
 
 def lqr(clf: ResClf, r: float) -> Lqr:
@@ -87,10 +99,11 @@ class QcqpLayout:
     m: int
     nalpha: int
     nzmp: int
+    free_input: bool = False     # [feasibility].reset_input = "free": v in z
 
     @property
-    def nz(self) -> int:         # (alpha*, w)
-        return self.nalpha + 1
+    def nz(self) -> int:         # (alpha*, w), or (alpha*, v, w) with the input free
+        return self.nalpha + (self.m if self.free_input else 0) + 1
 
     @property
     def ng(self) -> int:         # CLF, 2n torque rows, ZMP rows, the w target
@@ -126,9 +139,23 @@ def gram_remaining(t, T: float, degree: int):
     return G
 
 
-def qcqp_expressions(layout: QcqpLayout, clf: ResClf, lq: Lqr, T: float, degree: int, rho: float,
+def clf_curvature(clf: ResClf) -> tuple[np.ndarray, np.ndarray]:
+    """The CLF row's Hessian in (e, mu) at w = 0, C0 = [[2M, 2 P_eps G], [2 G' P_eps, 0]] (indefinite:
+    the row is bilinear in e and mu), and its positive semidefinite part C0+ for the convexified Hessian."""
+    m2, m = clf.G.shape
+    C0 = np.zeros((m2 + m, m2 + m))
+    C0[:m2, :m2] = 2 * clf.M
+    C0[:m2, m2:] = 2 * clf.P_eps @ clf.G
+    C0[m2:, :m2] = C0[:m2, m2:].T
+    C0 = 0.5 * (C0 + C0.T)
+    ev, V = np.linalg.eigh(C0)
+    Cp = (V * np.maximum(ev, 0.0)) @ V.T
+    return C0, 0.5 * (Cp + Cp.T)
+
+
+def _lqr_expressions(layout: QcqpLayout, clf: ResClf, lq: Lqr, T: float, degree: int, rho: float,
                      v_floor: float = 0.0):
-    """The QCQP as SX expressions in z = (alpha*, w) and p (see QcqpLayout.p_parts)."""
+    """reset_input = "lqr": the QCQP under mu = -K e (22) as SX expressions in z = (alpha*, w) and p."""
     m, na = layout.m, layout.nalpha
     z = ca.SX.sym("z", layout.nz)
     p = ca.SX.sym("p", layout.np)
@@ -165,12 +192,12 @@ def qcqp_expressions(layout: QcqpLayout, clf: ResClf, lq: Lqr, T: float, degree:
         reg += ca.mtimes([di.T, Gam, di])
     Td = ca.mtimes(Tm, da)
     f = ca.dot(Td, Td) + rho * reg
-    return z, p, f, g, e, Tm
+    return z, p, f, g, e, Tm, mu
 
 
-def qcqp_functions(prefix: str, layout: QcqpLayout, clf: ResClf, lq: Lqr, T: float, degree: int,
+def _lqr_functions(prefix: str, layout: QcqpLayout, clf: ResClf, lq: Lqr, T: float, degree: int,
                    rho: float, v_floor: float = 0.0) -> list[ca.Function]:
-    """The functions the C SQP evaluates: f, g and their derivatives, and the Lagrangian's Hessian.
+    """reset_input = "lqr": the functions the C SQP evaluates (see qcqp_functions).
 
     ``qcqp_eval(z, p) -> (f, grad_f, g, jac_g)``;
     ``qcqp_hess(z, lam, p) -> (H, H_convex)``: the exact Hessian of the Lagrangian
@@ -178,7 +205,7 @@ def qcqp_functions(prefix: str, layout: QcqpLayout, clf: ResClf, lq: Lqr, T: flo
     curvature replaced by its positive semidefinite part W+ (positive definite,
     used where the exact one is not).
     """
-    z, p, f, g, e, Tm = qcqp_expressions(layout, clf, lq, T, degree, rho, v_floor)
+    z, p, f, g, e, Tm, _ = _lqr_expressions(layout, clf, lq, T, degree, rho, v_floor)
     lam = ca.SX.sym("lam", layout.ng)
     grad_f = ca.gradient(f, z)
     jac_g = ca.jacobian(g, z)
@@ -199,12 +226,110 @@ def qcqp_functions(prefix: str, layout: QcqpLayout, clf: ResClf, lq: Lqr, T: flo
     return [ev, hs]
 
 
+def _free_expressions(layout: QcqpLayout, clf: ResClf, lq: Lqr | None, T: float, degree: int, rho: float,
+                     v_floor: float = 0.0):
+    """The QCQP as SX expressions in z = (alpha*, v, w) and p (see QcqpLayout.p_parts).
+
+    Returns (z, p, f, g, e, Tm, mu): e and mu = v - yddot^d(alpha*) the CLF row's arguments, Tm = d e / d alpha*.
+    lq is unused (the QCQP leaves mu free; kept for the pipeline's signature)."""
+    m, na = layout.m, layout.nalpha
+    z = ca.SX.sym("z", layout.nz)
+    p = ca.SX.sym("p", layout.np)
+    parts, k = {}, 0
+    for name, size in layout.p_parts():
+        parts[name] = p[k:k + size]
+        k += size
+    t, alpha, eta = parts["t"], parts["alpha"], parts["eta"]
+    R = ca.reshape(parts["R"], layout.nin, m)
+    r, s, sv, omega = parts["r"], parts["s"], parts["sv"], parts["omega"]
+    a_star, v, w = z[:na], z[na:na + m], z[na + m]
+    yd, ydd, yddd = desired_outputs(t, a_star, m, degree)
+    yd0, ydd0, _ = desired_outputs(t, alpha, m, degree)
+    # e = eta(alpha*): the measured part of eta does not move, the desired part does.
+    e = eta - ca.vertcat(yd - yd0, ydd - ydd0)
+    Tm = ca.jacobian(e, a_star)                       # T = d eta / d alpha (constant in alpha*)
+    mu = v - yddd                                     # (15): v = mu + yddot^d(alpha*)
+    P, M, G = ca.DM(clf.P_eps), ca.DM(clf.M), ca.DM(clf.G)
+    # The CLF row (21) with mu free: e'Me + 2 e'P G mu (A_CLF mu - b_CLF at alpha*), plus its margin:
+    # s_0 w (the paper's width) and, for the normalised width, w in V-rate units above the floor V_f:
+    # the width LP's CLF row a'mu + kappa (V + V_f) w <= b + kappa V_f, kappa = c3/eps
+    # (c_runtime/src/width_scale.h).
+    kappa = clf.c3 / clf.epsilon
+    kappa_v = kappa * (ca.mtimes([e.T, P, e]) + v_floor)
+    g_clf = (ca.mtimes([e.T, M, e]) + 2 * ca.mtimes([e.T, P, G, mu]) + (s[0] + sv * kappa_v) * w
+             - sv * kappa * v_floor)
+    g_in = ca.mtimes(R, v) + r + s[1:] * w            # (18) through (15): independent of alpha*
+    g = ca.vertcat(g_clf, g_in, omega - w)
+    da = a_star - alpha
+    Gam = gram_remaining(t, T, degree)
+    reg = ca.SX(0)
+    kk = degree + 1
+    for i in range(m):
+        di = da[i * kk:(i + 1) * kk]
+        reg += ca.mtimes([di.T, Gam, di])
+    Td = ca.mtimes(Tm, da)
+    f = ca.dot(Td, Td) + rho * reg
+    return z, p, f, g, e, Tm, mu
+
+
+def _free_functions(prefix: str, layout: QcqpLayout, clf: ResClf, lq: Lqr | None, T: float, degree: int,
+                   rho: float, v_floor: float = 0.0) -> list[ca.Function]:
+    """The functions the C SQP evaluates: f, g and their derivatives, and the Lagrangian's Hessian.
+
+    ``qcqp_eval(z, p) -> (f, grad_f, g, jac_g)``;
+    ``qcqp_hess(z, lam, p) -> (H, H_convex)``: the exact Hessian of the Lagrangian
+    f + lam' g (upper triangle used; never positive definite, its v block is 0), and a
+    positive semidefinite one with the CLF row's curvature in (e, mu) replaced by an upper
+    bound, C0+ + 2 max(sv w kappa, 0) blkdiag(P_eps, 0) (C0+ the positive part of its w = 0
+    curvature; the (e, w) cross term left out). The SQP shifts it until it is definite.
+    """
+    z, p, f, g, e, Tm, mu = _free_expressions(layout, clf, lq, T, degree, rho, v_floor)
+    lam = ca.SX.sym("lam", layout.ng)
+    grad_f = ca.gradient(f, z)
+    jac_g = ca.jacobian(g, z)
+    L = f + ca.dot(lam, g)
+    H = ca.hessian(L, z)[0]
+    H_f = ca.hessian(f, z)[0]
+    Jy = ca.jacobian(ca.vertcat(e, mu), z)            # (e, mu) is affine in z
+    _, Cp = clf_curvature(clf)
+    m2 = 2 * layout.m
+    Pblk = np.zeros_like(Cp)
+    Pblk[:m2, :m2] = clf.P_eps
+    kappa = clf.c3 / clf.epsilon
+    sv, w = p[layout.np - 2], z[layout.nz - 1]
+    curv = ca.DM(Cp) + 2 * ca.fmax(sv * w * kappa, 0) * ca.DM(Pblk)
+    H_cvx = H_f + ca.fmax(lam[0], 0) * ca.mtimes([Jy.T, curv, Jy])
+    opts = {"cse": True}
+    ev = ca.Function(f"{prefix}_qcqp_eval", [z, p], [f, grad_f, g, ca.densify(jac_g)],
+                     ["z", "p"], ["f", "grad_f", "g", "jac_g"], opts)
+    hs = ca.Function(f"{prefix}_qcqp_hess", [z, lam, p], [ca.densify(H), ca.densify(H_cvx)],
+                     ["z", "lam", "p"], ["H", "H_convex"], opts)
+    return [ev, hs]
+
+
+def qcqp_expressions(layout: QcqpLayout, clf: ResClf, lq: Lqr, T: float, degree: int, rho: float,
+                     v_floor: float = 0.0):
+    """The QCQP as SX expressions in z and p (see QcqpLayout): (z, p, f, g, e, Tm, mu), z = (alpha*, w) for
+    reset_input "lqr" (mu = -K e), (alpha*, v, w) for "free" (mu = v - yddot^d(alpha*))."""
+    fn = _free_expressions if layout.free_input else _lqr_expressions
+    return fn(layout, clf, lq, T, degree, rho, v_floor)
+
+
+def qcqp_functions(prefix: str, layout: QcqpLayout, clf: ResClf, lq: Lqr, T: float, degree: int,
+                   rho: float, v_floor: float = 0.0) -> list[ca.Function]:
+    """The functions the C SQP evaluates: ``qcqp_eval(z, p) -> (f, grad_f, g, jac_g)`` and
+    ``qcqp_hess(z, lam, p) -> (H, H_convex)`` (the exact Hessian of the Lagrangian, upper triangle used,
+    and a positive semidefinite replacement where the CLF row's curvature is indefinite)."""
+    fn = _free_functions if layout.free_input else _lqr_functions
+    return fn(prefix, layout, clf, lq, T, degree, rho, v_floor)
+
+
 def sqp_qp_pattern(layout: QcqpLayout) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    """Sparsity of the SQP's QP subproblem over the step d = (d alpha*, d w).
+    """Sparsity of the SQP's QP subproblem over the step d = (d alpha*, d v, d w).
 
     P: the Lagrangian's Hessian, dense upper triangle (column j holds rows 0..j).
     A: the constraints' Jacobian; every row but the last (omega_target - w <= 0)
-    dense, the last only in w. The C runtime (c_runtime/src/sqp.c) fills the
+    dense (the input rows' alpha* columns are zeros, kept for one pattern), the last only in w. The C runtime (c_runtime/src/sqp.c) fills the
     values in this order.
     """
     nz, ng = layout.nz, layout.ng

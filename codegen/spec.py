@@ -30,6 +30,7 @@ OUTPUT_KINDS = ("com", "frame_position", "frame_rpy")
 POSITION_AXES = ("x", "y", "z")
 RPY_AXES = ("roll", "pitch", "yaw")
 TRAJECTORY_SHAPES = ("constant", "linear", "parabola", "smooth", "pendulum", "poly")
+RESET_INPUTS = ("lqr", "free")
 WIDTH_MODES = ("paper", "normalized")
 _IDENT = re.compile(r"^[a-z][a-z0-9_]*$")
 # The sections of robot.toml.
@@ -217,6 +218,9 @@ class RobotSpec:
     v_floor: float               # V_f: the normalised width counts the CLF's decay of V above V_f
     reset_regularization: float  # rho of the QCQP's cost (codegen/qcqp.py)
     solver: SolverSpec = field(default_factory=SolverSpec)
+    # the QCQP's input: "lqr" fixes mu = -K e (22), the paper's; "free" leaves mu a decision variable,
+    # as the width LP (11) does (codegen/qcqp.py)
+    reset_input: str = "lqr"
     model: ModelSpec = field(default_factory=ModelSpec)
     contact: ContactSpec | None = None
     walking: WalkingSpec | None = None
@@ -488,6 +492,7 @@ def load_spec(robot_or_path: str | Path) -> RobotSpec:
     reset_target = feas.number("reset_target", omega_star, lo=omega_star)
     reset_regularization = feas.number("reset_regularization", 1e-2, lo=0.0, lo_open=True)
     v_floor = feas.number("v_floor", 1e-6, lo=0.0, lo_open=True)
+    reset_input = feas.string("reset_input", "lqr", choices=RESET_INPUTS)
     feas.reject_unknown()
 
     sol = _Reader(spec_path, top.table_of("solver", {}), "solver")
@@ -579,6 +584,7 @@ def load_spec(robot_or_path: str | Path) -> RobotSpec:
         joints=tuple(joints_v), outputs=outputs, epsilon=epsilon, q_weights=q_weights, lqr_r=lqr_r,
         duration=duration, degree=degree, nominal=tuple(nominal), u_max=u_max,
         omega_star=omega_star, width_mode=width_mode, reset_target=reset_target, v_floor=v_floor,
+        reset_input=reset_input,
         reset_regularization=reset_regularization, solver=solver, model=model, contact=contact, walking=walking,
     )
 

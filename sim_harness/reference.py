@@ -288,7 +288,8 @@ class ReferenceController:
         A, b, d = self.constraint_rows(t, x)
         return self.qcqp.build(t, self.alpha, d["eta"], d["A_mu"], d["b_mu"], self.qcqp_scales(A, d["A_u"]),
                                self.omega_target if target is None else target,
-                               sv=1.0 if self.normalized else 0.0, v_floor=self.spec.v_floor)
+                               sv=1.0 if self.normalized else 0.0, v_floor=self.spec.v_floor,
+                               free=self.spec.reset_input == "free")
 
     def step(self, t: float, x: np.ndarray) -> tuple[np.ndarray, ReferenceInfo]:
         A, b, d = self.constraint_rows(t, x)
@@ -297,11 +298,13 @@ class ReferenceController:
         if self.enable_reset and width <= self.omega_star:
             # The guard (29)-(30) is met: the reset map (31) re-solves alpha by the QCQP (24), unless the
             # input rows alone (their margin is the state's: alpha moves only the CLF row) cap the width
-            # below the target, as the C library (input_margin).
+            # at or below omega*; the target is lowered below that cap where needed (the C reset_target).
             As, bs = self.width_rows(A, b, d)
             w_in = width_of(As[1:], bs[1:])
-            if w_in > self.omega_target:
-                result = self.qcqp.solve_ipopt(self.reset_qcqp(t, x))
+            target = reset_target(self.omega_star, self.omega_target, w_in, self.spec.reset_input == "free")
+            if target is not None:
+                result = self.qcqp.solve_ipopt(self.reset_qcqp(t, x, target))
+                result["target"] = target
             else:
                 result = {"success": False, "violation": np.inf, "input_margin": w_in}
             if result["success"] and result["violation"] <= 1e-8:
@@ -369,6 +372,20 @@ def omega_target(spec, omega_star: float) -> float:
     if spec.omega_star > 0:
         return omega_star * spec.reset_target / spec.omega_star
     return spec.reset_target
+
+
+def reset_target(omega_star: float, omega_target: float, w_in: float, free: bool) -> float | None:
+    """The reset's target (the C library's reset_target): omega_target; None (no reset) where w_in is not
+    above it. With the input free ([feasibility].reset_input = "free"): lowered to halfway between omega*
+    and the input rows' margin w_in where omega_target is not below w_in; None where w_in <= omega* (no
+    reset can lift the width above omega*)."""
+    if not free:
+        return omega_target if w_in > omega_target else None
+    if not w_in > omega_star:
+        return None
+    if not omega_target < w_in:
+        return omega_star + 0.5 * (w_in - omega_star)
+    return omega_target
 
 
 def width_tolerance(b: np.ndarray) -> float:

@@ -1,16 +1,19 @@
-"""The reference's feasible-parameter QCQP (24): the paper's H, k, d, A, b, solved by Ipopt.
+"""The reference's feasible-parameter QCQP (24) with the input free, solved by Ipopt.
 
-Built from the paper's hand-simplified formulas (section III.C), with numpy,
-independently of the CasADi derivation the C library uses:
+Built with numpy from the width's own definition (11), independently of the
+CasADi derivation the C library uses: at the new parameters alpha*, the rows
+of (19) with the virtual input a decision variable, and the margin w:
 
-    Q = tau' tau + rho Gamma(t)  (Gamma: the change of yddot^d over the rest of the step),  H = tau' W tau,  k' = -2 (eta + tau alpha)' W tau,
-    d = (eta + tau alpha)' W (eta + tau alpha),
-    A = A_mu (K tau + kappa_ddot),  b = -A_mu K (eta + tau alpha) - b_mu,
+    min  (alpha* - alpha)' Q (alpha* - alpha),   Q = tau' tau + rho Gamma(t)
+    s.t. e' M e + 2 e' P_eps G mu + s_0 w (+ sv (c3/eps) ((V(e) + V_f) w - V_f)) <= 0,
+         A_mu v - b_mu + s_in w <= 0,   omega - w <= 0,
 
-with W = sym(M - 2 P_eps G K) and tau = d(y^d, ydot^d)/d alpha (the sign that
-makes e = eta - tau (alpha* - alpha) the new output error; see codegen/qcqp.py),
-kappa_ddot = d yddot^d / d alpha. Solved by CasADi's nlpsol with Ipopt, the
-stand-in for the paper's fmincon.
+over z = (alpha*, v, w), with e = eta + tau alpha - tau alpha* (tau = d(y^d, ydot^d)/d alpha,
+the sign that makes e the new output error; see codegen/qcqp.py), v = mu + yddot^d(alpha*)
+and mu = v - kappa_ddot alpha* (kappa_ddot = d yddot^d / d alpha). The paper's
+version fixes mu = -K e (22) (its H, k, d, A, b); that makes w a lower bound of the
+width at alpha* that can be far below it. Solved by CasADi's nlpsol with Ipopt,
+the stand-in for the paper's fmincon.
 """
 
 from __future__ import annotations
@@ -95,13 +98,81 @@ class PaperQcqp:
         return float(da @ self.Qc @ da)
 
 
+@dataclass
+class PaperQcqpFree:
+    """The QCQP's data with the input free (reset_input = "free"), z = (alpha*, v, w)."""
+
+    Qc: np.ndarray      # cost: (alpha* - alpha)' Qc (alpha* - alpha)
+    alpha: np.ndarray
+    base: np.ndarray    # eta + tau alpha: e = base - tau alpha*
+    tau: np.ndarray
+    kappa_dd: np.ndarray
+    M: np.ndarray
+    PG: np.ndarray      # P_eps G
+    A_mu: np.ndarray
+    b_mu: np.ndarray
+    s: np.ndarray       # row scales of w: CLF row first, then the input rows
+    omega: float
+    # The normalised width's CLF margin in V-rate units: + sv (c3/eps) ((V(e) + V_f) w - V_f).
+    sv: float = 0.0
+    kP: np.ndarray | None = None   # (c3/eps) P_eps
+    kf: float = 0.0                # (c3/eps) V_f
+
+    @property
+    def m(self) -> int:
+        return self.A_mu.shape[1]
+
+    def split(self, z):
+        na = self.alpha.size
+        return z[:na], z[na:na + self.m], z[na + self.m]
+
+    def clf_parts(self, a, v):
+        """e, mu and the CLF row's scale of w at alpha* = a (numpy or CasADi)."""
+        e = self.base - self.tau @ a
+        mu = v - self.kappa_dd @ a
+        return e, mu
+
+    def constraints(self, z: np.ndarray) -> np.ndarray:
+        a, v, w = self.split(np.asarray(z, float))
+        e, mu = self.clf_parts(a, v)
+        s0 = self.s[0] + (self.sv * (e @ self.kP @ e + self.kf) if self.sv else 0.0)
+        g0 = e @ self.M @ e + 2 * e @ self.PG @ mu + s0 * w - self.sv * self.kf
+        return np.r_[g0, self.A_mu @ v - self.b_mu + self.s[1:] * w, self.omega - w]
+
+    def cost(self, z: np.ndarray) -> float:
+        da = z[:self.alpha.size] - self.alpha
+        return float(da @ self.Qc @ da)
+
+    def width_at(self, a: np.ndarray) -> tuple[float, np.ndarray]:
+        """max w over v of the QCQP's rows at alpha* = a (the target row left out): the width LP (11)
+        at a, by HiGHS. Returns (w, v)."""
+        import scipy.optimize
+        m = self.m
+        e = self.base - self.tau @ a
+        s0 = self.s[0] + (self.sv * (e @ self.kP @ e + self.kf) if self.sv else 0.0)
+        # the CLF row in v: 2 e'PG (v - kdd a) + e'Me + s0 w - sv kf <= 0
+        c_row = 2 * self.PG.T @ e
+        rhs0 = -(e @ self.M @ e) + c_row @ (self.kappa_dd @ a) + self.sv * self.kf
+        Aub = np.vstack([np.r_[c_row, s0], np.hstack([self.A_mu, self.s[1:, None]])])
+        bub = np.r_[rhs0, self.b_mu]
+        keep = np.any(Aub != 0, axis=1)
+        c = np.zeros(m + 1)
+        c[-1] = -1.0
+        res = scipy.optimize.linprog(c, A_ub=Aub[keep], b_ub=bub[keep], bounds=[(None, None)] * (m + 1),
+                                     method="highs")
+        if res.status != 0:
+            return -np.inf, np.zeros(m)
+        return float(-res.fun), res.x[:m]
+
 class ReferenceQcqp:
-    """The paper's QCQP for one robot: LQR gain, W, and an Ipopt solve."""
+    """The QCQP for one robot (the CLF's P_eps, G, M) and an Ipopt solve. K and W of the paper's mu = -K e
+    (22) are kept for comparison (width_study), not used by the QCQP."""
 
     def __init__(self, m: int, degree: int, T: float, F, G, P_eps, M, lqr_r: float, rho: float,
                  reg_derivative: int = 2, c3_over_eps: float = 0.0):
         self.m, self.degree, self.T, self.rho = m, degree, T, rho
         self.P_eps, self.c3_over_eps = P_eps, c3_over_eps
+        self.G, self.M = G, 0.5 * (M + M.T)
         self.reg_derivative = reg_derivative  # 2: the library's choice; 0, 1 for the study in width_study.py
         R = lqr_r * np.eye(m)
         S = scipy.linalg.solve_continuous_are(F, G, P_eps, R)
@@ -110,7 +181,9 @@ class ReferenceQcqp:
         self.W = 0.5 * (W0 + W0.T)
 
     def build(self, t: float, alpha: np.ndarray, eta: np.ndarray, A_mu: np.ndarray, b_mu: np.ndarray,
-              s: np.ndarray, omega: float, sv: float = 0.0, v_floor: float = 0.0) -> PaperQcqp:
+              s: np.ndarray, omega: float, sv: float = 0.0, v_floor: float = 0.0, free: bool = False):
+        if free:
+            return self.build_free(t, alpha, eta, A_mu, b_mu, s, omega, sv, v_floor)
         B, Bd, Bdd = desired_jacobians(t, self.m, self.degree)
         tau = np.vstack([B, Bd])
         kappa_dd = Bdd
@@ -133,15 +206,20 @@ class ReferenceQcqp:
                          dp=float(base @ P @ base) + kf)
 
     @staticmethod
-    def initial_point(q: PaperQcqp) -> np.ndarray:
-        """(alpha, w0): the current parameters with the largest w every row but the target allows."""
+    def initial_point(q) -> np.ndarray:
+        """(alpha, w0): the current parameters with the largest w every row but the target allows
+        (with the input free: initial_point_free)."""
+        if isinstance(q, PaperQcqpFree):
+            return ReferenceQcqp.initial_point_free(q)
         g = q.constraints(np.r_[q.alpha, 0.0])[:-1]
         s = np.r_[q.clf_scale(q.alpha), q.s[1:]]
         pos = s > 0
         w0 = float(np.min(-g[pos] / s[pos]))
         return np.r_[q.alpha, w0]
 
-    def solve_ipopt(self, q: PaperQcqp, tol: float = 1e-14) -> dict:
+    def solve_ipopt(self, q, tol: float = 1e-14) -> dict:
+        if isinstance(q, PaperQcqpFree):
+            return self.solve_ipopt_free(q, tol)
         nz = q.alpha.size + 1
         z = ca.MX.sym("z", nz)
         a, w = z[:-1], z[-1]
@@ -161,6 +239,53 @@ class ReferenceQcqp:
         stats = solver.stats()
         zs = np.array(res["x"]).ravel()
         return {"z": zs, "alpha": zs[:-1], "w": float(zs[-1]), "f": float(res["f"]),
+                "success": bool(stats["success"]), "status": stats["return_status"],
+                "iterations": int(stats["iter_count"]), "violation": float(max(0.0, np.max(q.constraints(zs)))),
+                "lam_g": np.array(res["lam_g"]).ravel()}
+
+    def build_free(self, t: float, alpha: np.ndarray, eta: np.ndarray, A_mu: np.ndarray, b_mu: np.ndarray,
+              s: np.ndarray, omega: float, sv: float = 0.0, v_floor: float = 0.0) -> PaperQcqpFree:
+        B, Bd, Bdd = desired_jacobians(t, self.m, self.degree)
+        tau = np.vstack([B, Bd])
+        Gam = np.kron(np.eye(self.m), gram_remaining(t, self.T, self.degree, self.reg_derivative))
+        Qc = tau.T @ tau + self.rho * Gam
+        return PaperQcqpFree(Qc=Qc, alpha=alpha.copy(), base=eta + tau @ alpha, tau=tau, kappa_dd=Bdd, M=self.M,
+                         PG=self.P_eps @ self.G, A_mu=A_mu, b_mu=b_mu, s=s, omega=omega, sv=sv,
+                         kP=self.c3_over_eps * self.P_eps, kf=self.c3_over_eps * v_floor)
+
+    @staticmethod
+    def initial_point_free(q: PaperQcqpFree) -> np.ndarray:
+        """(alpha, v0, w0): the current parameters, the width LP's centre and its width there."""
+        w0, v0 = q.width_at(q.alpha)
+        if not np.isfinite(w0):
+            v0 = q.kappa_dd @ q.alpha
+            w0 = float(np.min(-q.constraints(np.r_[q.alpha, v0, 0.0])[1:-1] / np.where(q.s[1:] > 0, q.s[1:], 1)))
+        return np.r_[q.alpha, v0, w0]
+
+    def solve_ipopt_free(self, q: PaperQcqpFree, tol: float = 1e-14) -> dict:
+        na, m = q.alpha.size, q.m
+        nz = na + m + 1
+        z = ca.MX.sym("z", nz)
+        a, v, w = z[:na], z[na:na + m], z[na + m]
+        da = a - ca.DM(q.alpha)
+        f = ca.mtimes([da.T, ca.DM(q.Qc), da])
+        e = ca.DM(q.base) - ca.mtimes(ca.DM(q.tau), a)
+        mu = v - ca.mtimes(ca.DM(q.kappa_dd), a)
+        s0 = q.s[0]
+        if q.sv:
+            s0 = s0 + q.sv * (ca.mtimes([e.T, ca.DM(q.kP), e]) + q.kf)
+        g = ca.vertcat(ca.mtimes([e.T, ca.DM(q.M), e]) + 2 * ca.mtimes([e.T, ca.DM(q.PG), mu]) + s0 * w
+                       - q.sv * q.kf,
+                       ca.mtimes(ca.DM(q.A_mu), v) - ca.DM(q.b_mu) + ca.DM(q.s[1:]) * w,
+                       q.omega - w)
+        solver = ca.nlpsol("qcqp", "ipopt", {"x": z, "f": f, "g": g},
+                           {"ipopt.print_level": 0, "print_time": False, "ipopt.tol": tol,
+                            "ipopt.constr_viol_tol": 1e-12, "ipopt.max_iter": 3000, "ipopt.sb": "yes"})
+        z0 = self.initial_point(q)
+        res = solver(x0=z0, lbg=-np.inf, ubg=0.0)
+        stats = solver.stats()
+        zs = np.array(res["x"]).ravel()
+        return {"z": zs, "alpha": zs[:na], "v": zs[na:na + m], "w": float(zs[-1]), "f": float(res["f"]),
                 "success": bool(stats["success"]), "status": stats["return_status"],
                 "iterations": int(stats["iter_count"]), "violation": float(max(0.0, np.max(q.constraints(zs)))),
                 "lam_g": np.array(res["lam_g"]).ravel()}

@@ -73,7 +73,7 @@ def test_the_papers_tau_is_the_desired_outputs_jacobian(robot2d):
 
 def test_cost_is_rank_deficient_without_the_regulariser(robot2d, derived):
     functions, clf, lq, layout = derived
-    z, p, f, g, e, Tm = qcqp_expressions(layout, clf, lq, robot2d.spec.duration, robot2d.spec.degree, 0.0)
+    z, p, f, g, e, Tm, *_ = qcqp_expressions(layout, clf, lq, robot2d.spec.duration, robot2d.spec.degree, 0.0)
     H0 = ca.Function("H0", [z, p], [ca.hessian(f, z)[0]])
     z1, p1, f1, *_ = qcqp_expressions(layout, clf, lq, robot2d.spec.duration, robot2d.spec.degree,
                                       robot2d.spec.reset_regularization)

@@ -568,12 +568,16 @@ static feasctrl_real input_margin(feasctrl_t *c, int *flags) {
 
 /* ---- the reset: the QCQP (24) by the SQP ---------------------------------- */
 
-/* The QCQP's parameters p (codegen/qcqp.py: QcqpLayout.p_parts) and the start z0 = (alpha, w0). */
+/* The QCQP's parameters p (codegen/qcqp.py: QcqpLayout.p_parts) and the start
+ * z0 = (alpha, w0), or with the input free (alpha, v0, w0): v0 = mu0 + yddot^d
+ * with mu0 the width LP's centre at alpha (mu0 = 0 if that LP fails); w0 the
+ * largest margin every row allows there. */
 static void reset_setup(feasctrl_t *c, feasctrl_real t, feasctrl_real target) {
     feasctrl_work_t *w = &c->work;
     feasctrl_sqp_work_t *q = &w->sqp;
-    feasctrl_real *p = q->p, w0 = 0;
-    int i, k = 0, first = 1;
+    feasctrl_real *p = q->p, w0 = 0, mu0[NY], lp_w = 0;
+    int i, k = 0, first = 1, lp_it = 0, n = NR;
+    const feasctrl_real *A = w->A, *b = w->b;
     p[k++] = t;
     for (i = 0; i < FEASCTRL_NALPHA; ++i) p[k++] = c->alpha[i];
     for (i = 0; i < FEASCTRL_NETA; ++i) p[k++] = w->eta[i];
@@ -581,14 +585,27 @@ static void reset_setup(feasctrl_t *c, feasctrl_real t, feasctrl_real target) {
     for (i = 0; i < NIN; ++i) p[k++] = w->rin[i];
     /* w's scales: 1 on every row for the paper's width; for the normalised
      * one the width LP's (width_scale.h) on the input rows and, on the CLF
-     * row, its V-rate margin (c3/eps) ((V(e) + V_f) w - V_f) at alpha* (sv = 1),
-     * so that the QCQP's w at alpha* bounds the guard's width there from below. */
+     * row, its V-rate margin (c3/eps) ((V(e) + V_f) w - V_f) at alpha* (sv = 1):
+     * the QCQP's rows are the width LP's at alpha*, so its w bounds the
+     * guard's width there from below. */
     for (i = 0; i < NR; ++i) p[k++] = !FEASCTRL_WIDTH_NORMALIZED ? 1 : (i == 0 ? 0 : w->width_scale[i]);
     p[k++] = FEASCTRL_WIDTH_NORMALIZED ? 1 : 0;
     p[k++] = target;
-    /* z0 = (alpha, w0): w0 the largest margin every row allows at alpha. */
+    if (FEASCTRL_QCQP_FREE_INPUT && FEASCTRL_WIDTH_NORMALIZED) {
+        n = feasctrl_width_rows(w);
+        A = w->width_A;
+        b = w->width_b;
+    }
+    for (i = 0; i < NY; ++i) mu0[i] = 0;
+    if (FEASCTRL_QCQP_FREE_INPUT &&
+        (feasctrl_width_lp(n, NY, A, b, NULL, FEASCTRL_LP_MAX_ITER, &w->lp, &lp_w, mu0, &lp_it) < 0 ||
+         !feasctrl_all_finite(NY, mu0)))
+        for (i = 0; i < NY; ++i) mu0[i] = 0;
     for (i = 0; i < FEASCTRL_NALPHA; ++i) q->z[i] = c->alpha[i];
-    q->z[FEASCTRL_NALPHA] = 0;
+#if FEASCTRL_QCQP_FREE_INPUT
+    for (i = 0; i < NY; ++i) q->z[FEASCTRL_NALPHA + i] = mu0[i] + w->yd_ddot[i];
+#endif
+    q->z[FEASCTRL_SQP_NZ - 1] = 0;
     {
         const feasctrl_real *arg[FEASCTRL_GEN_SZ_ARG] = {0};
         feasctrl_real *res[FEASCTRL_GEN_SZ_RES] = {0};
@@ -598,7 +615,7 @@ static void reset_setup(feasctrl_t *c, feasctrl_real t, feasctrl_real target) {
         FEASCTRL_GEN_QCQP_EVAL(arg, res, w->iw, w->w, 0);
     }
     for (i = 0; i < NR; ++i) {
-        /* the CLF row's margin scale at alpha: s_0 + sv (c3/eps) V */
+        /* the CLF row's margin scale at alpha: s_0 + sv (c3/eps) (V + V_f) */
         feasctrl_real s =
             q->p[k - 2 - NR + i] + (i == 0 ? q->p[k - 2] * FEASCTRL_C3_OVER_EPS * (w->V + FEASCTRL_V_FLOOR) : 0);
         if (s > 0) {
@@ -606,7 +623,23 @@ static void reset_setup(feasctrl_t *c, feasctrl_real t, feasctrl_real target) {
             if (first || wi < w0) { w0 = wi; first = 0; }
         }
     }
-    q->z[FEASCTRL_NALPHA] = w0;
+    q->z[FEASCTRL_SQP_NZ - 1] = w0;
+}
+
+/* The reset's target w >= omega_target: omega* FEASCTRL_RESET_TARGET_RATIO,
+ * lowered (reset_input "free" only) to halfway between omega* and the input
+ * rows' margin w_in where that is below it (no alpha raises the width above w_in). The target is
+ * above omega* whenever w_in is, so a reset that reaches it leaves the width
+ * above the guard's threshold. Returns 0 where w_in <= omega* (no reset can), else 1. */
+static int reset_target(const feasctrl_t *c, feasctrl_real w_in, feasctrl_real *target) {
+    *target = c->omega_star * FEASCTRL_RESET_TARGET_RATIO;
+    /* With mu = -K e (reset_input "lqr") a target lowered towards w_in needs
+     * metres of change of y^d (README "Why the resets failed on MuJoCo"): no
+     * reset there unless the target itself is below w_in. */
+    if (!FEASCTRL_QCQP_FREE_INPUT) return w_in > *target;
+    if (!(w_in > c->omega_star)) return 0;
+    if (!(*target < w_in)) *target = c->omega_star + (feasctrl_real)0.5 * (w_in - c->omega_star);
+    return 1;
 }
 
 /* Runs the SQP; the answer is in c->work.sqp.z. Returns the reset status and
@@ -647,7 +680,7 @@ int feasctrl_reset_solve(feasctrl_t *c, feasctrl_real t, const feasctrl_real *x,
         r->status = st;
         r->iterations = iters;
         r->objective = w->sqp.f;
-        r->w = w->sqp.z[FEASCTRL_NALPHA];
+        r->w = w->sqp.z[FEASCTRL_SQP_NZ - 1];
         r->violation = viol;
     }
     w->have_qp = 0; /* the scratch no longer holds the last tick's QP */
@@ -900,16 +933,14 @@ int feasctrl_step(feasctrl_t *c, feasctrl_real t, const feasctrl_real *x, feasct
     PROF_MARK(c, 2);
     if (c->enable_reset && width <= c->omega_star) {
         int usable = 0;
-        feasctrl_real w_in = input_margin(c, &flags), target = c->omega_star * FEASCTRL_RESET_TARGET_RATIO;
+        feasctrl_real w_in = input_margin(c, &flags), target = 0;
         guard = 1;
         if (!sqp_solver_intact(c)) return fail(NULL, FEASCTRL_ERR_CORRUPTED, u, info);
-        if (!(w_in > target)) {
-            /* The torque and contact rows alone cap the width below the target:
-             * no alpha reaches it (the SQP's first subproblem is infeasible), so
-             * none is run (sqp_status NONE) and alpha is kept. A target lowered
-             * towards w_in was tried on MuJoCo and rejected: the QCQP's feedback
-             * mu = -K e (22) then needs metres of change in y^d (README "The
-             * physical plant"). */
+        if (!reset_target(c, w_in, &target)) {
+            /* The torque and contact rows alone cap the width at or below
+             * omega*: no alpha lifts it above the guard's threshold (alpha
+             * moves only the CLF row), so no SQP is run (sqp_status NONE),
+             * alpha is kept and the tick warns. */
             flags |= 1 << FEASCTRL_WARN_RESET_FAILED;
         } else {
             sqp_st = reset_solve(c, t, target, &sqp_iter, &viol, &usable);
@@ -918,15 +949,15 @@ int feasctrl_step(feasctrl_t *c, feasctrl_real t, const feasctrl_real *x, feasct
             feasctrl_real alpha_old[FEASCTRL_NALPHA];
             memcpy(alpha_old, c->alpha, sizeof(alpha_old));
             for (i = 0; i < FEASCTRL_NALPHA; ++i) c->alpha[i] = w->sqp.z[i];
-            qcqp_w = w->sqp.z[FEASCTRL_NALPHA];
+            qcqp_w = w->sqp.z[FEASCTRL_SQP_NZ - 1];
             c->param_check = param_checksum(c);
             reset = 1;
             rows_for_alpha(c, t, x);
             width = width_now(c, &lp_iter, &flags);
             /* The promise: the guard's own width at alpha* above omega*. Short of
-             * it (the QCQP's w bounds the width from below, so only a target
-             * below omega* or an inexact solve gets here): a warning, and alpha*
-             * kept only if it widened the set. */
+             * it (the QCQP's w bounds the width from below and its target is
+             * above omega*, so only an inexact solve gets here): a warning, and
+             * alpha* kept only if it widened the set. */
             if (!(width > c->omega_star)) {
                 flags |= 1 << FEASCTRL_WARN_RESET_FAILED;
                 if (!(width > width_before)) {

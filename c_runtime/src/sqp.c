@@ -12,6 +12,7 @@
 #define R_(v) ((feasctrl_real)(v))
 #define ARMIJO R_(1e-4)
 #define LS_STEPS 30
+#define AUX_SHIFTS 12 /* shifts of the auxiliary block tried: up to 1e3 (1 + dmax) */
 
 static feasctrl_real absval(feasctrl_real v) { return v < 0 ? -v : v; }
 
@@ -57,12 +58,26 @@ static feasctrl_real merit(feasctrl_real f, const feasctrl_real *g, feasctrl_rea
 }
 
 /* The Hessian the subproblem uses, factorised in w->H: the exact one when it
- * is positive definite, else the convexified one, shifted until it is. */
+ * is positive definite; else (reset_input "free" only) the exact one with a shift on the auxiliary
+ * variables only (z's entries from FEASCTRL_NALPHA on: the law's input v and
+ * the margin w, which the cost does not price and the CLF row couples to
+ * alpha* bilinearly, so the exact Hessian's v block is 0), the least of
+ * 1e-8 (1 + dmax) 10^k that makes it definite; else the convexified one,
+ * shifted until it is. */
 static int choose_hessian(feasctrl_sqp_work_t *w, feasctrl_real *Huse) {
     int i, k;
     feasctrl_real shift = 0, dmax = 0;
     memcpy(Huse, w->H, sizeof(w->H));
+    for (i = 0; i < NZ; ++i)
+        if (absval(w->H[i + i * NZ]) > dmax) dmax = absval(w->H[i + i * NZ]);
     if (feasctrl_chol_factor(NZ, w->H) == 0) return 0;
+    for (k = 0, shift = R_(1e-8) * (1 + dmax); FEASCTRL_QCQP_FREE_INPUT && k < AUX_SHIFTS; ++k, shift *= 10) {
+        for (i = FEASCTRL_NALPHA; i < NZ; ++i) Huse[i + i * NZ] += k == 0 ? shift : shift - shift / 10;
+        memcpy(w->H, Huse, sizeof(w->H));
+        if (feasctrl_chol_factor(NZ, w->H) == 0) return 0;
+    }
+    dmax = 0;
+    shift = 0;
     for (i = 0; i < NZ; ++i)
         if (absval(w->Hc[i + i * NZ]) > dmax) dmax = absval(w->Hc[i + i * NZ]);
     for (k = 0; k < 20; ++k) {
