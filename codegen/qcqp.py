@@ -9,6 +9,7 @@ new parameters alpha*, a law input v and a margin w:
     min   (alpha* - alpha)' (T'T + rho Gamma(t)) (alpha* - alpha)
     s.t.  e' M e + 2 e' P_eps G mu + s_0 w <= 0          CLF (20)-(21), mu = v - yddot^d(t, alpha*)
           R_i v + r_i + s_i w <= 0                      input rows (18) in v = mu + yddot^d
+          V(e) - V(eta) <= 0                            the reset does not raise V
           omega_target - w <= 0                         the width target, (24)
 
 where e = eta(t, x, alpha*) = eta + T (alpha* - alpha) is the output error the
@@ -106,8 +107,8 @@ class QcqpLayout:
         return self.nalpha + (self.m if self.free_input else 0) + 1
 
     @property
-    def ng(self) -> int:         # CLF, 2n torque rows, ZMP rows, the w target
-        return 1 + 2 * self.n + self.nzmp + 1
+    def ng(self) -> int:         # CLF, 2n torque rows, ZMP rows, (input free: V(e*) <= V(e)), the w target
+        return 1 + 2 * self.n + self.nzmp + (1 if self.free_input else 0) + 1
 
     @property
     def nrows(self) -> int:      # rows with a scale s_i: CLF, torque, ZMP
@@ -259,7 +260,10 @@ def _free_expressions(layout: QcqpLayout, clf: ResClf, lq: Lqr | None, T: float,
     g_clf = (ca.mtimes([e.T, M, e]) + 2 * ca.mtimes([e.T, P, G, mu]) + (s[0] + sv * kappa_v) * w
              - sv * kappa * v_floor)
     g_in = ca.mtimes(R, v) + r + s[1:] * w            # (18) through (15): independent of alpha*
-    g = ca.vertcat(g_clf, g_in, omega - w)
+    # The reset does not raise V: V(e(alpha*)) <= V(eta). Without it the least change trades V for the
+    # CLF row's margin (Fig. 1: V rose at every one of 54 resets and grew on average after 44 of them).
+    g_v = ca.mtimes([e.T, P, e]) - ca.mtimes([eta.T, P, eta])
+    g = ca.vertcat(g_clf, g_in, g_v, omega - w)
     da = a_star - alpha
     Gam = gram_remaining(t, T, degree)
     reg = ca.SX(0)
@@ -299,6 +303,7 @@ def _free_functions(prefix: str, layout: QcqpLayout, clf: ResClf, lq: Lqr | None
     sv, w = p[layout.np - 2], z[layout.nz - 1]
     curv = ca.DM(Cp) + 2 * ca.fmax(sv * w * kappa, 0) * ca.DM(Pblk)
     H_cvx = H_f + ca.fmax(lam[0], 0) * ca.mtimes([Jy.T, curv, Jy])
+    H_cvx += ca.fmax(lam[layout.ng - 2], 0) * ca.hessian(g[layout.ng - 2], z)[0]   # V row: 2 T'P T, convex
     opts = {"cse": True}
     ev = ca.Function(f"{prefix}_qcqp_eval", [z, p], [f, grad_f, g, ca.densify(jac_g)],
                      ["z", "p"], ["f", "grad_f", "g", "jac_g"], opts)

@@ -6,7 +6,7 @@ of (19) with the virtual input a decision variable, and the margin w:
 
     min  (alpha* - alpha)' Q (alpha* - alpha),   Q = tau' tau + rho Gamma(t)
     s.t. e' M e + 2 e' P_eps G mu + s_0 w (+ sv (c3/eps) ((V(e) + V_f) w - V_f)) <= 0,
-         A_mu v - b_mu + s_in w <= 0,   omega - w <= 0,
+         A_mu v - b_mu + s_in w <= 0,   e' P_eps e - eta' P_eps eta <= 0,   omega - w <= 0,
 
 over z = (alpha*, v, w), with e = eta + tau alpha - tau alpha* (tau = d(y^d, ydot^d)/d alpha,
 the sign that makes e the new output error; see codegen/qcqp.py), v = mu + yddot^d(alpha*)
@@ -117,6 +117,8 @@ class PaperQcqpFree:
     sv: float = 0.0
     kP: np.ndarray | None = None   # (c3/eps) P_eps
     kf: float = 0.0                # (c3/eps) V_f
+    P: np.ndarray | None = None    # P_eps: the row V(e) <= V0 (the reset does not raise V)
+    V0: float = 0.0
 
     @property
     def m(self) -> int:
@@ -137,7 +139,7 @@ class PaperQcqpFree:
         e, mu = self.clf_parts(a, v)
         s0 = self.s[0] + (self.sv * (e @ self.kP @ e + self.kf) if self.sv else 0.0)
         g0 = e @ self.M @ e + 2 * e @ self.PG @ mu + s0 * w - self.sv * self.kf
-        return np.r_[g0, self.A_mu @ v - self.b_mu + self.s[1:] * w, self.omega - w]
+        return np.r_[g0, self.A_mu @ v - self.b_mu + self.s[1:] * w, e @ self.P @ e - self.V0, self.omega - w]
 
     def cost(self, z: np.ndarray) -> float:
         da = z[:self.alpha.size] - self.alpha
@@ -251,7 +253,8 @@ class ReferenceQcqp:
         Qc = tau.T @ tau + self.rho * Gam
         return PaperQcqpFree(Qc=Qc, alpha=alpha.copy(), base=eta + tau @ alpha, tau=tau, kappa_dd=Bdd, M=self.M,
                          PG=self.P_eps @ self.G, A_mu=A_mu, b_mu=b_mu, s=s, omega=omega, sv=sv,
-                         kP=self.c3_over_eps * self.P_eps, kf=self.c3_over_eps * v_floor)
+                         kP=self.c3_over_eps * self.P_eps, kf=self.c3_over_eps * v_floor, P=self.P_eps,
+                         V0=float(eta @ self.P_eps @ eta))
 
     @staticmethod
     def initial_point_free(q: PaperQcqpFree) -> np.ndarray:
@@ -259,7 +262,7 @@ class ReferenceQcqp:
         w0, v0 = q.width_at(q.alpha)
         if not np.isfinite(w0):
             v0 = q.kappa_dd @ q.alpha
-            w0 = float(np.min(-q.constraints(np.r_[q.alpha, v0, 0.0])[1:-1] / np.where(q.s[1:] > 0, q.s[1:], 1)))
+            w0 = float(np.min(-q.constraints(np.r_[q.alpha, v0, 0.0])[1:-2] / np.where(q.s[1:] > 0, q.s[1:], 1)))
         return np.r_[q.alpha, v0, w0]
 
     def solve_ipopt_free(self, q: PaperQcqpFree, tol: float = 1e-14) -> dict:
@@ -277,6 +280,7 @@ class ReferenceQcqp:
         g = ca.vertcat(ca.mtimes([e.T, ca.DM(q.M), e]) + 2 * ca.mtimes([e.T, ca.DM(q.PG), mu]) + s0 * w
                        - q.sv * q.kf,
                        ca.mtimes(ca.DM(q.A_mu), v) - ca.DM(q.b_mu) + ca.DM(q.s[1:]) * w,
+                       ca.mtimes([e.T, ca.DM(q.P), e]) - q.V0,
                        q.omega - w)
         solver = ca.nlpsol("qcqp", "ipopt", {"x": z, "f": f, "g": g},
                            {"ipopt.print_level": 0, "print_time": False, "ipopt.tol": tol,

@@ -100,7 +100,8 @@ def ipopt_from(ref, q, z0):
 
 def compare_with_ipopt(a_c, r, ref, q, ip, target):
     w_at, v_at = q.width_at(a_c)
-    viol = max(0.0, r["w"] - w_at, target - w_at)
+    e = q.base - q.tau @ a_c
+    viol = max(0.0, r["w"] - w_at, target - w_at, (e @ q.P @ e - q.V0) / max(q.V0, 1e-12))
     if viol >= 1e-8:
         return "infeasible"
     f_c, f_ip = r["objective"], ip["f"]
@@ -154,12 +155,13 @@ def test_c_sqp_against_ipopt(variant):
 
 
 def test_fig1_every_reset_keeps_its_promise(variant):
-    """Fig. 1 (55 N m): after every reset the width is above omega* and at least the QCQP's w; the step
-    completes. (It resets far more often than with mu = -K e: printed.)"""
+    """Fig. 1 (55 N m): after every reset the width is above omega* and at least the QCQP's w, V is not
+    raised by it and decreases on average over the next 50 ms; the step completes."""
     lib, robot, sc = variant["lib"], variant["robot"], variant["scenario"]
     ctrl = CController(lib, enable_reset=1, u_max=sc.u_max)
     infos = []
-    tr = run_step(ctrl, robot, sc, variant["x0"], on_tick=lambda t, x, u, info: infos.append(info))
+    x0 = variant["x0"] + np.r_[sc.dq, sc.dqd]     # the Fig. 1 scenario's perturbed state
+    tr = run_step(ctrl, robot, sc, x0, on_tick=lambda t, x, u, info: infos.append(info))
     assert tr.step_completed
     om = robot.spec.omega_star
     resets = [i for i in infos if i.reset]
@@ -167,3 +169,6 @@ def test_fig1_every_reset_keeps_its_promise(variant):
     assert resets
     for i in resets:
         assert i.width > om and i.qcqp_w <= i.width + 1e-9 and i.status != 6
+    for k in np.flatnonzero(tr.reset):
+        assert tr.V[k] <= tr.V[k - 1] * 1.05   # V at the reset tick (new alpha) against the tick before
+        assert np.polyfit(tr.t[k:k + 50], tr.V[k:k + 50], 1)[0] < 0
