@@ -141,9 +141,14 @@ def test_tight_scenario_keeps_every_torque_within_its_bound(sf):
         assert tr.end_reason == "touchdown" and np.all(tr.status >= 0)
         assert tr.torque_violations == 0 and np.all(np.abs(tr.u) <= um * (1 + 1e-12))
         max_V[reset] = float(np.max(tr.V))
-    # What the loop did, not only its statuses (measured: V at most 3.26 with the reset, 55.3 without it;
-    # V starts at 0.116). The torque rate is not asserted: biped2d_flat has no slew-rate rows (2.0 u_max/tick).
-    assert max_V[1] < 5.0 and max_V[1] < 0.1 * max_V[0], max_V
+        # the slew-rate rows ([solver].torque_rate_max = 0.1) hold on the welded plant too
+        assert np.max(np.abs(np.diff(tr.u, axis=0)) / um) <= 0.1 * (1 + 1e-9)
+    # What the loop did, not only its statuses (V starts at 0.116). Measured with the slew-rate rows: V at most
+    # 4.44 with the reset, 4.94 without it. Before them (torque_rate_max = 0) the plain loop's V reached 55.3
+    # (the torques chattered at 2.0 u_max/tick) and the reset's 3.26: the rows, not the reset, now keep the
+    # plain loop bounded on this step.
+    assert max_V[0] < 5.0 and max_V[1] < 5.0, max_V
+    assert max_V[1] <= max_V[0], max_V
 
 
 def test_walks_three_steps_with_the_zmp_inside_the_sole(sf):
