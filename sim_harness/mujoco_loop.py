@@ -13,24 +13,37 @@ Each controller tick (1 kHz, zero-order hold over the plant's steps):
 4. MuJoCo steps over the tick; touchdown is the swing sole's contact normal
    force above TOUCHDOWN_FORCE_FRACTION of the robot's weight, once the step
    clock is past [touchdown].after x T (the step counts as completed
-   there); TOUCHDOWN_DELAY (15 ms) later,
-   with the old step's controller running on meanwhile, the new stance
-   leg's coordinates ``feasctrl_relabel_state`` of the measured state and
-   ``feasctrl_begin_step`` (the step clock restarts at t = 0), as in the
-   README's firmware main. The impact itself is MuJoCo's contact.
+   there); TOUCHDOWN_DELAY (15 ms) later the new stance leg's coordinates:
+   ``feasctrl_relabel_state`` of the measured state, its velocities put in
+   double support (``both_soles_at_rest``), and ``feasctrl_begin_step`` (the
+   step clock restarts at t = 0), as in the README's firmware main. In
+   between, the old step's controller runs on with its clock held at T
+   (HOLD_STEP_END). The impact itself is MuJoCo's contact.
    ``handover_fraction``: begin earlier, once the old stance sole carries
    less than that fraction of the weight (off by default).
 
-   The delay is measured, not derived (README "The physical plant"): on
-   the flat walks with the robots' own bounds, a delay of 13-18 ms walks
-   biped2d_flat 20/20 and biped3d 10/10, while 0-12 ms and 20 ms stop
-   biped2d_flat after 1-15 steps (biped3d: 10/10 at 0 ms, 2-5 steps at
-   3-8 ms). At the end of the 15 ms the old stance sole still carries
-   70 % (biped2d_flat) and 96 % (biped3d) of the weight, so the delay is
-   not a load transfer; our reading (not measured) is that it avoids
-   re-fitting the new step's trajectory (begin_step: y^d(0) = y,
-   ydot^d(0) = ydot) on the velocities of an impact MuJoCo's soft contact
-   (5 ms time constant) has not yet finished.
+   Why the three (README "The physical plant", measured on biped2d_flat's
+   flat walk). The controller's model is rooted at its stance sole and
+   takes that sole as flat and at rest, so any motion of the sole reads as
+   the rest of the body's. The landing sole arrives heel first (pitch
+   -1.25 deg, 0.58 m/s down: the swing height's parabola lands at
+   4 apex / T), slaps flat within 4 ms at up to 8 rad/s, overshoots and
+   rocks back at ~0.8 rad/s until ~25 ms. Begun at first contact, the new
+   step's outputs see the slap as 4 rad/s of torso pitch and 2.6 m/s of
+   COM: the walk diverges in step 2. Hence the delay (the lower end of its
+   window, 8-10 ms, is the slap). Begun at 15 ms on the raw encoders, the
+   re-fit (y^d(0) = y, ydot^d(0) = ydot) still took the rocking into the
+   trajectory: COM x velocity 1.35 m/s for the gait's 0.66, torso pitch
+   rate 1.1 rad/s for 0; the trajectory then braked the COM with the ZMP
+   at the toe (ankle ~57 of 60 N m). The trailing sole is still loaded
+   (~230 of 290 N) and at rest then, so the double-support projection takes
+   out exactly the sole-to-sole motion. The old step's polynomial past T
+   is an extrapolation (the swing height's below the ground, still falling
+   at 0.6 m/s): the longer the delay, the harder the old controller pushed
+   the landing leg into the ground, which closed the window at 20 ms. With
+   both, biped2d_flat's flat walk completes 20/20 for delays of 8-30 ms
+   (40 ms: 8 steps) and biped3d's 10/10 for 10-40 ms; with neither (the
+   slew-rate rows on), biped2d_flat's only for 12-18 ms.
 
 Failure kinds, checked at every tick on the measured plant (the first one
 met stops the run; ``t_failure`` is the walk's time):
@@ -75,6 +88,8 @@ DIVERGED_V_FACTOR = 1e3
 DIVERGED_V_FLOOR = 1.0
 TOUCHDOWN_FORCE_FRACTION = 0.1
 TOUCHDOWN_DELAY = 0.015    # s from the swing sole's first contact to relabel + begin_step (see the docstring)
+HOLD_STEP_END = True       # the old step's clock stops at T while the new step waits (see the docstring)
+TOUCHDOWN_PROJECTION = True  # begin_step's velocities with both soles at rest (see the docstring)
 TOUCHDOWN_GRACE = 0.03     # s after a touchdown before the new stance sole and V are checked
 FAILURES = ("fell", "tipped", "slipped", "diverged", "controller_error", "t_max")
 
@@ -127,9 +142,12 @@ def run_mujoco(controller, robot: RobotModel, x0: np.ndarray, steps: int, *, u_m
                ground: GroundStep | None = None, push: PushSpec | None = None, begin_first: bool = False,
                on_tick: Callable[[float, np.ndarray, np.ndarray, Any], None] | None = None,
                t_max: float | None = None, touchdown_delay: float = TOUCHDOWN_DELAY,
-               handover_fraction: float | None = None) -> MjRun:
+               handover_fraction: float | None = None, hold_step_end: bool | None = None,
+               touchdown_projection: bool | None = None) -> MjRun:
     """Run ``steps`` steps from the controller's state x0 on the ground (see the module docstring)."""
     spec = robot.spec
+    hold_step_end = HOLD_STEP_END if hold_step_end is None else hold_step_end
+    touchdown_projection = TOUCHDOWN_PROJECTION if touchdown_projection is None else touchdown_projection
     plant = MujocoPlant(robot, u_max, params, ground)
     pn = PinNumerics(robot)
     n = robot.n
@@ -183,13 +201,16 @@ def run_mujoco(controller, robot: RobotModel, x0: np.ndarray, steps: int, *, u_m
             break
         x_phys = plant.measure()
         x = x_phys if (parity == 0 or not has_relabel) else controller.relabel(x_phys)
-        u, info = controller.step(t, x)
+        # between the touchdown and begin_step the old step's clock holds at T: its trajectory past T is an
+        # extrapolation of the polynomial (the swing sole's z^d below the ground, x^d past the footfall)
+        t_c = min(t, T) if (hold_step_end and contact_at is not None) else t
+        u, info = controller.step(t_c, x)
         u = np.asarray(u, float)
         u_phys = u if parity == 0 else R.T @ u
         # records
         desired = getattr(controller, "desired", None)
         if desired is not None:
-            yd = desired(t)[0]
+            yd = desired(t_c)[0]
             err = float(np.linalg.norm(pn.outputs(x[:n], x[n:]).y - yd))
         else:
             err = float("nan")
@@ -211,7 +232,7 @@ def run_mujoco(controller, robot: RobotModel, x0: np.ndarray, steps: int, *, u_m
             rows[k_].append(v_)
         qpos.append(plant.d.qpos.copy())
         if on_tick is not None:
-            on_tick(t, x, u, info)
+            on_tick(t_c, x, u, info)
         # failure checks
         settled = (step_index == 0) or (t >= TOUCHDOWN_GRACE)
         if info.status < 0 or not np.all(np.isfinite(u)):
@@ -261,6 +282,9 @@ def run_mujoco(controller, robot: RobotModel, x0: np.ndarray, steps: int, *, u_m
             x_phys = plant.measure()
             x_old = x_phys if (parity == 0 or not has_relabel) else controller.relabel(x_phys)
             x_new = controller.relabel(x_old) if has_relabel else x_old   # the firmware's touchdown call
+            if (touchdown_projection and spec.walking is not None and plant.sole_contact(stance_now).normal > f_touchdown
+                    and plant.sole_contact(swing_now).normal > f_touchdown):
+                x_new = both_soles_at_rest(robot, x_new)   # in double support only: both soles loaded
             parity ^= 1
             st = controller.begin_step(x_new)
             if st != 0:
@@ -271,6 +295,36 @@ def run_mujoco(controller, robot: RobotModel, x0: np.ndarray, steps: int, *, u_m
     ticks = {k: np.array(v) for k, v in rows.items()}
     return MjRun(ticks=ticks, failure=failure, t_failure=t_fail, steps_completed=steps_done, steps_asked=steps,
                  touchdowns=touchdowns, footfalls=footfalls, qpos=np.array(qpos), plant=plant, detail=detail)
+
+
+def both_soles_at_rest(robot: RobotModel, x: np.ndarray) -> np.ndarray:
+    """x with its joint velocities projected onto double support: the swing sole at rest relative to the stance sole.
+
+    The sole-rooted model reads every motion of its stance sole as the rest of the body's, so the encoders'
+    qdot at a touchdown, while the landing sole still rocks on the soft contact, make begin_step re-fit the
+    new step on velocities no body has. In double support the trailing (the new step's swing) sole rests on
+    the ground: qdot+ = qdot - M^-1 J' (J M^-1 J')^-1 J qdot, the plastic impact of that sole (J its frame
+    Jacobian, x/z/pitch rows on a planar robot, (J M^-1 J')^-1 a pseudo-inverse where the leg has fewer joints
+    than J rows; M the model's inertia), the least change of kinetic energy that stops it. Encoders and the model only, as firmware would compute it.
+    """
+    import pinocchio as pin
+    spec = robot.spec
+    model = robot.model
+    data = model.createData()
+    n = robot.n
+    q, qd = np.asarray(x[:n], float), np.asarray(x[n:], float)
+    pin.computeJointJacobians(model, data, q)
+    pin.updateFramePlacements(model, data)
+    J = pin.getFrameJacobian(model, data, model.getFrameId(spec.walking.swing_frame),
+                             pin.ReferenceFrame.LOCAL_WORLD_ALIGNED)
+    if spec.contact is not None and spec.contact.planar:
+        J = J[[0, 2, 4]]
+    M = pin.crba(model, data, q)
+    M = np.triu(M) + np.triu(M, 1).T
+    MiJt = np.linalg.solve(M, J.T)
+    # pinv: a leg of fewer than 6 joints (biped3d's 5) moves its sole in only rank(J) directions
+    qd = qd - MiJt @ (np.linalg.pinv(J @ MiJt, rcond=1e-10, hermitian=True) @ (J @ qd))
+    return np.r_[q, qd]
 
 
 def run_summary(run: MjRun, controller: str, experiment: str) -> dict:

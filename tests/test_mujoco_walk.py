@@ -1,0 +1,86 @@
+"""Issue 12's walking goal on the MuJoCo plant: the whole flat walk, the robots' own bounds, within the torque rate.
+
+biped2d (on its footed stand-in biped2d_flat) walks its scenario's 20 steps and biped3d its 10, for the
+relaxed and the hybrid controller, with the torque rate max_j |u_k - u_k-1| / u_max,j within 0.1 per tick
+(the robots' slew-rate rows, [solver].torque_rate_max = 0.1), across the touchdowns too. The naive policy
+(the paper's CLF-QP: it drops the input rows, the rate rows among them, when (19) is empty) is not held to
+the rate. About 10 s per walk on this machine.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from sim_harness.experiments import setup
+from sim_harness.library import CController
+from sim_harness.mujoco_loop import both_soles_at_rest, run_mujoco
+from sim_harness.walk_demo import Gait
+
+RATE = 0.1
+
+
+@pytest.mark.parametrize("robot", ["biped2d_flat", "biped3d"])
+@pytest.mark.parametrize("controller", ["relaxed", "hybrid"])
+def test_flat_walk_on_mujoco_completes_within_the_torque_rate(robot, controller):
+    s = setup(robot)
+    g = Gait(s)
+    assert s.robot.spec.solver.torque_rate_max == RATE
+    assert s.robot.spec.solver.torque_rate_weight == 0.0
+    steps = g.ws.steps
+    assert steps == {"biped2d_flat": 20, "biped3d": 10}[robot]
+    ctrl = CController(s.lib, alpha0=g.alpha, enable_reset=int(controller == "hybrid"), u_max=g.u_max,
+                       infeasible_policy="relaxed")
+    T = s.robot.spec.duration
+    clock = []
+    r = run_mujoco(ctrl, s.robot, g.x0, steps, u_max=g.u_max, control_dt=s.scenario.control_dt,
+                   touchdown_after=s.scenario.touchdown_after, on_tick=lambda t, x, u, info: clock.append(t))
+    assert r.failure is None and r.completed, (r.failure, r.detail, r.steps_completed)
+    assert r.steps_completed == steps and len(r.touchdowns) == steps
+    tk = r.ticks
+    # every step of the walk was controlled (the leg swap on every other one), none cut short
+    assert set(np.unique(tk["step"])) == set(range(steps))
+    assert np.all(np.diff(r.touchdowns) > 0.5 * s.robot.spec.duration)
+    assert np.all(tk["status"] >= 0)
+    # between a touchdown and begin_step the old step's clock holds at T (no extrapolated trajectory);
+    # before its touchdown a late step runs on past T as before
+    clock = np.array(clock)
+    td = np.array(r.touchdowns)[tk["step"]]
+    waiting = tk["t"] >= td - 1e-9
+    assert np.any(waiting & (tk["t_step"] > T))
+    np.testing.assert_allclose(clock[waiting], np.minimum(tk["t_step"][waiting], T), atol=1e-12)
+    np.testing.assert_allclose(clock[~waiting], tk["t_step"][~waiting], atol=1e-12)
+    # the rate across every tick, the ticks around each touchdown included (measured: 0.100 on both robots)
+    assert np.max(tk["torque_rate"]) <= RATE * (1 + 1e-9), np.max(tk["torque_rate"])
+    # the rate is measured, not assumed: it is the applied torques' own difference
+    du = np.max(np.abs(np.diff(tk["u"], axis=0)) / np.asarray(g.u_max, float), axis=1)
+    np.testing.assert_allclose(tk["torque_rate"][1:], du, rtol=0, atol=1e-12)
+
+
+@pytest.mark.parametrize("robot", ["biped2d_flat", "biped3d"])
+def test_touchdown_projection_stops_the_swing_sole_and_nothing_else(robot):
+    """begin_step's state on MuJoCo: the encoders' qdot projected so that the swing (trailing) sole rests on the
+    stance sole's ground, with the least kinetic energy removed (M-orthogonal); positions untouched."""
+    import pinocchio as pin
+    s = setup(robot)
+    model, n = s.robot.model, s.robot.n
+    rng = np.random.default_rng(3)
+    x = np.r_[Gait(s).x0[:n], rng.normal(0.0, 1.0, n)]
+    xp = both_soles_at_rest(s.robot, x)
+    q, qd, qp = x[:n], x[n:], xp[n:]
+    np.testing.assert_array_equal(xp[:n], q)
+    data = model.createData()
+    pin.computeJointJacobians(model, data, q)
+    pin.updateFramePlacements(model, data)
+    J = pin.getFrameJacobian(model, data, model.getFrameId(s.robot.spec.walking.swing_frame),
+                             pin.ReferenceFrame.LOCAL_WORLD_ALIGNED)
+    assert np.linalg.norm(J @ qd) > 0.1                        # the swing sole moved before
+    np.testing.assert_allclose(J @ qp, 0.0, atol=1e-9)         # and rests after (planar: y, roll, yaw are 0 anyway)
+    M = pin.crba(model, data, q)
+    M = np.triu(M) + np.triu(M, 1).T
+    # the removed part is M-orthogonal to every velocity that keeps the sole at rest: least kinetic energy lost
+    _, sv, Vt = np.linalg.svd(J)
+    null = Vt[np.sum(sv > 1e-9):].T
+    np.testing.assert_allclose(null.T @ M @ (qd - qp), 0.0, atol=1e-9)
+    # a state already in double support is left alone
+    np.testing.assert_allclose(both_soles_at_rest(s.robot, xp), xp, atol=1e-12)
