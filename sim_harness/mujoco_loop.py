@@ -266,7 +266,7 @@ def run_mujoco(controller, robot: RobotModel, x0: np.ndarray, steps: int, *, u_m
         t += control_dt
         t_walk += control_dt
         # touchdown: the swing sole's normal force, after the minimum fraction of the step; the new step
-        # begins touchdown_delay later (the old step's controller runs on meanwhile)
+        # begins touchdown_delay later (the old step's controller runs on meanwhile, its clock held at T)
         if contact_at is None and t >= touchdown_after * T and plant.sole_contact(swing_now).normal > f_touchdown:
             contact_at = t                      # the step is done at its touchdown ...
             touchdowns.append(t_walk)
@@ -368,4 +368,4 @@ def run_summary(run: MjRun, controller: str, experiment: str) -> dict:
     }
 
 
-__all__ = ["MjRun", "PushSpec", "run_mujoco", "run_summary", "FAILURES"]
+__all__ = ["MjRun", "PushSpec", "both_soles_at_rest", "run_mujoco", "run_summary", "FAILURES"]
