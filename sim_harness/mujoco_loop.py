@@ -18,7 +18,9 @@ Each controller tick (1 kHz, zero-order hold over the plant's steps):
    double support (``both_soles_at_rest``), and ``feasctrl_begin_step`` (the
    step clock restarts at t = 0), as in the README's firmware main. In
    between, the old step's controller runs on with its clock held at T
-   (HOLD_STEP_END). The impact itself is MuJoCo's contact.
+   (HOLD_STEP_END). If the landing sole leaves the ground entirely in the
+   meantime (a bounce: no contact force), the delay restarts from its next
+   contact (TOUCHDOWN_REARM). The impact itself is MuJoCo's contact.
    ``handover_fraction``: begin earlier, once the old stance sole carries
    less than that fraction of the weight (off by default).
 
@@ -43,7 +45,11 @@ Each controller tick (1 kHz, zero-order hold over the plant's steps):
    the landing leg into the ground, which closed the window at 20 ms. With
    both, biped2d_flat's flat walk completes 20/20 for delays of 8-30 ms
    (40 ms: 8 steps) and biped3d's 10/10 for 10-40 ms; with neither (the
-   slew-rate rows on), biped2d_flat's only for 12-18 ms.
+   slew-rate rows on), biped2d_flat's only for 12-18 ms. The re-arm is for
+   the landings a push makes: in biped2d_flat's push walk the step after
+   the push lands toe first at +2.8 deg, bounces off for 10 ms and strikes
+   again with the heel; counted from the first contact, begin_step came in
+   the middle of that heel slap (6 rad/s) and the walk diverged in step 5.
 
 Failure kinds, checked at every tick on the measured plant (the first one
 met stops the run; ``t_failure`` is the walk's time):
@@ -90,6 +96,7 @@ TOUCHDOWN_FORCE_FRACTION = 0.1
 TOUCHDOWN_DELAY = 0.015    # s from the swing sole's first contact to relabel + begin_step (see the docstring)
 HOLD_STEP_END = True       # the old step's clock stops at T while the new step waits (see the docstring)
 TOUCHDOWN_PROJECTION = True  # begin_step's velocities with both soles at rest (see the docstring)
+TOUCHDOWN_REARM = True     # a landing sole that leaves the ground restarts the delay (see the docstring)
 TOUCHDOWN_GRACE = 0.03     # s after a touchdown before the new stance sole and V are checked
 FAILURES = ("fell", "tipped", "slipped", "diverged", "controller_error", "t_max")
 
@@ -143,11 +150,12 @@ def run_mujoco(controller, robot: RobotModel, x0: np.ndarray, steps: int, *, u_m
                on_tick: Callable[[float, np.ndarray, np.ndarray, Any], None] | None = None,
                t_max: float | None = None, touchdown_delay: float = TOUCHDOWN_DELAY,
                handover_fraction: float | None = None, hold_step_end: bool | None = None,
-               touchdown_projection: bool | None = None) -> MjRun:
+               touchdown_projection: bool | None = None, touchdown_rearm: bool | None = None) -> MjRun:
     """Run ``steps`` steps from the controller's state x0 on the ground (see the module docstring)."""
     spec = robot.spec
     hold_step_end = HOLD_STEP_END if hold_step_end is None else hold_step_end
     touchdown_projection = TOUCHDOWN_PROJECTION if touchdown_projection is None else touchdown_projection
+    touchdown_rearm = TOUCHDOWN_REARM if touchdown_rearm is None else touchdown_rearm
     plant = MujocoPlant(robot, u_max, params, ground)
     pn = PinNumerics(robot)
     n = robot.n
@@ -274,6 +282,8 @@ def run_mujoco(controller, robot: RobotModel, x0: np.ndarray, steps: int, *, u_m
             steps_done += 1
             if steps_done >= steps:
                 break
+        if contact_at is not None and touchdown_rearm and plant.sole_contact(swing_now).normal <= 0.0:
+            contact_at = t                      # the landing sole left the ground (a bounce): the delay restarts
         handed_over = (contact_at is not None and handover_fraction is not None
                        and plant.sole_contact(stance_now).normal < handover_fraction * weight)
         if contact_at is not None and (t >= contact_at + touchdown_delay - 1e-12 or handed_over):

@@ -14,7 +14,7 @@ import pytest
 
 from sim_harness.experiments import setup
 from sim_harness.library import CController
-from sim_harness.mujoco_loop import both_soles_at_rest, run_mujoco
+from sim_harness.mujoco_loop import TOUCHDOWN_DELAY, PushSpec, both_soles_at_rest, run_mujoco
 from sim_harness.walk_demo import Gait
 
 RATE = 0.1
@@ -84,3 +84,28 @@ def test_touchdown_projection_stops_the_swing_sole_and_nothing_else(robot):
     np.testing.assert_allclose(null.T @ M @ (qd - qp), 0.0, atol=1e-9)
     # a state already in double support is left alone
     np.testing.assert_allclose(both_soles_at_rest(s.robot, xp), xp, atol=1e-12)
+
+
+def test_a_landing_that_bounces_restarts_the_touchdown_delay():
+    """biped2d_flat's push walk (its scenario's 100 N on the torso in step 3): the next step's sole lands
+    toe first, leaves the ground and strikes again with the heel. The delay to begin_step restarts at the
+    second contact; counted from the first one, begin_step came in the heel's slap and the walk diverged in
+    step 5 (measured). Five steps, with and without the re-arm."""
+    s = setup("biped2d_flat")
+    g = Gait(s)
+    ws = g.ws
+    push = PushSpec(ws.push_frame, ws.push_force, ws.push_step, ws.push_phase, ws.push_duration)
+    out = {}
+    for rearm in (True, False):
+        ctrl = CController(s.lib, alpha0=g.alpha, enable_reset=0, u_max=g.u_max)
+        out[rearm] = run_mujoco(ctrl, s.robot, g.x0, 5, u_max=g.u_max, control_dt=s.scenario.control_dt,
+                                touchdown_after=s.scenario.touchdown_after, push=push, touchdown_rearm=rearm)
+    r = out[True]
+    assert r.completed, (r.failure, r.detail)
+    assert np.max(r.ticks["torque_rate"]) <= RATE * (1 + 1e-9)
+    # when each step began, against its touchdown: one of them waited past the delay (the bounce)
+    begin = np.array([r.ticks["t"][np.argmax(r.ticks["step"] == k + 1)] for k in range(4)])
+    waited = begin - np.array(r.touchdowns[:4])
+    assert np.all(waited >= TOUCHDOWN_DELAY - 1e-9) and np.max(waited) > TOUCHDOWN_DELAY + 0.005, waited
+    assert out[False].failure == "diverged" and out[False].steps_completed == 4, (out[False].failure,
+                                                                                   out[False].steps_completed)
