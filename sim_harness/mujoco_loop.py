@@ -43,7 +43,8 @@ Each controller tick (1 kHz, zero-order hold over the plant's steps):
    is an extrapolation (the swing height's below the ground, still falling
    at 0.6 m/s): the longer the delay, the harder the old controller pushed
    the landing leg into the ground, which closed the window at 20 ms. With
-   both, biped2d_flat's flat walk completes 20/20 for delays of 8-30 ms
+   both (before the re-arm below, which changes nothing on the flat walks
+   at 15 ms), biped2d_flat's flat walk completes 20/20 for delays of 8-30 ms
    (40 ms: 8 steps) and biped3d's 10/10 for 10-40 ms; with neither (the
    slew-rate rows on), biped2d_flat's only for 12-18 ms. The re-arm is for
    the landings a push makes: in biped2d_flat's push walk the step after
@@ -93,7 +94,7 @@ DIVERGED_TRACKING = 0.2
 DIVERGED_V_FACTOR = 1e3
 DIVERGED_V_FLOOR = 1.0
 TOUCHDOWN_FORCE_FRACTION = 0.1
-TOUCHDOWN_DELAY = 0.015    # s from the swing sole's first contact to relabel + begin_step (see the docstring)
+TOUCHDOWN_DELAY = 0.015    # s from the swing sole's contact (its last, after a bounce) to begin_step (see the docstring)
 HOLD_STEP_END = True       # the old step's clock stops at T while the new step waits (see the docstring)
 TOUCHDOWN_PROJECTION = True  # begin_step's velocities with both soles at rest (see the docstring)
 TOUCHDOWN_REARM = True     # a landing sole that leaves the ground restarts the delay (see the docstring)
