@@ -278,8 +278,15 @@ int main(int argc, char **argv) {
             y[FEASCTRL_NY], J[FEASCTRL_NY * FEASCTRL_NQ], Jdqd[FEASCTRL_NY];
         static feasctrl_real w[BENCH_MODEL_SZ_W > 0 ? BENCH_MODEL_SZ_W : 1];
         static int iw[BENCH_MODEL_SZ_IW > 0 ? BENCH_MODEL_SZ_IW : 1];
-        const feasctrl_real *arg[BENCH_MODEL_SZ_ARG];
-        feasctrl_real *res[BENCH_MODEL_SZ_RES];
+#if FEASCTRL_NZMP > 0
+        static feasctrl_real W[6 * FEASCTRL_NQ], w0[6];
+#endif
+        /* Every slot NULL first: CasADi writes an output only where its pointer is non-NULL, and the
+         * slots past the outputs are its own scratch. (An uninitialised res[5], res[6] on a robot
+         * with contact rows, whose model also returns the wrench W, w0, was a write through a stack
+         * garbage pointer: the intermittent SIGSEGV of `bench model`, under callgrind and without.) */
+        const feasctrl_real *arg[BENCH_MODEL_SZ_ARG] = {0};
+        feasctrl_real *res[BENCH_MODEL_SZ_RES] = {0};
         double sum = 0;
         int k;
         arg[0] = q;
@@ -289,6 +296,11 @@ int main(int argc, char **argv) {
         res[2] = y;
         res[3] = J;
         res[4] = Jdqd;
+#if FEASCTRL_NZMP > 0
+        /* the wrench too, as the tick's eval_model asks for it: the floor is the same call */
+        res[5] = W;
+        res[6] = w0;
+#endif
         for (r = -1; r < reps; ++r) {
             for (k = 0; k < nitem; ++k) {
                 const unsigned char *p = rec + stride * (size_t)k;

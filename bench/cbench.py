@@ -10,6 +10,7 @@ from __future__ import annotations
 import importlib.util
 import re
 import shutil
+import signal
 import statistics
 import struct
 import subprocess
@@ -128,7 +129,18 @@ def run_driver(exe: Path, mode: str, inp: Path, out: Path, reps: int, extra=(), 
     cmd = [*prefix, str(exe), mode, str(inp), str(out), str(reps), "1" if dump else "0", *map(str, extra)]
     r = subprocess.run(cmd, capture_output=True, text=True)
     if r.returncode != 0:
-        raise RuntimeError(f"{' '.join(cmd)}: exit {r.returncode}\n{r.stdout[-2000:]}\n{r.stderr[-3000:]}")
+        why = f"exit {r.returncode}"
+        if r.returncode < 0:   # killed by a signal (subprocess reports -N)
+            try:
+                why = f"killed by {signal.Signals(-r.returncode).name}"
+            except ValueError:
+                why = f"killed by signal {-r.returncode}"
+        elif prefix and r.returncode > 128:   # valgrind passes the guest's fatal signal on as 128 + N
+            try:
+                why += f" ({signal.Signals(r.returncode - 128).name} in the driver under {prefix[0]})"
+            except ValueError:
+                pass
+        raise RuntimeError(f"{' '.join(cmd)}: {why}\n{r.stdout[-2000:]}\n{r.stderr[-3000:]}")
     return read_out(out)
 
 

@@ -135,12 +135,15 @@ def record_run(s, enable_reset: int, u_max):
     ctrl = CController(s.lib, enable_reset=enable_reset, u_max=u_max)
     rows = []
     alpha = [ctrl.alpha]
+    u_prev = [None]   # the last torque: the slew-rate rows' centre on the next tick (none on a step's first)
 
     def on_tick(t, x, u, info):
         A, b, lam = ctrl.last_qp()
         rows.append(dict(A=A, b=b, lam=lam, mu=info.mu.copy(), relaxed=int(info.qp_relaxed), width=info.width,
-                         reset=int(info.reset), V=info.V, first=len(rows) == 0, alpha_before=alpha[0]))
+                         reset=int(info.reset), V=info.V, first=len(rows) == 0, alpha_before=alpha[0],
+                         t=float(t), x=np.array(x, float), u_prev=u_prev[0], rate_relaxed=int(info.rate_relaxed)))
         alpha[0] = ctrl.alpha
+        u_prev[0] = np.array(u, float)
 
     tr = run_step(ctrl, s.robot, s.scenario, s.x0, on_tick=on_tick)
     return tr, rows
@@ -267,7 +270,7 @@ def qp_block(s, blocks: dict, plan: Plan) -> dict:
         ours = dict(t=[], err=[], viol=[], kkt=[])
         ref_kkt, trivial, active = [], 0, []
         for name, k, r, qp_ns in items:
-            A, b = r["A"], r["b"]
+            A, b = r["A"], qp_rows_b(s, blocks[name], r)
             mu_ref, lam_ref, kk = peers.qp_reference(A, b)
             ref_kkt.append(max(kk.values()))
             trivial += int(np.all(b >= 0))
@@ -306,6 +309,7 @@ def qp_block(s, blocks: dict, plan: Plan) -> dict:
              timer="profiling build, phase 4 (QP), per-tick median over the repetitions",
              kkt_max=float(np.max(ours["kkt"])))
     return dict(instances=len(items), problem="min mu'mu s.t. A mu <= b (NROWS x NY, feasctrl_last_qp), "
+                "b with the torque rows tightened by the slew-rate rows where the tick had them (not relaxed), "
                 "the feasible ticks of both runs without the torque-rate term (width >= torque_rate_onset)", mu_zero_optimal=trivial,
                 active_rows=dict(median=float(np.median(active)), max=int(np.max(active))),
                 reference="quadprog (Goldfarb-Idnani, double)", reference_kkt_max=float(np.max(ref_kkt)),
@@ -313,26 +317,44 @@ def qp_block(s, blocks: dict, plan: Plan) -> dict:
                 ours=o, peers=out_peers)
 
 
+def width_lp_rows(s, d: dict, r: dict):
+    """The rows of one recorded tick as its width LP solved them: the reference's
+    ReferenceController.width_rows (the Python mirror of c_runtime/src/width_scale.c), so the scaling
+    has one source. The input rows' scales depend on the state alone (the contact rows' normals in
+    torque space, A_u), the CLF row's on the tick's V (info.V, after a reset the new alpha's)."""
+    ref = d.setdefault("_ref", None)
+    if ref is None:
+        from sim_harness.reference import ReferenceController
+        ref = d["_ref"] = ReferenceController(s.robot, u_max=d["u_max"])
+    if not ref.normalized:
+        return r["A"], r["b"]
+    _, _, dref = ref.constraint_rows(r["t"], r["x"])
+    return ref.width_rows(r["A"], r["b"], dict(V=r["V"], A_u=dref["A_u"]))
+
+
+def qp_rows_b(s, d: dict, r: dict) -> np.ndarray:
+    """The right-hand side the tick's QP (19) solved: the torque rows tightened by the slew-rate rows
+    |u - u_prev| <= r u_max ([solver].torque_rate_max; the reference's rate_rows_b, the C tick's
+    build_qp), unless they were off (a step's first tick, r = 0) or gave way (info.rate_relaxed)."""
+    ref = d.setdefault("_ref", None)
+    if ref is None:
+        from sim_harness.reference import ReferenceController
+        ref = d["_ref"] = ReferenceController(s.robot, u_max=d["u_max"])
+    if r["u_prev"] is None or r["rate_relaxed"]:
+        return r["b"]
+    ref.u_last = r["u_prev"]
+    br = ref.rate_rows_b(r["b"], {})
+    return r["b"] if br is None else br
+
+
 def lp_block(s, robot: str, blocks: dict, plan: Plan, work: Path) -> dict:
     """The width LP (11) with the controller's row scales, on every tick's rows: ours (C) against HiGHS."""
     normalized = s.robot.spec.width_mode == "normalized"
     lps, tick_ns, c_widths = [], [], []
-    if normalized:
-        from sim_harness.reference import ReferenceController
-        c3_over_eps = ReferenceController(s.robot).c3 / s.robot.spec.epsilon
-        vf = s.robot.spec.v_floor
     for name, d in blocks.items():
-        um = d["u_max"]
         for k in range(0, len(d["rows"]), plan.peer_stride):
             r = d["rows"][k]
-            A, b = r["A"], r["b"]
-            if normalized:
-                # the rows as the tick's width LP solves them (c_runtime/src/width_scale.h), for biped2d
-                # (torque rows only): the CLF row's V-rate scale with its floor, the torque rows' u_max
-                sc = np.r_[c3_over_eps * (r["V"] + vf), um, um]
-                b = b.copy()
-                b[0] += c3_over_eps * vf
-                A, b = A / sc[:, None], b / sc
+            A, b = width_lp_rows(s, d, r)
             lps.append((A, b, np.ones(A.shape[0])))
             tick_ns.append(float(d["lp_ns"][k]))
             c_widths.append(r["width"])
@@ -360,8 +382,8 @@ def lp_block(s, robot: str, blocks: dict, plan: Plan, work: Path) -> dict:
                     else 0.0, infinities_agree=same_inf)
 
     return dict(
-        instances=len(lps), scales="the rows pre-scaled as the tick's normalised width (fractions of u_max, the CLF row in "
-        "V-rate units)" if normalized else "none (the paper's width)",
+        instances=len(lps), scales="the rows pre-scaled as the tick's normalised width (ReferenceController.width_rows: torque rows in "
+        "fractions of u_max, contact rows in normalised torque, the CLF row in V-rate units)" if normalized else "none (the paper's width)",
         ours=dict(name="ours (feasctrl_width, dense simplex, exact re-solve)", timer="clock_gettime in C",
                   ns=cbench.stats_ns(np.median(ours.ns, axis=0)), in_tick_phase2=cbench.stats_ns(tick_ns),
                   status_nonzero=int(np.sum(ours.items["ret"] != 0)),
@@ -539,6 +561,21 @@ def targets(robot: str, res: dict) -> list[dict]:
 
 # ---- main ---------------------------------------------------------------------------------------
 
+class BenchStepFailed(RuntimeError):
+    """A step of the run failed: its name and the cause, for the one line make bench ends with."""
+
+
+def step(name: str, fn):
+    """Run one step of the benchmark; a failure names the step and its cause (the traceback above it)."""
+    try:
+        return fn()
+    except Exception as e:  # noqa: BLE001 (every failure is reported with its step, then re-raised)
+        import traceback
+        traceback.print_exc(file=sys.stderr)
+        first = str(e).strip().splitlines()[0] if str(e).strip() else ""
+        raise BenchStepFailed(f"step '{name}' failed: {type(e).__name__}: {first}") from e
+
+
 def run(robot: str, plan: Plan, out_dir: Path) -> dict:
     from sim_harness.experiments import setup
 
@@ -554,22 +591,23 @@ def run(robot: str, plan: Plan, out_dir: Path) -> dict:
     pb = bar(total=7, desc=f"bench {robot}", unit="block")
     for name, er in (("hybrid", 1), ("plain", 0)):
         pb.set_postfix_str(f"tick ({name})")
-        b, d = tick_block(s, robot, name, er, u_fig, plan, work)
+        b, d = step(f"tick ({name}): record and replay", lambda: tick_block(s, robot, name, er, u_fig, plan, work))
         b["scenario"] = ("Fig. 1: hybrid feasibility controller (enable_reset = 1)" if er else
                          "plain CLF-QP (enable_reset = 0)") + ", the scenario's torque bounds"
-        b["icount"] = icount_block(robot, name, d, er, u_fig, plan, work)
+        b["icount"] = step(f"tick ({name}): instructions under callgrind",
+                           lambda: icount_block(robot, name, d, er, u_fig, plan, work))
         log(f"{name}: the Python reference")
-        b["reference"] = reference_block(s, d, er, u_fig, plan)
+        b["reference"] = step(f"tick ({name}): the Python reference", lambda: reference_block(s, d, er, u_fig, plan))
         res["tick"][name] = b
         blocks[name] = d
         pb.update()
-    for key, fn in (("model", lambda: model_block(robot, blocks["hybrid"], plan, work)),
-                    ("qp", lambda: qp_block(s, blocks, plan)),
-                    ("lp", lambda: lp_block(s, robot, blocks, plan, work)),
-                    ("reset", lambda: reset_block(s, robot, u_fig, plan, work)),
-                    ("profile", lambda: profile_block(robot, blocks["hybrid"], u_fig, work))):
+    for key, label, fn in (("model", "the model floor", lambda: model_block(robot, blocks["hybrid"], plan, work)),
+                           ("qp", "the QP (19) peers", lambda: qp_block(s, blocks, plan)),
+                           ("lp", "the width LP against HiGHS", lambda: lp_block(s, robot, blocks, plan, work)),
+                           ("reset", "the reset (QCQP) peers", lambda: reset_block(s, robot, u_fig, plan, work)),
+                           ("profile", "the callgrind profile", lambda: profile_block(robot, blocks["hybrid"], u_fig, work))):
         pb.set_postfix_str(key)
-        res[key] = fn()
+        res[key] = step(label, fn)
         pb.update()
     pb.close()
     res["targets"] = targets(robot, res)
@@ -595,7 +633,11 @@ def main(argv=None) -> int:
     ap.add_argument("--fast", action="store_true", help="a few ticks and instances (the smoke test)")
     ap.add_argument("--out", type=Path, default=HERE / "results")
     a = ap.parse_args(argv)
-    run(a.robot, FAST if a.fast else FULL, a.out)
+    try:
+        run(a.robot, FAST if a.fast else FULL, a.out)
+    except BenchStepFailed as e:
+        print(f"bench {a.robot}: FAILED: {e} (no results written)", file=sys.stderr, flush=True)
+        return 1
     return 0
 
 
