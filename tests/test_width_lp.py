@@ -144,3 +144,38 @@ def test_negative_scales_are_refused(lib2d):
     assert c_width(lib2d, ctx, A, b, scales=sc)[0] == 0
     sc[3] = -1.0
     assert c_width(lib2d, ctx, A, b, scales=sc)[0] == -4
+
+
+@pytest.mark.parametrize("robot", ["biped2d", "biped3d"])
+def test_warm_started_tick_width_equals_a_cold_solve(robot):
+    """The tick's width LP starts from the last tick's optimal basis (width_lp.c feasctrl_width_lp_warm).
+    On every tick of a closed-loop step under the scenario's bounds, its width equals a cold solve
+    (feasctrl_width, two phases from scratch) of the same rows, scaled by the reference
+    (ReferenceController.width_rows); and the warm start is really taken: no pivot on most ticks,
+    a few on the others, a cold solve's count on the first."""
+    from sim_harness.experiments import setup
+    from sim_harness.reference import ReferenceController
+
+    s = setup(robot)
+    um = s.scenario.u_max if s.scenario.u_max is not None else s.robot.u_max
+    ctrl = CController(s.lib, enable_reset=1, u_max=um)
+    ref = ReferenceController(s.robot, u_max=um)
+    ctx = s.lib.ffi.new("feasctrl_t *")
+    out = []
+
+    def grab(t, x, u, info):
+        A, b, _ = ctrl.last_qp()
+        _, _, d = ref.constraint_rows(t, x)
+        As, bs = ref.width_rows(A, b, dict(V=info.V, A_u=d["A_u"]))
+        st, wc, _, it = c_width(s.lib, ctx, As, bs)
+        out.append((info.width, wc, int(info.lp_iter), it, st))
+
+    run_step(ctrl, s.robot, s.scenario, s.x0, on_tick=grab)
+    a = np.array(out)
+    assert len(a) > 300 and np.all(a[:, 4] == 0)
+    rel = np.abs(a[:, 0] - a[:, 1]) / np.maximum(1.0, np.abs(a[:, 1]))
+    assert rel.max() <= 1e-9, (int(np.argmax(rel)), rel.max())
+    warm, cold = a[1:, 2], a[1:, 3]
+    assert a[0, 2] == a[0, 3] > 5                      # the first tick has no basis: a cold solve
+    assert np.mean(warm == 0) >= 0.8                    # the last basis still optimal
+    assert np.median(cold) > 5 and np.mean(warm <= 3) >= 0.98

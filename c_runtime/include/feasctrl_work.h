@@ -28,6 +28,11 @@ typedef struct {
     feasctrl_real pi[FEASCTRL_LP_ROWS];                          /* (mu, w) of the primal                 */
     int piv[FEASCTRL_LP_ROWS];
     int basis[FEASCTRL_LP_ROWS];
+    /* The warm start (feasctrl_width_lp_warm): the last optimal basis of the tick's width LP
+     * and its size; warm_n = 0: none. A hint only: it is validated before use. */
+    int warm_basis[FEASCTRL_LP_ROWS];
+    int warm_n, warm_m;
+    int n_kept; /* rows the last solve kept (those with a nonzero scale) */
 } feasctrl_lp_work_t;
 
 /* The exact active-set refinement of a QP solution (see qp_refine.c), sized

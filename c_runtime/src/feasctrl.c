@@ -545,7 +545,7 @@ static feasctrl_real width_now(feasctrl_t *c, int *lp_iter, int *flags) {
         A = w->width_A;
         b = w->width_b;
     }
-    st = feasctrl_width_lp(n, NY, A, b, NULL, FEASCTRL_LP_MAX_ITER, &w->lp, &width, NULL, lp_iter);
+    st = feasctrl_width_lp_warm(n, NY, A, b, NULL, FEASCTRL_LP_MAX_ITER, &w->lp, &width, NULL, lp_iter);
     if (st < 0) *flags |= 1 << FEASCTRL_WARN_WIDTH_INACCURATE;
     return width;
 }

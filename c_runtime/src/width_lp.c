@@ -98,52 +98,141 @@ static int simplex(feasctrl_lp_work_t *w, int R, int C, int n_enter, int *iters,
     }
 }
 
-static int solve(int nr, int m, const feasctrl_real *A, const feasctrl_real *b, const feasctrl_real *scales,
-                 int max_iter, feasctrl_lp_work_t *w, feasctrl_real *width, feasctrl_real *mu, int *iters, int strict) {
-    const int R = m + 1;
-    int n = 0, i, j, r, C, status, it = 0;
-    feasctrl_real lower = 0, smax = 0;
-
-    /* The rows as solved: copied, divided by their scales. */
+/* The rows as solved: copied, divided by their scales, and the dual columns' scaling.
+ * Returns the number n of rows kept (> 0), or -1 (empty: *width set) / -2 (unbounded). */
+static int setup_rows(int nr, int m, const feasctrl_real *A, const feasctrl_real *b, const feasctrl_real *scales,
+                      feasctrl_lp_work_t *w, feasctrl_real *lower) {
+    int n = 0, i, j;
+    feasctrl_real smax = 0;
+    w->n_kept = 0;
     if (scales)
         for (i = 0; i < nr; ++i)
             if (scales[i] > smax) smax = scales[i];
+    *lower = 0;
     for (i = 0; i < nr; ++i) {
         feasctrl_real s = 1;
         if (scales) {
             if (!(scales[i] > LP_TOL_PIVOT * (smax > 1 ? smax : 1))) {
                 /* b_i within rounding of 0 counts as 0: at eta = 0 (a first tick at the nominal
                  * state) the CLF row is 1e-13 mu <= -1e-26, satisfied by mu = 0 to rounding */
-                if (b[i] < -LP_TOL_FEAS) {
-                    *width = -INFINITY;
-                    if (iters) *iters = 0;
-                    return FEASCTRL_LP_EMPTY;
-                }
+                if (b[i] < -LP_TOL_FEAS) return -1;
                 continue; /* 0 mu <= b_i, b_i >= 0 (to rounding): no constraint on w */
             }
             s = 1 / scales[i];
         }
         for (j = 0; j < m; ++j) w->A[n * m + j] = A[i * m + j] * s;
         w->b[n] = b[i] * s;
-        if (n == 0 || w->b[n] < lower) lower = w->b[n]; /* mu = 0 gives w = min b_i */
+        if (n == 0 || w->b[n] < *lower) *lower = w->b[n]; /* mu = 0 gives w = min b_i */
         ++n;
     }
-    if (n == 0) {
-        *width = INFINITY;
-        if (iters) *iters = 0;
-        return FEASCTRL_LP_UNBOUNDED;
-    }
-    C = n + R;
-
+    w->n_kept = n;
+    if (n == 0) return -2;
     /* Dual columns [a_i; 1] scaled to unit max-norm (y_i = s_i y'_i leaves the LP unchanged). */
     for (i = 0; i < n; ++i) {
         feasctrl_real s = 1;
         for (j = 0; j < m; ++j)
             if (absval(w->A[i * m + j]) > s) s = absval(w->A[i * m + j]);
         w->scale[i] = 1 / s;
-        for (r = 0; r < m; ++r) T_(r, i) = w->A[i * m + r] * w->scale[i];
-        T_(m, i) = w->scale[i];
     }
+    return n;
+}
+
+/* Dual column k (structural k < n: [a_k; 1], times the column scale if ``scaled``;
+ * artificial k = n + r: e_r), component j. */
+static feasctrl_real dual_col(const feasctrl_lp_work_t *w, int n, int m, int k, int j, int scaled) {
+    feasctrl_real e;
+    if (k >= n) return (j == k - n) ? 1 : 0;
+    e = (j < m) ? w->A[k * m + j] : 1;
+    return scaled ? e * w->scale[k] : e;
+}
+
+/* The primal point from the basis in w->basis: col(k)' pi = cost(k) for every basic k (unscaled
+ * columns), then every row checked at (mu, w) within ``tol`` relative. Returns OPTIMAL or NUMERICAL;
+ * w->B holds the basis' LU afterwards (``factored``: it does already). ``fallback``: the width reported when the factorisation fails. */
+static int primal_point(int n, int m, feasctrl_lp_work_t *w, feasctrl_real tol, feasctrl_real fallback,
+                        feasctrl_real *width, feasctrl_real *mu, int factored) {
+    const int R = m + 1;
+    int i, j, r;
+    for (r = 0; r < R; ++r) {
+        int k = w->basis[r];
+        if (!factored)
+            for (j = 0; j < R; ++j) w->B[r + j * R] = dual_col(w, n, m, k, j, 0);
+        w->pi[r] = (k < n) ? w->b[k] : 0;
+    }
+    if (!factored && feasctrl_lu_factor(R, w->B, w->piv) <= 0) {
+        *width = fallback;
+        return FEASCTRL_LP_NUMERICAL;
+    }
+    feasctrl_lu_solve(R, w->B, w->piv, w->pi);
+    *width = w->pi[m];
+    if (mu)
+        for (j = 0; j < m; ++j) mu[j] = w->pi[j];
+    /* Check: every row holds at (mu, w), to rounding. */
+    for (i = 0; i < n; ++i) {
+        feasctrl_real s = w->pi[m] - w->b[i], mag = absval(w->b[i]) + absval(w->pi[m]);
+        for (j = 0; j < m; ++j) {
+            s += w->A[i * m + j] * w->pi[j];
+            mag += absval(w->A[i * m + j] * w->pi[j]);
+        }
+        if (s > tol * (1 + mag)) return FEASCTRL_LP_NUMERICAL;
+    }
+    return FEASCTRL_LP_OPTIMAL;
+}
+
+/* Phase 2 from a (dual-)feasible basis in w->basis with its tableau T: minimise b'y over the
+ * structural columns, then the primal point. ``it`` counts pivots. */
+/* Phase 2's reduced costs (and -objective in obj[C]) of the tableau's basis. */
+static void phase2_costs(int n, int m, feasctrl_lp_work_t *w) {
+    const int R = m + 1, C = n + R;
+    int j, r;
+    for (j = 0; j <= C; ++j) {
+        feasctrl_real s = (j < n) ? w->b[j] * w->scale[j] : 0;
+        for (r = 0; r < R; ++r) {
+            int k = w->basis[r];
+            if (k < n) s -= w->b[k] * w->scale[k] * T_(r, j);
+        }
+        w->obj[j] = s;
+    }
+}
+
+static int phase2(int n, int m, feasctrl_real lower, int max_iter, feasctrl_lp_work_t *w, feasctrl_real *width,
+                  feasctrl_real *mu, int *it, int strict) {
+    const int R = m + 1, C = n + R;
+    int status;
+    phase2_costs(n, m, w);
+    status = simplex(w, R, C, n, it, max_iter, strict);
+    if (status < 0) {
+        /* In phase 2 the objective is an upper bound; mu = 0 always gives a lower one. */
+        *width = lower;
+        return FEASCTRL_LP_ITER_LIMIT;
+    }
+    if (status > 0) {
+        /* An unbounded dual means an empty primal, which cannot happen (w -> -inf is always feasible). */
+        *width = lower;
+        return FEASCTRL_LP_NUMERICAL;
+    }
+    return primal_point(n, m, w, LP_TOL_CHECK, -w->obj[C], width, mu, 0);
+}
+
+static int solve(int nr, int m, const feasctrl_real *A, const feasctrl_real *b, const feasctrl_real *scales,
+                 int max_iter, feasctrl_lp_work_t *w, feasctrl_real *width, feasctrl_real *mu, int *iters, int strict) {
+    const int R = m + 1;
+    int n, j, r, C, status, it = 0;
+    feasctrl_real lower;
+
+    n = setup_rows(nr, m, A, b, scales, w, &lower);
+    if (iters) *iters = 0;
+    if (n == -1) {
+        *width = -INFINITY;
+        return FEASCTRL_LP_EMPTY;
+    }
+    if (n == -2) {
+        *width = INFINITY;
+        return FEASCTRL_LP_UNBOUNDED;
+    }
+    C = n + R;
+    for (j = 0; j < n; ++j)
+        for (r = 0; r < R; ++r) T_(r, j) = dual_col(w, n, m, j, r, 1);
     for (r = 0; r < R; ++r) {
         for (j = n; j < C; ++j) T_(r, j) = (j - n == r) ? 1 : 0;
         T_(r, C) = (r == m) ? 1 : 0;
@@ -157,7 +246,11 @@ static int solve(int nr, int m, const feasctrl_real *A, const feasctrl_real *b, 
         w->obj[j] = (j >= n && j < C) ? 0 : -s;
     }
     status = simplex(w, R, C, C, &it, max_iter, strict);
-    if (status < 0) goto capped;
+    if (status < 0) {
+        *width = lower;
+        if (iters) *iters = it;
+        return FEASCTRL_LP_ITER_LIMIT;
+    }
     if (-w->obj[C] > LP_TOL_FEAS) {
         /* The dual is infeasible: the primal's w is unbounded. */
         *width = INFINITY;
@@ -174,62 +267,9 @@ static int solve(int nr, int m, const feasctrl_real *A, const feasctrl_real *b, 
             }
         }
     }
-
-    /* Phase 2: minimise b'y over the structural columns only. */
-    for (j = 0; j <= C; ++j) {
-        feasctrl_real s = (j < n) ? w->b[j] * w->scale[j] : 0;
-        for (r = 0; r < R; ++r) {
-            int k = w->basis[r];
-            if (k < n) s -= w->b[k] * w->scale[k] * T_(r, j);
-        }
-        w->obj[j] = s;
-    }
-    status = simplex(w, R, C, n, &it, max_iter, strict);
-    if (status < 0) goto capped;
-    if (status > 0) {
-        /* An unbounded dual means an empty primal, which cannot happen (w -> -inf is always feasible). */
-        *width = lower;
-        if (iters) *iters = it;
-        return FEASCTRL_LP_NUMERICAL;
-    }
-
-    /* The primal point from the optimal basis: col(k)' pi = cost(k) for every basic k. */
-    for (r = 0; r < R; ++r) {
-        int k = w->basis[r];
-        for (j = 0; j < R; ++j) {
-            feasctrl_real e;
-            if (k < n) e = (j < m) ? w->A[k * m + j] : 1;
-            else e = (j == k - n) ? 1 : 0;
-            w->B[r + j * R] = e;
-        }
-        w->pi[r] = (k < n) ? w->b[k] : 0;
-    }
-    if (feasctrl_lu_factor(R, w->B, w->piv) <= 0) {
-        *width = -w->obj[C];
-        if (iters) *iters = it;
-        return FEASCTRL_LP_NUMERICAL;
-    }
-    feasctrl_lu_solve(R, w->B, w->piv, w->pi);
-    *width = w->pi[m];
-    if (mu)
-        for (j = 0; j < m; ++j) mu[j] = w->pi[j];
+    status = phase2(n, m, lower, max_iter, w, width, mu, &it, strict);
     if (iters) *iters = it;
-    /* Check: every row holds at (mu, w), to rounding. */
-    for (i = 0; i < n; ++i) {
-        feasctrl_real s = w->pi[m] - w->b[i], mag = absval(w->b[i]) + absval(w->pi[m]);
-        for (j = 0; j < m; ++j) {
-            s += w->A[i * m + j] * w->pi[j];
-            mag += absval(w->A[i * m + j] * w->pi[j]);
-        }
-        if (s > LP_TOL_CHECK * (1 + mag)) return FEASCTRL_LP_NUMERICAL;
-    }
-    return FEASCTRL_LP_OPTIMAL;
-
-capped:
-    /* In phase 2 the objective is an upper bound; mu = 0 always gives a lower one. */
-    *width = lower;
-    if (iters) *iters = it;
-    return FEASCTRL_LP_ITER_LIMIT;
+    return status;
 }
 
 /* Harris's ratio test first (large pivots, accurate); it gives up Bland's
@@ -248,5 +288,133 @@ int feasctrl_width_lp(int nr, int m, const feasctrl_real *A, const feasctrl_real
         else st = st2;
     }
     if (iters) *iters = it1 + it2;
+    return st;
+}
+
+/* The warm start. A basis of the dual is optimal when it is feasible (its multipliers
+ * y_B = B^-1 e_{m+1} >= 0, an artificial basic only at 0) and its primal point (mu, w),
+ * B' (mu, w) = c_B, satisfies every row: then the width is w and no pivot is needed. Between
+ * two ticks the active rows of the width LP rarely change, so the last tick's optimal basis is
+ * checked first (one R x R LU, two solves, one pass over the rows, against a cold start's two
+ * phases of pivots over the R x (n + R) tableau); a feasible but not optimal basis starts phase 2
+ * from its tableau; anything else (another size, an invalid or singular basis, a failed
+ * phase 2) solves cold. The optimality check is the simplex's own (reduced costs of the scaled
+ * columns down to LP_TOL_COST relative), not the looser final check, so a warm answer is one a
+ * cold solve would accept as optimal. */
+#ifdef FEASCTRL_USE_FLOAT
+#define LP_TOL_RATIO 1e-5f
+#else
+#define LP_TOL_RATIO 1e-12
+#endif
+
+static int warm_basis_usable(const feasctrl_lp_work_t *w, int n, int m) {
+    const int R = m + 1;
+    int r, q;
+    if (w->warm_n != n || w->warm_m != m || n <= 0) return 0;
+    for (r = 0; r < R; ++r) {
+        if (w->warm_basis[r] < 0 || w->warm_basis[r] >= n + R) return 0;
+        for (q = 0; q < r; ++q)
+            if (w->warm_basis[q] == w->warm_basis[r]) return 0;
+    }
+    return 1;
+}
+
+/* The dual simplex on the tableau of a basis whose reduced costs are >= 0 (its primal point
+ * satisfies every row) but some basic y < 0: the most negative basic leaves, the entering column
+ * keeps the reduced costs >= 0 (least ratio, ties to the larger pivot). Returns 0 when every basic y
+ * is >= 0, 1 when no column can enter (the dual LP infeasible), -1 at the cap. */
+static int dual_simplex(feasctrl_lp_work_t *w, int R, int C, int n, int *iters, int max_iter) {
+    for (;;) {
+        int r, j, leave = -1, enter = -1;
+        feasctrl_real most = -LP_TOL_FEAS, best = 0, big = 0;
+        for (r = 0; r < R; ++r)
+            if (T_(r, C) < most) { most = T_(r, C); leave = r; }
+        if (leave < 0) return 0;
+        if (w->basis[leave] >= n) return 1; /* an artificial at a nonzero value: not this method's case */
+        if (*iters >= max_iter) return -1;
+        for (j = 0; j < n; ++j) {
+            feasctrl_real a = T_(leave, j);
+            if (a < -LP_TOL_PIVOT) {
+                feasctrl_real d = w->obj[j] > 0 ? w->obj[j] : 0, ratio = d / -a;
+                if (enter < 0 || ratio < best - LP_TOL_COST || (ratio <= best + LP_TOL_COST && -a > big)) {
+                    if (enter < 0 || ratio < best) best = ratio;
+                    big = -a;
+                    enter = j;
+                }
+            }
+        }
+        if (enter < 0) return 1;
+        pivot(w, R, C, leave, enter);
+        ++*iters;
+    }
+}
+
+/* Returns a status, or -100 when the warm start does not apply (then solve cold). */
+static int solve_warm(int nr, int m, const feasctrl_real *A, const feasctrl_real *b, const feasctrl_real *scales,
+                      int max_iter, feasctrl_lp_work_t *w, feasctrl_real *width, feasctrl_real *mu, int *iters) {
+    const int R = m + 1, cap = 3 * (nr + m + 1) < max_iter ? 3 * (nr + m + 1) : max_iter;
+    int n, r, j, st, it = 0, feasible = 1;
+    feasctrl_real lower, ymax = 0;
+    n = setup_rows(nr, m, A, b, scales, w, &lower);
+    if (n < 0 || !warm_basis_usable(w, n, m)) return -100;
+    for (r = 0; r < R; ++r) w->basis[r] = w->warm_basis[r];
+    /* The basis' LU (the columns unscaled, as primal_point factors them) and y_B. */
+    for (r = 0; r < R; ++r)
+        for (j = 0; j < R; ++j) w->B[r + j * R] = dual_col(w, n, m, w->basis[r], j, 0);
+    if (!(feasctrl_lu_factor(R, w->B, w->piv) > LP_TOL_RATIO)) return -100;
+    for (r = 0; r < R; ++r) w->obj[r] = (r == m) ? 1 : 0;
+    feasctrl_lu_solve_t(R, w->B, w->piv, w->obj); /* Bdual y_B = e_m: w->B rows are the basic columns */
+    if (!feasctrl_all_finite(R, w->obj)) return -100;
+    for (r = 0; r < R; ++r)
+        if (absval(w->obj[r]) > ymax) ymax = absval(w->obj[r]);
+    for (r = 0; r < R; ++r) {
+        feasctrl_real y = w->obj[r], tol = LP_TOL_FEAS * (1 + ymax);
+        if (w->basis[r] >= n ? absval(y) > tol : y < -tol) feasible = 0;
+    }
+    if (feasible) {
+        st = primal_point(n, m, w, LP_TOL_COST, lower, width, mu, 1);
+        if (st == FEASCTRL_LP_OPTIMAL) {
+            if (iters) *iters = 0;
+            return st;
+        }
+    }
+    /* Not optimal: this basis' tableau, B^-1 [scaled columns | I | e_m]. */
+    for (r = 0; r < R; ++r)
+        for (j = 0; j < R; ++j) w->B[r + j * R] = dual_col(w, n, m, w->basis[r], j, 1);
+    if (!(feasctrl_lu_factor(R, w->B, w->piv) > LP_TOL_RATIO)) return -100;
+    for (j = 0; j <= n + R; ++j) {
+        for (r = 0; r < R; ++r) w->pi[r] = (j == n + R) ? (r == m ? 1 : 0) : dual_col(w, n, m, j, r, 1);
+        feasctrl_lu_solve_t(R, w->B, w->piv, w->pi);
+        for (r = 0; r < R; ++r) T_(r, j) = w->pi[r];
+    }
+    if (!feasible) {
+        /* y_B < 0 somewhere: the dual simplex if every row holds at the basis' point (reduced costs >= 0) */
+        phase2_costs(n, m, w);
+        for (j = 0; j < n; ++j)
+            if (w->obj[j] < -LP_TOL_COST * (1 + absval(w->obj[n + R]))) return -100;
+        if (dual_simplex(w, R, n + R, n, &it, cap) != 0) return -100;
+    }
+    /* Feasible: phase 2 from here (the primal simplex; none left after the dual simplex, to tolerance). */
+    for (r = 0; r < R; ++r)
+        if (w->basis[r] >= n || T_(r, n + R) < 0) T_(r, n + R) = 0; /* within the tolerances above */
+    st = phase2(n, m, lower, cap, w, width, mu, &it, 0);
+    if (st != FEASCTRL_LP_OPTIMAL) return -100;
+    if (iters) *iters = it;
+    return st;
+}
+
+int feasctrl_width_lp_warm(int nr, int m, const feasctrl_real *A, const feasctrl_real *b,
+                           const feasctrl_real *scales, int max_iter, feasctrl_lp_work_t *w, feasctrl_real *width,
+                           feasctrl_real *mu, int *iters) {
+    int r, it = 0, st = solve_warm(nr, m, A, b, scales, max_iter, w, width, mu, &it);
+    if (st == -100) st = feasctrl_width_lp(nr, m, A, b, scales, max_iter, w, width, mu, &it);
+    if (iters) *iters = it;
+    if (st == FEASCTRL_LP_OPTIMAL) {
+        for (r = 0; r <= m; ++r) w->warm_basis[r] = w->basis[r];
+        w->warm_n = w->n_kept;
+        w->warm_m = m;
+    } else {
+        w->warm_n = 0;
+    }
     return st;
 }

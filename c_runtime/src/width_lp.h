@@ -34,4 +34,12 @@ enum feasctrl_lp_status {
 int feasctrl_width_lp(int nr, int m, const feasctrl_real *A, const feasctrl_real *b, const feasctrl_real *scales,
                       int max_iter, feasctrl_lp_work_t *w, feasctrl_real *width, feasctrl_real *mu, int *iters);
 
+/* The same LP warm-started from the last optimal basis this function left in w (warm_basis):
+ * checked first, phase 2 from it when it is feasible but not optimal, a cold solve
+ * (feasctrl_width_lp) otherwise; its optimal basis is kept for the next call. For the tick's
+ * width LP, whose rows change little between ticks; ``iters`` is 0 when the basis was optimal. */
+int feasctrl_width_lp_warm(int nr, int m, const feasctrl_real *A, const feasctrl_real *b,
+                           const feasctrl_real *scales, int max_iter, feasctrl_lp_work_t *w, feasctrl_real *width,
+                           feasctrl_real *mu, int *iters);
+
 #endif /* FEASCTRL_WIDTH_LP_H */
