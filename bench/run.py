@@ -513,10 +513,12 @@ def profile_block(robot: str, data: dict, u_max, work: Path) -> dict:
 
 # ---- targets -----------------------------------------------------------------------------------
 
-TARGETS = {  # robot: (tick median us, reset median us); the defaults for any other robot are biped3d's
-    "biped2d": (10.0, 200.0),
-    "biped3d": (25.0, 500.0),
+TARGETS = {  # robot: (tick median us, reset median us); the defaults for any other robot are biped3d's.
+    # The tick medians are issue 15's (2 us, 12 us); so is the tick / model ratio in instructions (5x).
+    "biped2d": (2.0, 200.0),
+    "biped3d": (12.0, 500.0),
 }
+TICK_OVER_MODEL_IR = 5.0
 
 
 def targets(robot: str, res: dict) -> list[dict]:
@@ -537,8 +539,9 @@ def targets(robot: str, res: dict) -> list[dict]:
         add(f"reference / C tick, medians ({sc})", f"{r:.0f}x", ">= 300x", r >= 300)
         fl = b["plain"]["median"] / res["model"]["ns"]["median"]
         fi = b["icount"]["ir_median"] / res["model"]["ir_per_call"]
-        add(f"tick / model evaluation, medians ({sc})", f"{fl:.1f}x (instructions: {fi:.1f}x)", "<= 3x", fl <= 3.0,
-            "time: medians of the two runs' own samples; instructions: callgrind, independent of the load")
+        add(f"tick / model evaluation, medians ({sc})", f"{fi:.1f}x in instructions (time: {fl:.1f}x)",
+            f"<= {TICK_OVER_MODEL_IR:g}x in instructions", fi <= TICK_OVER_MODEL_IR,
+            "instructions: callgrind, independent of the load (the target); time: medians of the two runs' own samples")
     q = res["qp"]
     ours_t = q["ours"]["ns"]["median"]
     ours_e = q["ours"]["err_max"]
