@@ -176,7 +176,8 @@ def callgrind_ticks(exe: Path, samples: Path, workdir: Path, enable_reset: int, 
     worst = int(np.argmax(ir))
     return dict(tool="valgrind --tool=callgrind --toggle-collect=feasctrl_step, one dump per tick "
                      "(make icount's mechanism, on bench/bench.c)",
-                ticks=int(res.n), ir_median=float(np.median(ir)), ir_max=int(ir[worst]), ir_min=int(ir.min()),
+                ticks=int(res.n), ir_median=float(np.median(ir)), ir_p99=float(np.percentile(ir, 99)),
+                ir_max=int(ir[worst]), ir_min=int(ir.min()),
                 worst_tick=worst, worst_tick_reset=int(res.items["reset"][worst]),
                 worst_tick_status=int(res.items["status"][worst]), ir_per_tick=[int(v) for v in ir])
 

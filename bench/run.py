@@ -535,6 +535,10 @@ def targets(robot: str, res: dict) -> list[dict]:
         p99 = b["plain"]["p99"] / b["plain"]["median"]
         add(f"tick p99 / median ({sc})", f"{p99:.2f}", "<= 3", p99 <= 3.0,
             "p99 over every (tick, repetition) sample of the plain build")
+        ic = b["icount"]
+        p99i = ic["ir_p99"] / ic["ir_median"]
+        add(f"tick p99 / median, instructions ({sc})", f"{p99i:.2f}", "<= 3", p99i <= 3.0,
+            "callgrind, one count per tick: independent of the machine's load")
         r = b["reference"]["ratio_of_medians"]
         add(f"reference / C tick, medians ({sc})", f"{r:.0f}x", ">= 300x", r >= 300)
         fl = b["plain"]["median"] / res["model"]["ns"]["median"]

@@ -737,6 +737,18 @@ static void build_qp(feasctrl_t *c, int stage) {
  * gait's step map loses its fixed point). None on a context's or a step's
  * first tick. P in qp_Px (the OSQP pattern: upper triangle of the mu block,
  * then the diagonal), its Cholesky factor in qp_L, q in qp_q. */
+#ifdef FEASCTRL_USE_FLOAT
+#define FEASCTRL_QP_SQRT sqrtf
+#else
+#define FEASCTRL_QP_SQRT sqrt
+#endif
+
+/* The tick QP's cost without the torque-rate term (weight 0 this tick, or no last torque):
+ * P diagonal, q = 0 (tick_cost). */
+static int qp_cost_is_diagonal(const feasctrl_t *c) {
+    return !(c->work.rate_weight > 0 && c->have_u_last == 2);
+}
+
 static void tick_cost(feasctrl_t *c, feasctrl_real width) {
     feasctrl_work_t *w = &c->work;
     feasctrl_real *H = w->qp_L, lam = (feasctrl_real)FEASCTRL_TORQUE_RATE_WEIGHT;
@@ -774,8 +786,26 @@ static void tick_cost(feasctrl_t *c, feasctrl_real width) {
     }
     for (k = 0, j = 0; j < NZ; ++j)
         for (i = (j < NY ? 0 : j); i <= j; ++i) w->qp_Px[k++] = H[i + j * NZ];
-    /* I + PSD: positive definite; the factor overwrites H's lower triangle. */
-    (void)feasctrl_chol_factor(NZ, H);
+    /* I + PSD: positive definite; the factor overwrites H's lower triangle. Without the rate
+     * term H is diagonal and q = 0: its factor is the square roots (what the Cholesky gives). */
+    if (qp_cost_is_diagonal(c))
+        for (i = 0; i < NZ; ++i) H[i + i * NZ] = FEASCTRL_QP_SQRT(H[i + i * NZ]);
+    else
+        (void)feasctrl_chol_factor(NZ, H);
+}
+
+/* The unit form of qp_unit_dense for a diagonal L and q = 0, to the same bits: row i of C is
+ * A_i divided by L's diagonal (the forward substitution's off-diagonal terms are all zero),
+ * v = 0 and the bounds unshifted. */
+static void qp_unit_diag_form(feasctrl_work_t *w) {
+    feasctrl_refine_work_t *rw = &w->refine;
+    int i, k;
+    for (k = 0; k < NZ; ++k) w->qp_v[k] = 0;
+    for (i = 0; i < NC; ++i) {
+        for (k = 0; k < NZ; ++k) rw->C[i * NZ + k] = w->qp_C[i * NZ + k] / w->qp_L[k + k * NZ];
+        rw->l[i] = w->qp_l[i];
+        rw->u[i] = w->qp_u[i];
+    }
 }
 
 /* z' = L' z + v and back: the unit form of qp_unit_dense. */
@@ -814,17 +844,35 @@ static int solve_qp(feasctrl_t *c, int stage, feasctrl_real width, int *iters, i
     build_qp(c, stage);
     tick_cost(c, width);
     /* Unit form with P = L L': z' = L' z + v (qp_unit_dense). */
-    feasctrl_qp_unit_dense(NZ, NC, w->qp_L, w->qp_q, w->qp_C, w->qp_l, w->qp_u, rw->C, w->qp_v, rw->l, rw->u);
+    if (qp_cost_is_diagonal(c))
+        qp_unit_diag_form(w);
+    else
+        feasctrl_qp_unit_dense(NZ, NC, w->qp_L, w->qp_q, w->qp_C, w->qp_l, w->qp_u, rw->C, w->qp_v, rw->l, rw->u);
     *iters = 0;
-    if (FEASCTRL_QP_WARM_ACTIVE_SET && w->have_qp && w->qp_relaxed_last == stage) {
-        to_unit(w, w->qp_z, zt);
-        *refine_status = feasctrl_qp_refine(NZ, NC, rw->C, rw->l, rw->u, zt, w->qp_y, FEASCTRL_REFINE_MAX_ITER,
+    if (FEASCTRL_QP_WARM_ACTIVE_SET) {
+        /* The dual active-set method (Goldfarb-Idnani) from the last QP's active set; from the
+         * empty set (the unconstrained optimum, z' = 0) without one, and across a change of stage
+         * too: it prunes the guess to a dual-feasible independent set, and from any such set it
+         * ends at the exact optimum or proves the rows inconsistent, within its cap. OSQP only
+         * when it does not finish (cap, factorisation): on biped3d those were 11 of 532 ticks at
+         * ~3 M instructions each (OSQP's 200 iterations), the tick's p99. */
+        feasctrl_real yt[NC];
+        if (w->have_qp) {
+            to_unit(w, w->qp_z, zt);
+            memcpy(yt, w->qp_y, sizeof(yt));
+        } else {
+            for (i = 0; i < NZ; ++i) zt[i] = 0;
+            for (i = 0; i < NC; ++i) yt[i] = 0;
+        }
+        *refine_status = feasctrl_qp_refine(NZ, NC, rw->C, rw->l, rw->u, zt, yt, FEASCTRL_REFINE_MAX_ITER,
                                             refine_iters, rw);
         if (*refine_status == FEASCTRL_REFINE_OK) {
             from_unit(w, zt, w->qp_z);
+            memcpy(w->qp_y, yt, sizeof(yt));
             return OSQP_SOLVED;
         }
         if (*refine_status == FEASCTRL_REFINE_INFEASIBLE) return OSQP_PRIMAL_INFEASIBLE;
+        *refine_iters = 0;
     }
     if (!tick_solver_intact(c)) {
         *refine_status = FEASCTRL_REFINE_NUMERICAL;
