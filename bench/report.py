@@ -43,7 +43,10 @@ def summary_rows(r: dict) -> list[tuple[str, str]]:
         ("tick median / p99 / max, us (plain CLF-QP)",
          f"{us(p['plain']['median'])} / {us(p['plain']['p99'])} / {us(p['plain']['max'])}"),
         ("tick with the reset, us", ", ".join(us(t["plain_median_ns"]) for t in h["reset_ticks"]) or "-"),
-        ("instructions per tick, median / worst (hybrid)", f"{h['icount']['ir_median']:,.0f} / {h['icount']['ir_max']:,}"),
+        ("instructions per tick, median / p99 / worst (hybrid)",
+         f"{h['icount']['ir_median']:,.0f} / {h['icount'].get('ir_p99', float('nan')):,.0f} / {h['icount']['ir_max']:,}"),
+        ("instructions per tick, median / p99 / worst (plain)",
+         f"{p['icount']['ir_median']:,.0f} / {p['icount'].get('ir_p99', float('nan')):,.0f} / {p['icount']['ir_max']:,}"),
         ("model evaluation, us (median)", us(r["model"]["ns"]["median"], 3)),
         ("tick / model, medians (hybrid): time (instructions)",
          f"{h['plain']['median'] / r['model']['ns']['median']:.0f}x "
