@@ -123,8 +123,12 @@ def test_qp_peers_agree_with_ours(fast):
     for p in q["peers"]:
         assert p["solved"] >= 1, p
         assert finite_stats(p["ns"]), p["name"]
-        # every peer's answer is ours to its own tolerance (OSQP at our loose settings: 1e-7 relative)
-        assert p["err_max"] < (1e-4 if "our settings" in p["name"] else 1e-6), (p["name"], p["err_max"])
+        # every peer's answer is ours to its own tolerance: OSQP at our loose settings (1e-7 relative) and
+        # the interior-point peers, whose eps 1e-9 bounds residuals, not the point: on the QPs the tick
+        # solves (slew-rate rows included) ProxQP is 2.5e-6 and PIQP 1.3e-5 from quadprog (full runs:
+        # bench/results), ours 1e-15
+        loose = "our settings" in p["name"] or p["name"].startswith(("proxqp", "piqp"))
+        assert p["err_max"] < (1e-4 if loose else 1e-6), (p["name"], p["err_max"])
         if p["name"] in ("daqp", "quadprog", "qpoases (casadi conic)", "osqp (tight, cold)"):
             assert p["failed"] == 0 and p["err_max"] < 1e-9, (p["name"], p["err_max"])
 
