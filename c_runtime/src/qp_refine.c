@@ -55,6 +55,43 @@ static int factor_active(int nz, const feasctrl_real *C, feasctrl_refine_work_t 
     return feasctrl_qr_factor(nz, w->na, w->QR, w->tau) > DEP_TOL ? 0 : -1;
 }
 
+/* The QR of the active normals after one was appended (the last, act[na - 1]), the others'
+ * factor kept: the new column through the existing reflectors, then its own reflector, which is
+ * the arithmetic feasctrl_qr_factor does on that column (bit for bit the same factor, at
+ * O(nz na) instead of O(nz na^2)); the same independence test. Returns 0, or -1 when dependent. */
+static int append_active(int nz, const feasctrl_real *C, feasctrl_refine_work_t *w) {
+    int k = w->na - 1, i, a, j;
+    feasctrl_real *col, norm = 0, cmax = 0, rmin = 0;
+    if (w->na > nz) return -1;
+    if (k < 0) return 0;
+    col = w->QR + k * nz;
+    {
+        const feasctrl_real *c = C + (w->act[k] / 2) * nz;
+        for (j = 0; j < nz; ++j) col[j] = sgn(w->act[k]) * c[j];
+    }
+    feasctrl_qr_apply_qt(nz, k, w->QR, w->tau, col);
+    for (i = k; i < nz; ++i) norm += col[i] * col[i];
+    norm = RSQRT(norm);
+    if (norm == 0) {
+        w->tau[k] = 0;
+    } else {
+        feasctrl_real alpha = col[k] > 0 ? -norm : norm, v0 = col[k] - alpha;
+        for (i = k + 1; i < nz; ++i) col[i] /= v0;
+        w->tau[k] = -v0 / alpha;
+        col[k] = alpha;
+    }
+    /* feasctrl_qr_factor's ratio: min |R_kk| over the largest column norm */
+    for (a = 0; a < w->na; ++a) {
+        const feasctrl_real *c = C + (w->act[a] / 2) * nz;
+        feasctrl_real sq = 0, r = absval(w->QR[a + a * nz]);
+        for (j = 0; j < nz; ++j) sq += (sgn(w->act[a]) * c[j]) * (sgn(w->act[a]) * c[j]);
+        if (sq > cmax) cmax = sq;
+        if (a == 0 || r < rmin) rmin = r;
+    }
+    cmax = RSQRT(cmax);
+    return (cmax > 0 ? rmin / cmax : 0) > DEP_TOL ? 0 : -1;
+}
+
 /* The solution of the equality-constrained QP on the active set: z, lam. */
 static void solve_active(int nz, const feasctrl_real *l, const feasctrl_real *u, feasctrl_refine_work_t *w) {
     int a, j;
@@ -107,13 +144,13 @@ static int warm_start(int nz, int nc, const feasctrl_real *C, const feasctrl_rea
         else if (u[i] - cz < y0[i]) s = 2 * i;
         if (s >= 0 && side_exists(s, l, u) && w->na < nz) {
             w->act[w->na++] = s;
-            if (factor_active(nz, C, w) != 0) --w->na;
+            if (append_active(nz, C, w) != 0) --w->na; /* the others' factor is untouched */
         }
     }
     for (guard = 0; guard <= nc; ++guard) {
         int worst = -1;
         feasctrl_real most = 0;
-        if (factor_active(nz, C, w) != 0) return -1;
+        if (guard > 0 && factor_active(nz, C, w) != 0) return -1; /* after a drop; the first is current */
         solve_active(nz, l, u, w);
         for (a = 0; a < w->na; ++a)
             if (w->lam[a] < most) { most = w->lam[a]; worst = a; }
@@ -178,7 +215,7 @@ int feasctrl_qp_refine(int nz, int nc, const feasctrl_real *C, const feasctrl_re
         if (full) {
             w->act[w->na++] = pending;
             pending = -1;
-            if (factor_active(nz, C, w) != 0) return FEASCTRL_REFINE_NUMERICAL;
+            if (append_active(nz, C, w) != 0) return FEASCTRL_REFINE_NUMERICAL;
             /* Recompute the point from the new set: no drift from the steps. */
             solve_active(nz, l, u, w);
             for (a = 0; a < w->na; ++a)
