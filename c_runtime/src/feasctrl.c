@@ -849,21 +849,16 @@ static int solve_qp(feasctrl_t *c, int stage, feasctrl_real width, int *iters, i
     else
         feasctrl_qp_unit_dense(NZ, NC, w->qp_L, w->qp_q, w->qp_C, w->qp_l, w->qp_u, rw->C, w->qp_v, rw->l, rw->u);
     *iters = 0;
-    if (FEASCTRL_QP_WARM_ACTIVE_SET) {
-        /* The dual active-set method (Goldfarb-Idnani) from the last QP's active set; from the
-         * empty set (the unconstrained optimum, z' = 0) without one, and across a change of stage
-         * too: it prunes the guess to a dual-feasible independent set, and from any such set it
-         * ends at the exact optimum or proves the rows inconsistent, within its cap. OSQP only
-         * when it does not finish (cap, factorisation): on biped3d those were 11 of 532 ticks at
-         * ~3 M instructions each (OSQP's 200 iterations), the tick's p99. */
+    if (FEASCTRL_QP_WARM_ACTIVE_SET && w->have_qp) {
+        /* The dual active-set method (Goldfarb-Idnani) from the last QP's active set, also across
+         * a change of stage: it prunes the guess to a dual-feasible independent set, and from any
+         * such set it ends at the exact optimum or proves the rows inconsistent, within its cap.
+         * OSQP only when it does not finish (cap, factorisation), and on a first tick (no last
+         * QP; the OSQP workspace's digest is checked there). On biped3d the stage changes were 11
+         * of 532 ticks at ~3 M instructions each (OSQP's 200 iterations), the tick's p99. */
         feasctrl_real yt[NC];
-        if (w->have_qp) {
-            to_unit(w, w->qp_z, zt);
-            memcpy(yt, w->qp_y, sizeof(yt));
-        } else {
-            for (i = 0; i < NZ; ++i) zt[i] = 0;
-            for (i = 0; i < NC; ++i) yt[i] = 0;
-        }
+        to_unit(w, w->qp_z, zt);
+        memcpy(yt, w->qp_y, sizeof(yt));
         *refine_status = feasctrl_qp_refine(NZ, NC, rw->C, rw->l, rw->u, zt, yt, FEASCTRL_REFINE_MAX_ITER,
                                             refine_iters, rw);
         if (*refine_status == FEASCTRL_REFINE_OK) {

@@ -919,7 +919,9 @@ static region_t region_of(size_t off) {
  * solution, not the solution itself. */
 static int in_warm_start(size_t off) {
 #define W_(f) (off >= offsetof(feasctrl_t, work.f) && off < offsetof(feasctrl_t, work.f) + sizeof(((feasctrl_t *)0)->work.f))
-    return W_(qp_z) || W_(qp_y) || W_(have_qp) || W_(qp_relaxed_last);
+    /* the QP's warm start, and the width LP's (its last optimal basis, validated before use) */
+    return W_(qp_z) || W_(qp_y) || W_(have_qp) || W_(qp_relaxed_last) || W_(lp.warm_basis) || W_(lp.warm_n) ||
+           W_(lp.warm_m);
 #undef W_
 }
 
