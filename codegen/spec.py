@@ -221,6 +221,9 @@ class RobotSpec:
     # the QCQP's input: "lqr" fixes mu = -K e (22), the paper's; "free" leaves mu a decision variable,
     # as the width LP (11) does (codegen/qcqp.py)
     reset_input: str = "lqr"
+    # the reset's acceptance test on the step end: an alpha* that moves some y^d_i(T) (the footfall, the
+    # COM at touchdown; m or rad) by more than this is refused (status 6, alpha kept); 0: no test (the paper)
+    reset_step_end_max: float = 0.0
     model: ModelSpec = field(default_factory=ModelSpec)
     contact: ContactSpec | None = None
     walking: WalkingSpec | None = None
@@ -493,6 +496,7 @@ def load_spec(robot_or_path: str | Path) -> RobotSpec:
     reset_regularization = feas.number("reset_regularization", 1e-2, lo=0.0, lo_open=True)
     v_floor = feas.number("v_floor", 1e-6, lo=0.0, lo_open=True)
     reset_input = feas.string("reset_input", "lqr", choices=RESET_INPUTS)
+    reset_step_end_max = feas.number("reset_step_end_max", 0.0, lo=0.0)
     feas.reject_unknown()
 
     sol = _Reader(spec_path, top.table_of("solver", {}), "solver")
@@ -584,7 +588,7 @@ def load_spec(robot_or_path: str | Path) -> RobotSpec:
         joints=tuple(joints_v), outputs=outputs, epsilon=epsilon, q_weights=q_weights, lqr_r=lqr_r,
         duration=duration, degree=degree, nominal=tuple(nominal), u_max=u_max,
         omega_star=omega_star, width_mode=width_mode, reset_target=reset_target, v_floor=v_floor,
-        reset_input=reset_input,
+        reset_input=reset_input, reset_step_end_max=reset_step_end_max,
         reset_regularization=reset_regularization, solver=solver, model=model, contact=contact, walking=walking,
     )
 

@@ -222,6 +222,12 @@ class ReferenceController:
         ddp = np.array([jj * (jj - 1) * t ** (jj - 2) if jj >= 2 else 0.0 for jj in j])
         return a @ p, a @ dp, a @ ddp
 
+    def step_end_change(self, t: float, alpha_star: np.ndarray) -> float:
+        """max_i |y^d_i(T_e; alpha*) - y^d_i(T_e; alpha)|, T_e the step's end (t itself past it): the reset's
+        acceptance test ([feasibility].reset_step_end_max)."""
+        te = max(t, self.spec.duration)
+        return float(np.max(np.abs(self.desired(te, alpha_star)[0] - self.desired(te)[0])))
+
     def constraint_rows(self, t: float, x: np.ndarray):
         """The rows A mu <= b of (19): the CLF row (17) and the mapped input rows (18)."""
         n, m = self.n, self.m
@@ -308,6 +314,12 @@ class ReferenceController:
             else:
                 result = {"success": False, "violation": np.inf, "input_margin": w_in}
             if result["success"] and result["violation"] <= 1e-8:
+                # The acceptance test on the step end (the C step_end_change): alpha* refused where it moves
+                # some y^d_i(T) by more than [feasibility].reset_step_end_max (0: no test).
+                result["step_end_change"] = self.step_end_change(t, result["alpha"])
+                bound = self.spec.reset_step_end_max
+                result["refused"] = bool(bound > 0 and not result["step_end_change"] <= bound)
+            if result["success"] and result["violation"] <= 1e-8 and not result.get("refused"):
                 alpha_old = self.alpha
                 self.alpha = result["alpha"].copy()
                 reset = 1

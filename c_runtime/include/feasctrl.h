@@ -42,7 +42,10 @@ enum feasctrl_status {
                                            omega*: no alpha* (alpha kept), or one short of it (kept only
                                            if it widened the set; info.reset says which), or the torque and
                                            contact rows alone cap the width below the reset's target, which
-                                           no alpha can change (no SQP run: info.sqp_status RESET_NONE) */
+                                           no alpha can change (no SQP run: info.sqp_status RESET_NONE), or
+                                           alpha* refused by the step-end test ([feasibility].
+                                           reset_step_end_max: it moved some y^d_i(T) beyond the bound;
+                                           alpha kept, info.reset 0, info.sqp_status the SQP's) */
     FEASCTRL_WARN_CONTACT_RELAXED = 7,  /* torque bounds and contact rows contradict: the contact rows gave
                                            way (info.zeta); the foot would tip */
     FEASCTRL_WARN_LAST = 8,             /* sentinel */

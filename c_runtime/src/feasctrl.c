@@ -642,6 +642,26 @@ static int reset_target(const feasctrl_t *c, feasctrl_real w_in, feasctrl_real *
     return 1;
 }
 
+/* The reset's acceptance test on the step end ([feasibility].reset_step_end_max
+ * > 0): the largest |y^d_i(T_e; alpha*) - y^d_i(T_e; alpha)| over the outputs,
+ * T_e the step's end (t itself past it). The QCQP (24) asks only for the
+ * least change of alpha that widens the CLF row at t; on a walking robot the
+ * step end is the footfall and the state at touchdown, and a reset that moves
+ * it by decimetres is refused (README "Walking on MuJoCo"). */
+static feasctrl_real step_end_change(feasctrl_t *c, feasctrl_real t, const feasctrl_real *alpha_star) {
+    feasctrl_work_t *w = &c->work;
+    feasctrl_real te = t > FEASCTRL_STEP_DURATION ? t : FEASCTRL_STEP_DURATION;
+    feasctrl_real y0[NY], y1[NY], v[NY], a[NY], d = 0;
+    int i;
+    eval_traj(c->alpha, te, y0, v, a, w->iw, w->w);
+    eval_traj(alpha_star, te, y1, v, a, w->iw, w->w);
+    for (i = 0; i < NY; ++i) {
+        feasctrl_real e = absval(y1[i] - y0[i]);
+        if (!(e <= d)) d = e; /* NaN counts as the largest */
+    }
+    return d;
+}
+
 /* Runs the SQP; the answer is in c->work.sqp.z. Returns the reset status and
  * whether the answer may be applied (converged, or feasible and on target). */
 static int reset_solve(feasctrl_t *c, feasctrl_real t, feasctrl_real target, int *iters, feasctrl_real *viol,
@@ -993,6 +1013,11 @@ int feasctrl_step(feasctrl_t *c, feasctrl_real t, const feasctrl_real *x, feasct
         } else {
             sqp_st = reset_solve(c, t, target, &sqp_iter, &viol, &usable);
         }
+        /* The acceptance test: alpha* refused (kept alpha, status 6) where it
+         * moves the step end beyond the bound. */
+        if (sqp_st != FEASCTRL_RESET_NONE && usable && FEASCTRL_RESET_STEP_END_MAX > 0 &&
+            !(step_end_change(c, t, w->sqp.z) <= (feasctrl_real)FEASCTRL_RESET_STEP_END_MAX))
+            usable = 0;
         if (sqp_st != FEASCTRL_RESET_NONE && usable) {
             feasctrl_real alpha_old[FEASCTRL_NALPHA];
             memcpy(alpha_old, c->alpha, sizeof(alpha_old));
