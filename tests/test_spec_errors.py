@@ -21,6 +21,8 @@ BAD = [
     ("out_of_range", "robot.toml", "epsilon = 0.1", "epsilon = -1.0", ["robot.toml", "[clf].epsilon"]),
     ("bad_reset_input", "robot.toml", "omega_star = 0.6", 'omega_star = 0.6\nreset_input = "mu"',
      ["robot.toml", "[feasibility].reset_input", "lqr, free"]),
+    ("bad_reset_step_end_max", "robot.toml", "omega_star = 0.6", "omega_star = 0.6\nreset_step_end_max = -0.02",
+     ["robot.toml", "[feasibility].reset_step_end_max", ">= 0"]),
     ("lqr_not_clf", "robot.toml", "lqr_r = 0.01", "lqr_r = 1.0", ["robot.toml", "[clf].lqr_r", "RES-CLF decrease"]),
     ("unknown_field", "robot.toml", "[torque]\n", "[torque]\nu_maxx = 3\n", ["robot.toml", "[torque].u_maxx", "unknown"]),
     ("unknown_joint", "robot.toml", '"swing_knee"]', '"swing_kne"]', ["robot.toml", "[robot].joints", "swing_kne"]),
