@@ -6,10 +6,10 @@ mu = -K e) moved the step end y^d(T) by 7.8 cm (COM height) and 6.7 cm (COM x), 
 the walk diverged 0.15 s later (3/20). The step-end acceptance test ([feasibility].reset_step_end_max = 0.02
 on biped2d_flat) refuses that alpha* (status 6, alpha kept; status 1 outranks it on that walk's tick).
 
-The walk is chaotic: from x0 + 1e-9 N(0, I) relaxed walked 20/20, 20/20 and 7/20 (hybrid the same each
-time), and one of them had no guard tick at all. So the walk test asserts the relation (hybrid's steps >=
-relaxed's, hybrid's torques relaxed's exactly), not that both complete, and the reset's refusal is checked
-at the guard tick's recorded state (below), C against the reference. About 20 s.
+The walk is chaotic: from x0 + 1e-9 N(0, I) (3 runs) relaxed walked 20/20, 7/20 and 20/20 (hybrid the same
+each time), and one of them had no guard tick at all (min width 0.416). So the walk test asserts the relation
+(hybrid's steps >= relaxed's, hybrid's torques relaxed's exactly), not that both complete, and the reset's
+refusal is checked at the guard tick's recorded state (below), C against the reference. About 20 s.
 """
 
 from __future__ import annotations
@@ -79,9 +79,13 @@ def test_push_walk_hybrid_completes_as_many_steps_as_relaxed():
     runs, guards = {}, []
     for label, er in (("relaxed", 0), ("hybrid", 1)):
         ctrl = CController(s.lib, alpha0=g.alpha, enable_reset=er, u_max=g.u_max)
+
+        def tick(t, x, u, info, er=er):
+            if er and info.guard:
+                guards.append(info)
+
         runs[label] = run_mujoco(ctrl, s.robot, g.x0, ws.steps, u_max=g.u_max, control_dt=sc.control_dt,
-                                 touchdown_after=sc.touchdown_after, push=push,
-                                 on_tick=lambda t, x, u, info, er=er: guards.append(info) if er and info.guard else None)
+                                 touchdown_after=sc.touchdown_after, push=push, on_tick=tick)
     rel, hyb = runs["relaxed"], runs["hybrid"]
     assert hyb.steps_completed >= rel.steps_completed, (hyb.steps_completed, rel.steps_completed, hyb.failure)
     # every guard tick's alpha* refused, so hybrid's loop is relaxed's to the bit (measured here: one guard
