@@ -9,7 +9,7 @@ on biped2d_flat) refuses that alpha* (status 6, alpha kept; status 1 outranks it
 The walk is chaotic: from x0 + 1e-9 N(0, I) (3 runs) relaxed walked 20/20, 7/20 and 20/20 (hybrid the same
 each time), and one of them had no guard tick at all (min width 0.416). So the walk test asserts the relation
 (hybrid's steps >= relaxed's, hybrid's torques relaxed's exactly), not that both complete, and the reset's
-refusal is checked at the guard tick's recorded state (below), C against the reference. About 20 s.
+refusal is checked at the guard tick's recorded state (below), C against the reference. 12 s alone here.
 """
 
 from __future__ import annotations
