@@ -14,7 +14,8 @@ sim_harness/walk_demo.py, on MuJoCo instead of the welded Pinocchio plant):
 * ``ground``: the same with the ground stepping by [walking.ground].height
   5 mm behind the heel of the [walking.ground].step-th footfall of the flat
   hybrid run;
-* ``tight``: the walk under the single step's tight bounds.
+* ``tight``: the walk under the single step's tight bounds, made mirror-symmetric
+  (scenario.tight_walk_bounds: per joint the larger of it and its mirror).
 
 Controllers: ``naive`` (the paper's CLF-QP without its input rows when (19)
 is empty, u clipped: infeasible_policy = FEASCTRL_POLICY_NAIVE, no reset),
@@ -55,6 +56,7 @@ from .library import CController  # noqa: E402
 from .mujoco_loop import PushSpec, run_mujoco, run_summary  # noqa: E402
 from .mujoco_model import GroundStep, PlantParams  # noqa: E402
 from .mujoco_plots import animate, plot_overview, plot_torques  # noqa: E402
+from .scenario import tight_walk_bounds  # noqa: E402
 
 ROOT = Path(__file__).resolve().parent.parent
 CONTROLLERS = (("naive", 0, "naive"), ("relaxed", 0, "relaxed"), ("hybrid", 1, "relaxed"))
@@ -95,6 +97,7 @@ def run(robot: str, steps: int | None, out: Path, animation: bool = True,
     steps = steps or (g.ws.steps if g else 1)
     out.mkdir(parents=True, exist_ok=True)
     tight = sc.u_max if sc.u_max is not None else s.robot.u_max
+    tight_walk = tight_walk_bounds(s.robot, tight)
     runs: dict[str, dict[str, object]] = {}
     written: list[Path] = []
     T = s.robot.spec.duration
@@ -140,7 +143,7 @@ def run(robot: str, steps: int | None, out: Path, animation: bool = True,
             if exp == "step":
                 kw = dict(x0=s.x0, u_max=tight, steps=1)
             else:
-                kw = dict(x0=g.x0, alpha=g.alpha, u_max=g.u_max if exp != "tight" else tight, steps=steps)
+                kw = dict(x0=g.x0, alpha=g.alpha, u_max=g.u_max if exp != "tight" else tight_walk, steps=steps)
             if exp == "push":
                 ws = push_source
                 kw["push"] = PushSpec(ws.push_frame, ws.push_force, ws.push_step, ws.push_phase, ws.push_duration)
@@ -174,7 +177,7 @@ def run(robot: str, steps: int | None, out: Path, animation: bool = True,
                             "phase": push_source.push_phase, "duration_s": push_source.push_duration},
                    "ground": {"from": ground_source is g.ws and name or robot,
                               "height_m": ground_source.ground_height, "step": ground_source.ground_step},
-                   "tight_u_max": [float(v) for v in tight]},
+                   "tight_u_max": [float(v) for v in tight], "tight_walk_u_max": [float(v) for v in tight_walk]},
                "runs": summaries, "animation": anim, "wall_time_s": time.time() - t_start}
     p = out / "summary.json"
     p.write_text(json.dumps(summary, indent=2) + "\n")

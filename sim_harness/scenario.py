@@ -127,6 +127,19 @@ def load_scenario(robot: RobotModel) -> Scenario:
     return sc
 
 
+def tight_walk_bounds(robot: RobotModel, u_max: np.ndarray) -> np.ndarray:
+    """The walk's version of the single step's tight bounds: per joint the larger of it and its mirror.
+
+    A bound belongs to a motor, and in a walk every motor is the stance leg's on one step and the swing
+    leg's on the next (``[walking].relabel``). A single step may derate one role only (biped3d's Figs.
+    2-3 swing ankle at 10 N m); carried into a walk as it stands, the physical motor would then be
+    clipped at 10 N m when its leg stands. Symmetric bounds (biped2d, biped2d_flat) are unchanged."""
+    u = np.asarray(u_max, float)
+    if robot.spec.walking is None:
+        return u.copy()
+    return np.maximum(u, np.abs(np.array(robot.spec.walking.relabel, float)) @ u)
+
+
 def nominal_initial_state(robot: RobotModel, desired, q_guess: np.ndarray) -> np.ndarray:
     """x0 = (q0, q0dot) with y^a(q0) = y^d(0) and J(q0) q0dot = ydot^d(0), by Newton's method."""
     pn = PinNumerics(robot)

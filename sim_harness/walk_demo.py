@@ -34,7 +34,7 @@ from codegen.progress import bar
 from .experiments import Setup, setup
 from .library import CController
 from .reference import ReferenceController
-from .scenario import nominal_initial_state
+from .scenario import nominal_initial_state, tight_walk_bounds
 from .plots import width_label
 from .walk_plots import animate_walk, plot_phase_portrait, plot_walk_width
 from .walking import Push, Walk, Walker, periodic_orbit
@@ -146,7 +146,7 @@ def run(robot: str, steps: int | None, out: Path, animation: bool = True) -> dic
     terrain, edge = g.terrain(runs["flat"]["hybrid"])
     both("ground", terrain=terrain)
     if s.scenario.u_max is not None:
-        both("tight", u_max=s.scenario.u_max)
+        both("tight", u_max=tight_walk_bounds(s.robot, s.scenario.u_max))
 
     flat = runs["flat"]["hybrid"]
     orbit = None
@@ -192,7 +192,8 @@ def run(robot: str, steps: int | None, out: Path, animation: bool = True) -> dic
             "push": {"frame": ws.push_frame, "force_N": [float(v) for v in ws.push_force],
                      "during_step": ws.push_step, "at_phase": ws.push_phase, "duration_s": ws.push_duration},
             "ground": {"height_m": ws.ground_height, "at_world_x_m": edge, "under_footfall": ws.ground_step},
-            "tight": None if s.scenario.u_max is None else {"u_max": [float(v) for v in s.scenario.u_max]},
+            "tight": None if s.scenario.u_max is None else {
+                "u_max": [float(v) for v in tight_walk_bounds(s.robot, s.scenario.u_max)]},
         },
         "runs": {name: {label: walk_summary(w, steps) for label, w in pair.items()} for name, pair in runs.items()},
         "periodic_orbit": None if orbit is None else {

@@ -202,3 +202,20 @@ def test_c_and_reference_agree_while_walking(s2d):
     walk = w.walk(c, g.x0, 3, on_tick=check, on_begin_step=lambda x: (ref.begin_step(x), ref.forget_torque()))
     assert walk.completed == 3
     assert len(du) > 1000 and max(du) < 1e-6 * np.min(g.u_max)
+
+
+def test_the_tight_walk_takes_each_motor_pair_s_larger_bound():
+    """A single step may derate one role (biped3d's swing ankle); in a walk each motor plays both."""
+    from sim_harness.experiments import setup
+    from sim_harness.scenario import tight_walk_bounds
+    s = setup("biped3d")
+    R = np.abs(np.array(s.robot.spec.walking.relabel, float))
+    u = np.array([90.0] * 8 + [10.0, 10.0])
+    w = tight_walk_bounds(s.robot, u)
+    assert np.array_equal(w, np.full(10, 90.0))
+    assert np.array_equal(R @ w, w)                     # mirror-symmetric
+    u2 = np.arange(1.0, 11.0)
+    assert np.all(tight_walk_bounds(s.robot, u2) >= u2) and np.array_equal(R @ tight_walk_bounds(s.robot, u2),
+                                                                            tight_walk_bounds(s.robot, u2))
+    sym = setup("biped2d_flat").scenario.u_max
+    assert np.array_equal(tight_walk_bounds(setup("biped2d_flat").robot, sym), sym)
