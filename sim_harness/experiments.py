@@ -9,7 +9,7 @@ end to end.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -100,9 +100,17 @@ def run_c(s: Setup, enable_reset: int = 0, omega_star: float | None = None, alph
     return run_step(ctrl, s.robot, s.scenario, s.x0, progress=progress), ctrl
 
 
+def perturbed(s: Setup, runs: int = 3, eps: float = 1e-9, seed: int = 0) -> list[Setup]:
+    """s itself, then runs - 1 copies of it from x0 + eps N(0, I) (the seed's draws): for assertions on
+    closed loops that amplify rounding (biped3d's Figs. 2-3: 1e-6 in x0 grows to 0.1 in ~38 ms), which
+    must hold in each run rather than on one run's ticks."""
+    rng = np.random.default_rng(seed)
+    return [s] + [replace(s, x0=s.x0 + eps * rng.standard_normal(len(s.x0))) for _ in range(runs - 1)]
+
+
 def load(robot_name: str) -> Setup:
     """Alias of :func:`setup` for interactive use."""
     return setup(robot_name)
 
 
-__all__ = ["Setup", "Comparison", "setup", "compare_in_loop", "run_reference", "run_c", "load_library"]
+__all__ = ["Setup", "Comparison", "setup", "compare_in_loop", "run_reference", "run_c", "perturbed", "load_library"]
