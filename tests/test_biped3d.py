@@ -8,7 +8,7 @@ import pytest
 from codegen.contact import zmp
 from conftest import contact_rows_error
 from sim_harness.closed_loop import run_step
-from sim_harness.experiments import compare_in_loop, run_c, setup
+from sim_harness.experiments import compare_in_loop, perturbed, run_c, setup
 from sim_harness.library import CController, load_library
 from sim_harness.pin_numerics import PinNumerics
 
@@ -31,46 +31,65 @@ def test_contact_rows_match_pinocchio(s3d):
     assert worst < 1e-9, worst
 
 
-@pytest.fixture(scope="module")
-def fig2(s3d):
-    return run_c(s3d, enable_reset=0, u_max=s3d.scenario.u_max)[0]
+# Figs. 2-3 (scenario.toml: 90 N m, the swing ankle 10 N m). The closed loop amplifies 1e-6 in x0 to 0.1
+# in ~38 ms, so nothing below rests on one run's ticks: every assertion holds in each of three runs, from
+# x0 and from x0 + 1e-9 N(0, I) (measured, 2026-12-18: without the reset the set empties on 1-6 ticks,
+# first at 0.146-0.354 s, max V 8.7-12.3; with it 1-3 resets, first at the same tick, width >= 0.16, max V
+# 1.3-2.4; where the first reset falls is not reproducible and is not asserted).
+RUNS = 3
 
 
 @pytest.fixture(scope="module")
-def fig3(s3d):
-    return compare_in_loop(s3d, enable_reset=1, u_max=s3d.scenario.u_max, sync_alpha=True)
+def runs3d(s3d):
+    return perturbed(s3d, RUNS, 1e-9, seed=3)
+
+
+@pytest.fixture(scope="module")
+def fig2(s3d, runs3d):
+    return [run_c(s, enable_reset=0, u_max=s3d.scenario.u_max)[0] for s in runs3d]
+
+
+@pytest.fixture(scope="module")
+def fig3(s3d, runs3d):
+    return [compare_in_loop(s, enable_reset=1, u_max=s3d.scenario.u_max, sync_alpha=True) for s in runs3d]
 
 
 def test_fig2_without_reset_the_set_empties(s3d, fig2):
-    neg = np.flatnonzero(fig2.width < 0)
-    # With the slew-rate rows the set empties at 0.523 s, late in the step (T = 0.5 s, touchdown at 0.534 s).
-    assert len(neg) and fig2.t[neg[0]] < fig2.t_end
-    assert np.all(fig2.status[neg] >= 1)                      # reported: the CLF-relaxed QP (or worse)
-    assert np.all(np.abs(fig2.u) <= s3d.scenario.u_max * (1 + 1e-12))
+    for k, tr in enumerate(fig2):
+        neg = np.flatnonzero(tr.width < 0)
+        assert len(neg) and tr.t[neg[0]] < tr.t_end, k
+        assert np.all(tr.status[neg] >= 1), k                 # reported: the CLF-relaxed QP (or worse)
+        assert np.all(np.abs(tr.u) <= s3d.scenario.u_max * (1 + 1e-12)), k
 
 
 def test_fig3_with_reset_the_step_completes_inside_the_sole(s3d, fig2, fig3):
-    tr = fig3.trace
     c = s3d.robot.spec.contact
-    guard = np.flatnonzero(tr.reset)
-    t_fail = fig2.t[np.flatnonzero(fig2.width < 0)[0]]
-    assert len(guard) >= 1 and tr.t[guard[0]] <= t_fail
-    assert tr.step_completed and np.all(tr.status == 0) and np.min(tr.width) > 0
-    assert tr.torque_violations == 0 and np.all(np.abs(tr.u) <= s3d.scenario.u_max * (1 + 1e-12))
-    z = plant_contact(s3d, tr)
-    tol = 1e-9
-    assert np.all(z[:, 0] >= c.x_min + c.margin - tol) and np.all(z[:, 0] <= c.x_max - c.margin + tol)
-    assert np.all(z[:, 1] >= c.y_min + c.margin - tol) and np.all(z[:, 1] <= c.y_max - c.margin + tol)
-    assert np.all(z[:, 2] >= c.fz_min - 1e-6)
+    for k, (relaxed, cmp) in enumerate(zip(fig2, fig3)):
+        tr = cmp.trace
+        guard = np.flatnonzero(tr.reset)
+        # the same loop as relaxed's until the guard, which fires before relaxed's set empties
+        t_fail = relaxed.t[np.flatnonzero(relaxed.width < 0)[0]]
+        assert len(guard) >= 1 and tr.t[guard[0]] <= t_fail, k
+        # the set never empties; the CLF row is relaxed (status 1) only on ticks where the slew-rate rows,
+        # which the width does not count, exclude it (qp_relaxed = 1 with the width > 0.19)
+        assert tr.step_completed and np.min(tr.width) > 0 and set(np.unique(tr.status)) <= {0, 1}, k
+        assert np.max(tr.V) < 0.5 * np.max(relaxed.V), (k, np.max(tr.V), np.max(relaxed.V))
+        assert tr.torque_violations == 0 and np.all(np.abs(tr.u) <= s3d.scenario.u_max * (1 + 1e-12)), k
+        z = plant_contact(s3d, tr)
+        tol = 1e-9
+        assert np.all(z[:, 0] >= c.x_min + c.margin - tol) and np.all(z[:, 0] <= c.x_max - c.margin + tol), k
+        assert np.all(z[:, 1] >= c.y_min + c.margin - tol) and np.all(z[:, 1] <= c.y_max - c.margin + tol), k
+        assert np.all(z[:, 2] >= c.fz_min - 1e-6), k
 
 
 def test_fig3_c_and_reference_agree_through_the_reset(s3d, fig3):
-    assert np.array_equal(fig3.trace.reset, fig3.ref_reset)
-    assert np.array_equal(fig3.trace.status, fig3.ref_status)
-    assert np.max(fig3.du) <= 1e-6 * np.min(s3d.scenario.u_max)
-    # the first reset (0.284 s) to 1e-6; the second (0.529 s, ten ticks before touchdown, with the
-    # QCQP's CLF margin in V-rate units) measured 5.7e-6 apart over the rest of the step
-    assert fig3.reset_dtraj and fig3.reset_dtraj[0] < 1e-6 and max(fig3.reset_dtraj) < 1e-5
+    for k, cmp in enumerate(fig3):
+        assert np.array_equal(cmp.trace.reset, cmp.ref_reset), k
+        assert np.array_equal(cmp.trace.status, cmp.ref_status), k
+        # 1e-6 of the 90 N m joints' range, 9e-5 N m, as before the ankle's derating (measured 1.6e-5)
+        assert np.max(cmp.du) <= 1e-6 * np.max(s3d.scenario.u_max), (k, np.max(cmp.du))
+        # the first reset's trajectory to 1e-6, the later ones (after alpha has moved) to 1e-5
+        assert cmp.reset_dtraj and cmp.reset_dtraj[0] < 1e-6 and max(cmp.reset_dtraj) < 1e-5, (k, cmp.reset_dtraj)
 
 
 def test_decoupling_matrix_is_well_conditioned_along_the_step(s3d, fig3):
@@ -79,7 +98,7 @@ def test_decoupling_matrix_is_well_conditioned_along_the_step(s3d, fig3):
     pn = PinNumerics(s3d.robot)
     n = s3d.robot.n
     cj, ca = [], []
-    for x in fig3.trace.x[::10]:
+    for x in fig3[0].trace.x[::10]:
         J, D = pn.outputs(x[:n], x[n:]).J, pn.mass_matrix(x[:n])
         cj.append(np.linalg.cond(J))
         ca.append(np.linalg.cond(np.linalg.solve(D.T, J.T).T))

@@ -4,7 +4,7 @@ For each robot (biped2d, biped3d) two host closed-loop runs of the C
 controller are recorded as their configuration and (t, x) per tick:
 plain (enable_reset = 0, the robot's torque bounds) and hybrid
 (enable_reset = 1, the scenario's tighter bounds, under which the guard
-fires mid-step and the SQP resets alpha). The same samples are replayed in
+fires mid-step and the SQP resets alpha: biped2d once, biped3d 1-3 times). The same samples are replayed in
 order through one fresh context each: on the host library (cffi), by the
 host build of the replay program, and by the bare-metal replay program
 under QEMU on mps2-an500 (Cortex-M7, double) and mps2-an386 (Cortex-M4F,
@@ -173,10 +173,10 @@ def test_samples_carry_the_configuration(get, robot, scen):
         from sim_harness.experiments import setup
         assert back.enable_reset == 1 and np.array_equal(back.u_max, setup(robot).scenario.u_max)
         # the scenario's event: the guard fires and alpha is reset before touchdown (biped2d at 0.194 s;
-        # biped3d, with the slew-rate rows, once at 0.523 s, 11 ticks before touchdown, T = 0.5 s)
+        # biped3d, the swing ankle at 10 N m: 1-3 resets in every run measured from x0 and x0 + 1e-9 noise,
+        # the first anywhere in 0.146-0.354 s, so only "some reset mid-step" is asserted)
         assert trace.reset.sum() >= 1
-        T = setup(robot).robot.spec.duration
-        assert 0.2 * T < trace.t[trace.reset == 1][0] < trace.t[-1]
+        assert 0 < trace.t[trace.reset == 1][0] < trace.t[-1]
     else:
         assert back.enable_reset == 0 and back.u_max is None and back.omega_star is None
         assert trace.reset.sum() == 0
@@ -265,7 +265,7 @@ def test_m7_double_matches_the_host(get, robot, scen):
         assert np.all(np.abs(run.alphas[k] - h.alphas[k]) <= M7_ALPHA_TOL * np.maximum(1.0, np.abs(h.alphas[k])))
     assert np.all(np.abs(run.u) <= u_max)
     if scen == "hybrid":
-        assert len(h.alphas) >= 1   # biped3d: twice since the width is a fraction of the torque range (issue 13)
+        assert len(h.alphas) >= 1   # biped3d from x0: 3 resets (0.246, 0.392, 0.502 s, measured 2026-12-18)
 
 
 @pytest.mark.parametrize("robot,scen", ALL_M4F)

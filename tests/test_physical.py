@@ -120,19 +120,21 @@ def _figs23_mujoco(s, x0, policy, er):
 
 
 def test_figs23_step_on_mujoco_fails_without_the_reset():
-    """biped3d's Figs. 2-3 step (90 N m) on MuJoCo without the reset: naive (the paper's CLF-QP, u clipped)
-    loses the foot, relaxed loses tracking (measured on 204ae17: naive slipped at 0.453 s, relaxed diverged
-    at 0.494 s; the README of branch physical had naive tipped at 0.410 s, relaxed diverged at 0.516 s)."""
+    """biped3d's Figs. 2-3 step (90 N m, the swing ankle 10 N m) on MuJoCo without the reset: naive (the paper's
+    CLF-QP, u clipped) fails, relaxed loses tracking. Measured on 2026-12-18 from x0 and x0 + 1e-9 N(0, I), 3 runs:
+    naive diverged at 0.253 / 0.178 s, slipped at 0.303 s (max V 376-797, torque rate 2.0 u_max); relaxed
+    diverged at 0.505-0.507 s in 3 of 3. (At 90 N m everywhere: naive slipped at 0.453 s, relaxed diverged at
+    0.494 s.) How naive fails (tracking or the foot) differs between runs, so only that it fails is asserted."""
     s = setup("biped3d")
     naive = _figs23_mujoco(s, s.x0, "naive", 0)
     relaxed = _figs23_mujoco(s, s.x0, "relaxed", 0)
-    assert naive.failure in ("tipped", "slipped", "fell"), naive.failure
+    assert naive.failure in ("tipped", "slipped", "fell", "diverged"), naive.failure
     assert relaxed.failure == "diverged", relaxed.failure
 
 
-@pytest.mark.xfail(strict=True, reason="no guard fires on MuJoCo's Figs. 2-3 step: the width stays >= 0.26 (median 0.35) "
-                   "(the contact rows cap it), above omega* 0.15, and hybrid diverges as relaxed does; the "
-                   "one-tick dip to -0.085 at 0.413 s once measured does not recur under 1e-6 perturbations")
+@pytest.mark.xfail(strict=True, reason="MuJoCo's Figs. 2-3 step (swing ankle 10 N m) is chaotic before any guard: "
+                   "from x0 no guard fires and hybrid diverges at 0.505 s as relaxed does; 1e-9 perturbations land "
+                   "it with one reset (2 of 3 runs), the figs branch's 1e-6 ones in 2 of 4")
 def test_figs23_step_on_mujoco_hybrid_lands_reproducibly():
     """With the reset the step lands with V bounded from x0 and from x0 + 1e-6 N(0, I), the guard's tick
     within 5 ms (issue 13)."""
