@@ -15,7 +15,7 @@ from codegen.relabel import relabel_error
 from codegen.robot_model import load_robot
 from codegen.spec import ROBOTS_DIR, load_spec
 from conftest import contact_rows_error
-from sim_harness.experiments import compare_in_loop, run_c, setup
+from sim_harness.experiments import compare_in_loop, perturbed, run_c, setup
 from sim_harness.pin_numerics import PinNumerics
 from sim_harness.walk_demo import Gait
 from sim_harness.walking import Walker
@@ -134,21 +134,27 @@ def test_c_and_reference_agree_on_the_nominal_step(sf, nominal):
 
 
 def test_tight_scenario_keeps_every_torque_within_its_bound(sf):
+    """The 25 N m step, with and without the reset, in each of three runs (x0, x0 + 1e-9 N(0, I)): it lands,
+    every torque within its bound and the slew-rate rows ([solver].torque_rate_max = 0.1) holding on the
+    welded plant; V stays bounded, and hybrid's is no higher than plain's.
+
+    What the loop did, not only its statuses (V starts at 0.116). Measured on e3192da (2026-12-18), 5 runs
+    1e-9 apart: plain's max V 5.01-5.33; hybrid resets in 2 of 5 (V 3.30, 3.45), otherwise it is plain's run.
+    (Branch flatwalk measured 4.94 / 4.44 from x0, and the test asserted V < 5 on that one run: the loop is
+    chaotic, 1e-6 in x0 parts it by 0.1 in 25 ms, so the bound now has a margin.) Before the slew-rate
+    rows (torque_rate_max = 0) the plain loop's V reached 55.3 (the torques chattered at 2.0 u_max/tick):
+    the rows, not the reset, keep the plain loop bounded on this step."""
     um = sf.scenario.u_max
-    max_V = {}
-    for reset in (0, 1):
-        tr = run_c(sf, enable_reset=reset, u_max=um)[0]
-        assert tr.end_reason == "touchdown" and np.all(tr.status >= 0)
-        assert tr.torque_violations == 0 and np.all(np.abs(tr.u) <= um * (1 + 1e-12))
-        max_V[reset] = float(np.max(tr.V))
-        # the slew-rate rows ([solver].torque_rate_max = 0.1) hold on the welded plant too
-        assert np.max(np.abs(np.diff(tr.u, axis=0)) / um) <= 0.1 * (1 + 1e-9)
-    # What the loop did, not only its statuses (V starts at 0.116). Measured with the slew-rate rows: V at most
-    # 4.44 with the reset, 4.94 without it. Before them (torque_rate_max = 0) the plain loop's V reached 55.3
-    # (the torques chattered at 2.0 u_max/tick) and the reset's 3.26: the rows, not the reset, now keep the
-    # plain loop bounded on this step.
-    assert max_V[0] < 5.0 and max_V[1] < 5.0, max_V
-    assert max_V[1] <= max_V[0], max_V
+    for k, s in enumerate(perturbed(sf, 3, 1e-9, seed=6)):
+        max_V = {}
+        for reset in (0, 1):
+            tr = run_c(s, enable_reset=reset, u_max=um)[0]
+            assert tr.end_reason == "touchdown" and np.all(tr.status >= 0), (k, reset)
+            assert tr.torque_violations == 0 and np.all(np.abs(tr.u) <= um * (1 + 1e-12)), (k, reset)
+            max_V[reset] = float(np.max(tr.V))
+            assert np.max(np.abs(np.diff(tr.u, axis=0)) / um) <= 0.1 * (1 + 1e-9), (k, reset)
+        assert max_V[0] < 6.0 and max_V[1] < 6.0, (k, max_V)
+        assert max_V[1] <= max_V[0], (k, max_V)
 
 
 def test_walks_three_steps_with_the_zmp_inside_the_sole(sf):
