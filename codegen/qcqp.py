@@ -154,11 +154,12 @@ def clf_curvature(clf: ResClf) -> tuple[np.ndarray, np.ndarray]:
     return C0, 0.5 * (Cp + Cp.T)
 
 
-def _lqr_expressions(layout: QcqpLayout, clf: ResClf, lq: Lqr, T: float, degree: int, rho: float,
-                     v_floor: float = 0.0):
-    """reset_input = "lqr": the QCQP under mu = -K e (22) as SX expressions in z = (alpha*, w) and p."""
+def _parameters(layout: QcqpLayout, z, degree: int):
+    """p (QcqpLayout.p_parts) unpacked, and the shifted error e = eta(alpha*) with yddot^d(alpha*).
+
+    Both QCQP forms share it; alpha* = z[:nalpha]. The measured part of eta does not move, the
+    desired part does."""
     m, na = layout.m, layout.nalpha
-    z = ca.SX.sym("z", layout.nz)
     p = ca.SX.sym("p", layout.np)
     parts, k = {}, 0
     for name, size in layout.p_parts():
@@ -166,12 +167,21 @@ def _lqr_expressions(layout: QcqpLayout, clf: ResClf, lq: Lqr, T: float, degree:
         k += size
     t, alpha, eta = parts["t"], parts["alpha"], parts["eta"]
     R = ca.reshape(parts["R"], layout.nin, m)
+    yd, ydd, yddd = desired_outputs(t, z[:na], m, degree)
+    yd0, ydd0, _ = desired_outputs(t, alpha, m, degree)
+    e = eta - ca.vertcat(yd - yd0, ydd - ydd0)
+    return p, parts, R, e, yddd
+
+
+def _lqr_expressions(layout: QcqpLayout, clf: ResClf, lq: Lqr, T: float, degree: int, rho: float,
+                     v_floor: float = 0.0):
+    """reset_input = "lqr": the QCQP under mu = -K e (22) as SX expressions in z = (alpha*, w) and p."""
+    m, na = layout.m, layout.nalpha
+    z = ca.SX.sym("z", layout.nz)
+    p, parts, R, e, yddd = _parameters(layout, z, degree)
+    t, alpha = parts["t"], parts["alpha"]
     r, s, sv, omega = parts["r"], parts["s"], parts["sv"], parts["omega"]
     a_star, w = z[:na], z[na]
-    yd, ydd, yddd = desired_outputs(t, a_star, m, degree)
-    yd0, ydd0, _ = desired_outputs(t, alpha, m, degree)
-    # e = eta(alpha*): the measured part of eta does not move, the desired part does.
-    e = eta - ca.vertcat(yd - yd0, ydd - ydd0)
     Tm = ca.jacobian(e, a_star)                       # T = d eta / d alpha (constant in alpha*)
     mu = -ca.mtimes(ca.DM(lq.K), e)                   # (22)
     W = ca.DM(lq.W)
@@ -235,19 +245,10 @@ def _free_expressions(layout: QcqpLayout, clf: ResClf, lq: Lqr | None, T: float,
     lq is unused (the QCQP leaves mu free; kept for the pipeline's signature)."""
     m, na = layout.m, layout.nalpha
     z = ca.SX.sym("z", layout.nz)
-    p = ca.SX.sym("p", layout.np)
-    parts, k = {}, 0
-    for name, size in layout.p_parts():
-        parts[name] = p[k:k + size]
-        k += size
+    p, parts, R, e, yddd = _parameters(layout, z, degree)
     t, alpha, eta = parts["t"], parts["alpha"], parts["eta"]
-    R = ca.reshape(parts["R"], layout.nin, m)
     r, s, sv, omega = parts["r"], parts["s"], parts["sv"], parts["omega"]
     a_star, v, w = z[:na], z[na:na + m], z[na + m]
-    yd, ydd, yddd = desired_outputs(t, a_star, m, degree)
-    yd0, ydd0, _ = desired_outputs(t, alpha, m, degree)
-    # e = eta(alpha*): the measured part of eta does not move, the desired part does.
-    e = eta - ca.vertcat(yd - yd0, ydd - ydd0)
     Tm = ca.jacobian(e, a_star)                       # T = d eta / d alpha (constant in alpha*)
     mu = v - yddd                                     # (15): v = mu + yddot^d(alpha*)
     P, M, G = ca.DM(clf.P_eps), ca.DM(clf.M), ca.DM(clf.G)
