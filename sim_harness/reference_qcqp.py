@@ -166,6 +166,15 @@ class PaperQcqpFree:
             return -np.inf, np.zeros(m)
         return float(-res.fun), res.x[:m]
 
+def _ipopt(z, f, g, z0, tol: float):
+    """min f s.t. g <= 0 by Ipopt from z0 (the options both QCQP forms are checked with)."""
+    solver = ca.nlpsol("qcqp", "ipopt", {"x": z, "f": f, "g": g},
+                       {"ipopt.print_level": 0, "print_time": False, "ipopt.tol": tol,
+                        "ipopt.constr_viol_tol": 1e-12, "ipopt.max_iter": 3000, "ipopt.sb": "yes"})
+    res = solver(x0=z0, lbg=-np.inf, ubg=0.0)
+    return res, solver.stats(), np.array(res["x"]).ravel()
+
+
 class ReferenceQcqp:
     """The QCQP for one robot (the CLF's P_eps, G, M) and an Ipopt solve. K and W of the paper's mu = -K e
     (22) are kept for comparison (width_study), not used by the QCQP."""
@@ -233,13 +242,7 @@ class ReferenceQcqp:
         g = ca.vertcat(ca.mtimes([a.T, ca.DM(q.H), a]) + ca.dot(ca.DM(q.k), a) + q.d + s0 * w,
                        ca.mtimes(ca.DM(q.A), a) + ca.DM(q.b) + ca.DM(q.s[1:]) * w,
                        q.omega - w)
-        solver = ca.nlpsol("qcqp", "ipopt", {"x": z, "f": f, "g": g},
-                           {"ipopt.print_level": 0, "print_time": False, "ipopt.tol": tol,
-                            "ipopt.constr_viol_tol": 1e-12, "ipopt.max_iter": 3000, "ipopt.sb": "yes"})
-        z0 = self.initial_point(q)
-        res = solver(x0=z0, lbg=-np.inf, ubg=0.0)
-        stats = solver.stats()
-        zs = np.array(res["x"]).ravel()
+        res, stats, zs = _ipopt(z, f, g, self.initial_point(q), tol)
         return {"z": zs, "alpha": zs[:-1], "w": float(zs[-1]), "f": float(res["f"]),
                 "success": bool(stats["success"]), "status": stats["return_status"],
                 "iterations": int(stats["iter_count"]), "violation": float(max(0.0, np.max(q.constraints(zs)))),
@@ -282,13 +285,7 @@ class ReferenceQcqp:
                        ca.mtimes(ca.DM(q.A_mu), v) - ca.DM(q.b_mu) + ca.DM(q.s[1:]) * w,
                        ca.mtimes([e.T, ca.DM(q.P), e]) - q.V0,
                        q.omega - w)
-        solver = ca.nlpsol("qcqp", "ipopt", {"x": z, "f": f, "g": g},
-                           {"ipopt.print_level": 0, "print_time": False, "ipopt.tol": tol,
-                            "ipopt.constr_viol_tol": 1e-12, "ipopt.max_iter": 3000, "ipopt.sb": "yes"})
-        z0 = self.initial_point(q)
-        res = solver(x0=z0, lbg=-np.inf, ubg=0.0)
-        stats = solver.stats()
-        zs = np.array(res["x"]).ravel()
+        res, stats, zs = _ipopt(z, f, g, self.initial_point(q), tol)
         return {"z": zs, "alpha": zs[:na], "v": zs[na:na + m], "w": float(zs[-1]), "f": float(res["f"]),
                 "success": bool(stats["success"]), "status": stats["return_status"],
                 "iterations": int(stats["iter_count"]), "violation": float(max(0.0, np.max(q.constraints(zs)))),
