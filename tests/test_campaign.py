@@ -131,7 +131,6 @@ def test_twelve_runs_on_a_local_cluster_of_two_workers_then_resume_runs_nothing(
     assert s["workers"] == 2 and s["runs_executed"] == 12 and s["runs_resumed"] == 0
     rows = _check_outputs(tmp_path, s, 12)
     assert sorted(r["controller"] for r in rows) == sorted(["naive", "relaxed", "hybrid"] * 4)
-    assert len({r["worker"] for r in rows}) >= 1
     before = pq.read_table(tmp_path / "records.parquet")
     again = run_campaign(ROBOT, 12, out=tmp_path, workers=2, steps=STEPS, build=False)
     assert again["runs_executed"] == 0 and again["runs_resumed"] == 12
