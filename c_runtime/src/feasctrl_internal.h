@@ -1,0 +1,127 @@
+/*
+ * What the controller's own files (context.c, tick.c, tick_rows.c, tick_qp.c,
+ * reset.c, walking.c) share and nobody else sees: the dimensions' short
+ * names, the tolerances, the tick QP's stages, the profiling marks, and the
+ * functions one file calls in another. Those functions are feasctrl_i_*:
+ * global in the static library (which keeps feasctrl_* global), hidden from
+ * the shared library's exports (only the public API of feasctrl.h is
+ * feasctrl_* there and default-visible).
+ */
+#ifndef FEASCTRL_INTERNAL_H
+#define FEASCTRL_INTERNAL_H
+
+#include "feasctrl.h"
+
+#define GUARD_HEAD 0x46454153UL /* "FEAS" */
+#define GUARD_TAIL 0x4354524cUL /* "CTRL" */
+
+/* Trajectory coefficients beyond this (in SI units over a step of seconds)
+ * describe no gait: refused at init rather than met as overflowing rows. */
+#define FEASCTRL_ALPHA_ABS_MAX ((feasctrl_real)1e6)
+
+#define NQ FEASCTRL_NQ
+#define NU FEASCTRL_NU
+#define NY FEASCTRL_NY
+#define NR FEASCTRL_NROWS
+#define NIN FEASCTRL_NIN
+#define NZ FEASCTRL_QP_TICK_NZ
+#define NC FEASCTRL_QP_TICK_NC
+#define ROW_DELTA (1 + NU + FEASCTRL_NZMP)
+/* The tick QP's stages, in the order its rows give way: the QP (19) within
+ * the slew-rate rows; the CLF row relaxed; the rate rows dropped (only when
+ * they were on); the contact rows relaxed. */
+#define STAGE_CLF 1
+#define STAGE_RATE 2
+#define STAGE_CONTACT 3
+#define MAX_STAGE (FEASCTRL_NZMP > 0 ? STAGE_CONTACT : STAGE_RATE)
+#define FEASCTRL_REFINE_MAX_ITER (4 * NC)
+
+#ifdef FEASCTRL_USE_FLOAT
+/* The spec's SQP tolerance (1e-9) is below float resolution: the float SQP
+ * would always run to its iteration cap. */
+#define SQP_TOL (FEASCTRL_SQP_TOL > 1e-5f ? (feasctrl_real)FEASCTRL_SQP_TOL : 1e-5f)
+#define SINGULAR_RATIO 1e-6f
+#define ILL_RATIO 1e-4f
+#define CLAMP_TOL 1e-4f
+#define WIDTH_TOL 1e-5f
+#else
+#define SQP_TOL FEASCTRL_SQP_TOL
+#define SINGULAR_RATIO 1e-12
+#define ILL_RATIO 1e-6
+#define CLAMP_TOL 1e-6
+#define WIDTH_TOL 1e-9
+#endif
+
+static inline feasctrl_real absval(feasctrl_real v) { return v < 0 ? -v : v; }
+
+#ifdef FEASCTRL_PROFILE
+#define PROF_START(c) ((c)->work.prof_last = feasctrl_profile_clock())
+#define PROF_MARK(c, k)                                                     \
+    do {                                                                    \
+        unsigned long long now_ = feasctrl_profile_clock();                 \
+        (c)->work.prof[k] += now_ - (c)->work.prof_last;                    \
+        (c)->work.prof_last = now_;                                         \
+    } while (0)
+#else
+#define PROF_START(c) ((void)0)
+#define PROF_MARK(c, k) ((void)0)
+#endif
+
+#if defined(__GNUC__)
+#pragma GCC visibility push(hidden)
+#endif
+
+/* ---- context.c: integrity ---------------------------------------------------- */
+
+/* Checksum of the parameters that change only at init and reset (alpha, the
+ * gait's alpha, omega*, enable_reset, the policy, u_max): c->param_check. */
+unsigned long feasctrl_i_param_checksum(const feasctrl_t *c);
+/* Checksum of have_u_last and u_last: c->u_last_check. */
+unsigned long feasctrl_i_u_last_checksum(const feasctrl_t *c);
+/* FEASCTRL_OK, or why c may not be used (NULL, not initialised, corrupted). */
+int feasctrl_i_check_context(const feasctrl_t *c);
+/* The tick's / the SQP's OSQP workspace intact (digest and bounding settings as bound). */
+int feasctrl_i_tick_solver_intact(const feasctrl_t *c);
+int feasctrl_i_sqp_solver_intact(const feasctrl_t *c);
+
+/* ---- tick_rows.c: the model, the law (15) and the rows -------------------- */
+
+/* The generated model at x: D, h, y, J, Jdot qdot (and W, w0 with contact rows). */
+void feasctrl_i_eval_model(feasctrl_work_t *w, const feasctrl_real *x);
+/* The state's part of a tick: the law's N and c0 and the input rows (model and LU of J current). */
+void feasctrl_i_rows_for_state(feasctrl_t *c);
+/* Everything of a tick that depends on alpha: trajectory, error, CLF row, rows. */
+void feasctrl_i_rows_for_alpha(feasctrl_t *c, feasctrl_real t, const feasctrl_real *x);
+/* The width (11) of this tick's rows; the margin of the input rows alone (after width_now). */
+feasctrl_real feasctrl_i_width_now(feasctrl_t *c, int *lp_iter, int *flags);
+feasctrl_real feasctrl_i_input_margin(feasctrl_t *c, int *flags);
+
+/* ---- walking.c: the trajectory --------------------------------------------- */
+
+/* y^d, ydot^d, yddot^d at t for alpha (the generated trajectory function). */
+void feasctrl_i_eval_traj(const feasctrl_real *alpha, feasctrl_real t, feasctrl_real *yd, feasctrl_real *yd_dot,
+                          feasctrl_real *yd_ddot, int *iw, feasctrl_real *w);
+
+/* ---- reset.c: the reset ------------------------------------------------------- */
+
+/* The reset's target w >= omega_target; 0 where no reset can reach above omega*. */
+int feasctrl_i_reset_target(const feasctrl_t *c, feasctrl_real w_in, feasctrl_real *target);
+/* The largest change of y^d at the step's end that alpha_star makes. */
+feasctrl_real feasctrl_i_step_end_change(feasctrl_t *c, feasctrl_real t, const feasctrl_real *alpha_star);
+/* The SQP on the QCQP (24); the answer in c->work.sqp.z; *usable: it may be applied. */
+int feasctrl_i_reset_solve(feasctrl_t *c, feasctrl_real t, feasctrl_real target, int *iters, feasctrl_real *viol,
+                           int *usable);
+
+/* ---- tick_qp.c: the tick QP --------------------------------------------------- */
+
+/* 1 when the slew-rate rows are on this tick. */
+int feasctrl_i_rate_rows_on(const feasctrl_t *c);
+/* Build and solve the tick QP at a stage: OSQP's status value (or -1, -2). */
+int feasctrl_i_solve_qp(feasctrl_t *c, int stage, feasctrl_real width, int *iters, int *refine_status,
+                        int *refine_iters);
+
+#if defined(__GNUC__)
+#pragma GCC visibility pop
+#endif
+
+#endif /* FEASCTRL_INTERNAL_H */

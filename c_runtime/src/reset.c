@@ -1,0 +1,153 @@
+/*
+ * The reset map (31): the QCQP (24) set up from the tick's rows and solved by
+ * the SQP (sqp.c), its target, and its acceptance test on the step's end.
+ */
+#include "feasctrl_internal.h"
+
+#include <string.h>
+
+#include "linalg.h"
+#include "sqp.h"
+#include "width_lp.h"
+#include "width_scale.h"
+
+/* ---- the reset: the QCQP (24) by the SQP ---------------------------------- */
+
+/* The QCQP's parameters p (codegen/qcqp.py: QcqpLayout.p_parts) and the start
+ * z0 = (alpha, w0), or with the input free (alpha, v0, w0): v0 = mu0 + yddot^d
+ * with mu0 the width LP's centre at alpha (mu0 = 0 if that LP fails); w0 the
+ * largest margin every row allows there. */
+static void reset_setup(feasctrl_t *c, feasctrl_real t, feasctrl_real target) {
+    feasctrl_work_t *w = &c->work;
+    feasctrl_sqp_work_t *q = &w->sqp;
+    feasctrl_real *p = q->p, w0 = 0, mu0[NY], lp_w = 0;
+    int i, k = 0, first = 1, lp_it = 0, n = NR;
+    const feasctrl_real *A = w->A, *b = w->b;
+    p[k++] = t;
+    for (i = 0; i < FEASCTRL_NALPHA; ++i) p[k++] = c->alpha[i];
+    for (i = 0; i < FEASCTRL_NETA; ++i) p[k++] = w->eta[i];
+    for (i = 0; i < NIN * NY; ++i) p[k++] = w->Rin[i];
+    for (i = 0; i < NIN; ++i) p[k++] = w->rin[i];
+    /* w's scales: 1 on every row for the paper's width; for the normalised
+     * one the width LP's (width_scale.h) on the input rows and, on the CLF
+     * row, its V-rate margin (c3/eps) ((V(e) + V_f) w - V_f) at alpha* (sv = 1):
+     * the QCQP's rows are the width LP's at alpha*, so its w bounds the
+     * guard's width there from below. */
+    for (i = 0; i < NR; ++i) p[k++] = !FEASCTRL_WIDTH_NORMALIZED ? 1 : (i == 0 ? 0 : w->width_scale[i]);
+    p[k++] = FEASCTRL_WIDTH_NORMALIZED ? 1 : 0;
+    p[k++] = target;
+    if (FEASCTRL_QCQP_FREE_INPUT && FEASCTRL_WIDTH_NORMALIZED) {
+        n = feasctrl_width_rows(w);
+        A = w->width_A;
+        b = w->width_b;
+    }
+    for (i = 0; i < NY; ++i) mu0[i] = 0;
+    if (FEASCTRL_QCQP_FREE_INPUT &&
+        (feasctrl_width_lp(n, NY, A, b, NULL, FEASCTRL_LP_MAX_ITER, &w->lp, &lp_w, mu0, &lp_it) < 0 ||
+         !feasctrl_all_finite(NY, mu0)))
+        for (i = 0; i < NY; ++i) mu0[i] = 0;
+    for (i = 0; i < FEASCTRL_NALPHA; ++i) q->z[i] = c->alpha[i];
+#if FEASCTRL_QCQP_FREE_INPUT
+    for (i = 0; i < NY; ++i) q->z[FEASCTRL_NALPHA + i] = mu0[i] + w->yd_ddot[i];
+#endif
+    q->z[FEASCTRL_SQP_NZ - 1] = 0;
+    {
+        const feasctrl_real *arg[FEASCTRL_GEN_SZ_ARG] = {0};
+        feasctrl_real *res[FEASCTRL_GEN_SZ_RES] = {0};
+        arg[0] = q->z;
+        arg[1] = q->p;
+        res[2] = q->g;
+        FEASCTRL_GEN_QCQP_EVAL(arg, res, w->iw, w->w, 0);
+    }
+    for (i = 0; i < NR; ++i) {
+        /* the CLF row's margin scale at alpha: s_0 + sv (c3/eps) (V + V_f) */
+        feasctrl_real s =
+            q->p[k - 2 - NR + i] + (i == 0 ? q->p[k - 2] * FEASCTRL_C3_OVER_EPS * (w->V + FEASCTRL_V_FLOOR) : 0);
+        if (s > 0) {
+            feasctrl_real wi = -q->g[i] / s;
+            if (first || wi < w0) { w0 = wi; first = 0; }
+        }
+    }
+    q->z[FEASCTRL_SQP_NZ - 1] = w0;
+}
+
+/* The reset's target w >= omega_target: omega* FEASCTRL_RESET_TARGET_RATIO,
+ * lowered (reset_input "free" only) to halfway between omega* and the input
+ * rows' margin w_in where that is below it (no alpha raises the width above w_in). The target is
+ * above omega* whenever w_in is, so a reset that reaches it leaves the width
+ * above the guard's threshold. Returns 0 where w_in <= omega* (no reset can), else 1. */
+int feasctrl_i_reset_target(const feasctrl_t *c, feasctrl_real w_in, feasctrl_real *target) {
+    *target = c->omega_star * FEASCTRL_RESET_TARGET_RATIO;
+    /* With mu = -K e (reset_input "lqr") a target lowered towards w_in needs
+     * metres of change of y^d (README "Why the resets failed on MuJoCo"): no
+     * reset there unless the target itself is below w_in. */
+    if (!FEASCTRL_QCQP_FREE_INPUT) return w_in > *target;
+    if (!(w_in > c->omega_star)) return 0;
+    if (!(*target < w_in)) *target = c->omega_star + (feasctrl_real)0.5 * (w_in - c->omega_star);
+    return 1;
+}
+
+/* The reset's acceptance test on the step end ([feasibility].reset_step_end_max
+ * > 0): the largest |y^d_i(T_e; alpha*) - y^d_i(T_e; alpha)| over the outputs,
+ * T_e the step's end (t itself past it). The QCQP (24) asks only for the
+ * least change of alpha that widens the CLF row at t; on a walking robot the
+ * step end is the footfall and the state at touchdown, and a reset that moves
+ * it by decimetres is refused (README "Walking on MuJoCo"). */
+feasctrl_real feasctrl_i_step_end_change(feasctrl_t *c, feasctrl_real t, const feasctrl_real *alpha_star) {
+    feasctrl_work_t *w = &c->work;
+    feasctrl_real te = t > FEASCTRL_STEP_DURATION ? t : FEASCTRL_STEP_DURATION;
+    feasctrl_real y0[NY], y1[NY], v[NY], a[NY], d = 0;
+    int i;
+    feasctrl_i_eval_traj(c->alpha, te, y0, v, a, w->iw, w->w);
+    feasctrl_i_eval_traj(alpha_star, te, y1, v, a, w->iw, w->w);
+    for (i = 0; i < NY; ++i) {
+        feasctrl_real e = absval(y1[i] - y0[i]);
+        if (!(e <= d)) d = e; /* NaN counts as the largest */
+    }
+    return d;
+}
+
+/* Runs the SQP; the answer is in c->work.sqp.z. Returns the reset status and
+ * whether the answer may be applied (converged, or feasible and on target). */
+int feasctrl_i_reset_solve(feasctrl_t *c, feasctrl_real t, feasctrl_real target, int *iters, feasctrl_real *viol,
+                           int *usable) {
+    feasctrl_work_t *w = &c->work;
+    int st;
+    reset_setup(c, t, target);
+    st = feasctrl_sqp_solve(&w->sqp, &c->qp_sqp, &w->refine, w->iw, w->w, FEASCTRL_SQP_ITER_CAP, SQP_TOL,
+                            iters, viol);
+    *usable = feasctrl_all_finite(FEASCTRL_SQP_NZ, w->sqp.z) &&
+              (st == FEASCTRL_SQP_CONVERGED || *viol <= SQP_TOL);
+    return st;
+}
+
+int feasctrl_reset_solve(feasctrl_t *c, feasctrl_real t, const feasctrl_real *x, feasctrl_real *alpha_star,
+                         feasctrl_reset_info_t *r) {
+    feasctrl_work_t *w;
+    feasctrl_real ratio, viol = 0;
+    int st = feasctrl_i_check_context(c), i, iters = 0, usable = 0;
+    if (st != FEASCTRL_OK) return st;
+    if (!x || !alpha_star) return FEASCTRL_ERR_NULL;
+    if (!feasctrl_all_finite(1, &t) || t < 0 || t > FEASCTRL_T_MAX) return FEASCTRL_ERR_BAD_TIME;
+    if (!feasctrl_all_finite(FEASCTRL_NX, x)) return FEASCTRL_ERR_BAD_STATE;
+    w = &c->work;
+    feasctrl_i_eval_model(w, x);
+    memcpy(w->LU, w->J, sizeof(w->LU));
+    ratio = feasctrl_lu_factor(NQ, w->LU, w->piv);
+    if (!(ratio > SINGULAR_RATIO)) return FEASCTRL_ERR_SINGULAR;
+    feasctrl_i_rows_for_state(c);
+    feasctrl_i_rows_for_alpha(c, t, x);
+    if (FEASCTRL_WIDTH_NORMALIZED) (void)feasctrl_width_scales(w, c->u_max);
+    if (!feasctrl_i_sqp_solver_intact(c)) return FEASCTRL_ERR_CORRUPTED;
+    st = feasctrl_i_reset_solve(c, t, c->omega_star * FEASCTRL_RESET_TARGET_RATIO, &iters, &viol, &usable);
+    for (i = 0; i < FEASCTRL_NALPHA; ++i) alpha_star[i] = w->sqp.z[i];
+    if (r) {
+        r->status = st;
+        r->iterations = iters;
+        r->objective = w->sqp.f;
+        r->w = w->sqp.z[FEASCTRL_SQP_NZ - 1];
+        r->violation = viol;
+    }
+    w->have_qp = 0; /* the scratch no longer holds the last tick's QP */
+    return FEASCTRL_OK;
+}

@@ -1,0 +1,254 @@
+/*
+ * The tick QP (19) and its relaxations: the data in codegen/tick_qp.py's
+ * layout, the cost with the torque-rate term, the unit form, and the solve
+ * (the warm active-set method, else the embedded OSQP and the refinement).
+ */
+#include "feasctrl_internal.h"
+
+#include <math.h>
+#include <string.h>
+
+#include "linalg.h"
+#include "qp_refine.h"
+
+/* ---- the tick QP ------------------------------------------------------------- */
+
+/* The slew-rate rows |u_i - u_prev,i| <= r u_max,i (r = FEASCTRL_TORQUE_RATE_MAX)
+ * are on when r > 0, every bound is finite and there is a last torque in
+ * this step's labels: within a step, and across a leg swap (begin_step
+ * relabels it, [walking] robots only). */
+int feasctrl_i_rate_rows_on(const feasctrl_t *c) {
+    feasctrl_real r = (feasctrl_real)FEASCTRL_TORQUE_RATE_MAX;
+    int i;
+    if (!(r > 0) || c->have_u_last == 0 || (c->have_u_last == 1 && !FEASCTRL_HAS_RELABEL)) return 0;
+    for (i = 0; i < NU; ++i) {
+        feasctrl_real d = r * c->u_max[i];
+        if (!feasctrl_all_finite(1, &d) || !feasctrl_all_finite(1, &c->u_last[i])) return 0;
+    }
+    return 1;
+}
+
+/* The QP data in codegen/tick_qp.py's layout over z = (mu, delta[, zeta]).
+ * stage 0: the QP (19) within the rate rows; STAGE_CLF: the CLF row relaxed;
+ * STAGE_RATE: the rate rows dropped too; STAGE_CONTACT: the contact rows too.
+ * The rate rows tighten the torque rows' bounds to the intersection of the
+ * box and u_prev +- r u_max (never empty: u_prev is within the box). */
+static void build_qp(feasctrl_t *c, int stage) {
+    feasctrl_work_t *w = &c->work;
+    int i, j, k = 0, rate = stage < STAGE_RATE && feasctrl_i_rate_rows_on(c);
+    for (j = 0; j < NY; ++j) {
+        w->qp_Ax[k++] = w->a_clf[j];
+        for (i = 0; i < NU; ++i) w->qp_Ax[k++] = w->N[i + j * NU];
+        for (i = 0; i < FEASCTRL_NZMP; ++i) w->qp_Ax[k++] = w->Rin[2 * NU + i + j * NIN];
+    }
+    w->qp_Ax[k++] = -1;
+    w->qp_Ax[k++] = 1;
+#if FEASCTRL_NZMP > 0
+    for (i = 0; i < FEASCTRL_NZMP; ++i) w->qp_Ax[k++] = -1;
+    w->qp_Ax[k++] = 1;
+#endif
+    w->qp_l[0] = -OSQP_INFTY;
+    w->qp_u[0] = w->b_clf;
+    for (i = 0; i < NU; ++i) {
+        feasctrl_real lo = -c->u_max[i], hi = c->u_max[i];
+        if (rate) {
+            feasctrl_real d = (feasctrl_real)FEASCTRL_TORQUE_RATE_MAX * c->u_max[i];
+            if (c->u_last[i] - d > lo) lo = c->u_last[i] - d;
+            if (c->u_last[i] + d < hi) hi = c->u_last[i] + d;
+        }
+        w->qp_l[1 + i] = lo - w->u0[i];
+        w->qp_u[1 + i] = hi - w->u0[i];
+    }
+    for (i = 0; i < FEASCTRL_NZMP; ++i) {
+        w->qp_l[1 + NU + i] = -OSQP_INFTY;
+        w->qp_u[1 + NU + i] = w->b[1 + 2 * NU + i];
+    }
+    w->qp_l[ROW_DELTA] = 0;
+    w->qp_u[ROW_DELTA] = stage >= STAGE_CLF ? OSQP_INFTY : 0;
+#if FEASCTRL_NZMP > 0
+    w->qp_l[ROW_DELTA + 1] = 0;
+    w->qp_u[ROW_DELTA + 1] = stage >= STAGE_CONTACT ? OSQP_INFTY : 0;
+#endif
+    /* The same constraints, dense and row-major, for the refinement. */
+    for (i = 0; i < NC * NZ; ++i) w->qp_C[i] = 0;
+    for (j = 0; j < NY; ++j) w->qp_C[j] = w->a_clf[j];
+    w->qp_C[NY] = -1;
+    for (i = 0; i < NU; ++i)
+        for (j = 0; j < NY; ++j) w->qp_C[(1 + i) * NZ + j] = w->N[i + j * NU];
+    for (i = 0; i < FEASCTRL_NZMP; ++i) {
+        for (j = 0; j < NY; ++j) w->qp_C[(1 + NU + i) * NZ + j] = w->Rin[2 * NU + i + j * NIN];
+        w->qp_C[(1 + NU + i) * NZ + NY + 1] = -1;
+    }
+    w->qp_C[ROW_DELTA * NZ + NY] = 1;
+#if FEASCTRL_NZMP > 0
+    w->qp_C[(ROW_DELTA + 1) * NZ + NY + 1] = 1;
+#endif
+}
+
+/* The tick QP's cost 1/2 z'Pz + q'z over z = (mu, delta[, zeta]): mu'mu, the
+ * relaxations' weights, and the torque-rate term lambda_w |S (N mu + u0 - u_prev)|^2,
+ * S = diag(u_max)^-1 (codegen/tick_qp.py). It acts where the bounds bind:
+ * lambda_w = lambda s(width), s rising linearly from 0 at the width
+ * FEASCTRL_RATE_ONSET to 1 at FEASCTRL_RATE_FULL, so a roomy step keeps
+ * the exact linearisation (a rate term there lags the feed-forward, and the
+ * gait's step map loses its fixed point). None on a context's or a step's
+ * first tick. P in qp_Px (the OSQP pattern: upper triangle of the mu block,
+ * then the diagonal), its Cholesky factor in qp_L, q in qp_q. */
+#ifdef FEASCTRL_USE_FLOAT
+#define FEASCTRL_QP_SQRT sqrtf
+#else
+#define FEASCTRL_QP_SQRT sqrt
+#endif
+
+/* The tick QP's cost without the torque-rate term (weight 0 this tick, or no last torque):
+ * P diagonal, q = 0 (tick_cost). */
+static int qp_cost_is_diagonal(const feasctrl_t *c) {
+    return !(c->work.rate_weight > 0 && c->have_u_last == 2);
+}
+
+static void tick_cost(feasctrl_t *c, feasctrl_real width) {
+    feasctrl_work_t *w = &c->work;
+    feasctrl_real *H = w->qp_L, lam = (feasctrl_real)FEASCTRL_TORQUE_RATE_WEIGHT;
+    int i, j, k;
+    for (i = 0; i < NZ * NZ; ++i) H[i] = 0;
+    for (i = 0; i < NZ; ++i) { H[i + i * NZ] = 1; w->qp_q[i] = 0; }
+    H[NY + NY * NZ] = FEASCTRL_RELAX_WEIGHT;
+#if FEASCTRL_NZMP > 0
+    H[(NY + 1) + (NY + 1) * NZ] = FEASCTRL_CONTACT_RELAX_WEIGHT;
+#endif
+    if (width >= (feasctrl_real)FEASCTRL_RATE_ONSET || !(width == width)) lam = 0;
+    else if (width > (feasctrl_real)FEASCTRL_RATE_FULL)
+        lam *= ((feasctrl_real)FEASCTRL_RATE_ONSET - width) /
+               ((feasctrl_real)FEASCTRL_RATE_ONSET - (feasctrl_real)FEASCTRL_RATE_FULL);
+    /* Finite terms only (a bound of 1e-300 N m would overflow lambda / u_max^2): else no rate term. */
+    if (lam > 0 && c->have_u_last == 2)
+        for (i = 0; i < NU; ++i) {
+            feasctrl_real si = lam / (c->u_max[i] * c->u_max[i]), di = si * (w->u0[i] - c->u_last[i]);
+            for (j = 0; j < NY; ++j) di += si * w->N[i + j * NU] * w->N[i + j * NU];
+            if (!feasctrl_all_finite(1, &di)) lam = 0;
+        }
+    w->rate_weight = lam;
+    if (lam > 0 && c->have_u_last == 2) {
+        for (i = 0; i < NU; ++i) {
+            feasctrl_real si = lam / (c->u_max[i] * c->u_max[i]);
+            feasctrl_real di = si * (w->u0[i] - c->u_last[i]);
+            for (j = 0; j < NY; ++j) {
+                feasctrl_real nij = w->N[i + j * NU];
+                w->qp_q[j] += nij * di;
+                for (k = 0; k <= j; ++k) H[k + j * NZ] += w->N[i + k * NU] * si * nij;
+            }
+        }
+        for (j = 0; j < NY; ++j)
+            for (k = 0; k < j; ++k) H[j + k * NZ] = H[k + j * NZ];
+    }
+    for (k = 0, j = 0; j < NZ; ++j)
+        for (i = (j < NY ? 0 : j); i <= j; ++i) w->qp_Px[k++] = H[i + j * NZ];
+    /* I + PSD: positive definite; the factor overwrites H's lower triangle. Without the rate
+     * term H is diagonal and q = 0: its factor is the square roots (what the Cholesky gives). */
+    if (qp_cost_is_diagonal(c))
+        for (i = 0; i < NZ; ++i) H[i + i * NZ] = FEASCTRL_QP_SQRT(H[i + i * NZ]);
+    else
+        (void)feasctrl_chol_factor(NZ, H);
+}
+
+/* The unit form of qp_unit_dense for a diagonal L and q = 0, to the same bits: row i of C is
+ * A_i divided by L's diagonal (the forward substitution's off-diagonal terms are all zero),
+ * v = 0 and the bounds unshifted. */
+static void qp_unit_diag_form(feasctrl_work_t *w) {
+    feasctrl_refine_work_t *rw = &w->refine;
+    int i, k;
+    for (k = 0; k < NZ; ++k) w->qp_v[k] = 0;
+    for (i = 0; i < NC; ++i) {
+        for (k = 0; k < NZ; ++k) rw->C[i * NZ + k] = w->qp_C[i * NZ + k] / w->qp_L[k + k * NZ];
+        rw->l[i] = w->qp_l[i];
+        rw->u[i] = w->qp_u[i];
+    }
+}
+
+/* z' = L' z + v and back: the unit form of qp_unit_dense. */
+static void to_unit(const feasctrl_work_t *w, const feasctrl_real *z, feasctrl_real *zt) {
+    int i, k;
+    for (i = 0; i < NZ; ++i) {
+        feasctrl_real acc = w->qp_v[i];
+        for (k = i; k < NZ; ++k) acc += w->qp_L[k + i * NZ] * z[k];
+        zt[i] = acc;
+    }
+}
+
+static void from_unit(const feasctrl_work_t *w, const feasctrl_real *zt, feasctrl_real *z) {
+    int i, k;
+    for (i = NZ - 1; i >= 0; --i) {
+        feasctrl_real acc = zt[i] - w->qp_v[i];
+        for (k = i + 1; k < NZ; ++k) acc -= w->qp_L[k + i * NZ] * z[k];
+        z[i] = acc / w->qp_L[i + i * NZ];
+    }
+}
+
+/* Solve the tick QP exactly. Warm path: the active-set method started from
+ * the previous tick's active set (for the same stage), which is what OSQP's
+ * own warm start converges to but without ADMM's iterations. Cold path (the
+ * first tick, a new stage, or a warm path that failed): the embedded OSQP,
+ * then the same refinement from OSQP's answer. Returns OSQP's status value
+ * (OSQP_SOLVED on the warm path), or -1 when OSQP refused the data;
+ * *refine_status says whether z is exact; *iters counts ADMM iterations. */
+int feasctrl_i_solve_qp(feasctrl_t *c, int stage, feasctrl_real width, int *iters, int *refine_status,
+                        int *refine_iters) {
+    feasctrl_work_t *w = &c->work;
+    feasctrl_refine_work_t *rw = &w->refine;
+    OSQPSolver *s = &c->qp.ws_solver;
+    feasctrl_real zt[NZ];
+    int i, st;
+    build_qp(c, stage);
+    tick_cost(c, width);
+    /* Unit form with P = L L': z' = L' z + v (qp_unit_dense). */
+    if (qp_cost_is_diagonal(c))
+        qp_unit_diag_form(w);
+    else
+        feasctrl_qp_unit_dense(NZ, NC, w->qp_L, w->qp_q, w->qp_C, w->qp_l, w->qp_u, rw->C, w->qp_v, rw->l, rw->u);
+    *iters = 0;
+    if (FEASCTRL_QP_WARM_ACTIVE_SET && w->have_qp) {
+        /* The dual active-set method (Goldfarb-Idnani) from the last QP's active set, also across
+         * a change of stage: it prunes the guess to a dual-feasible independent set, and from any
+         * such set it ends at the exact optimum or proves the rows inconsistent, within its cap.
+         * OSQP only when it does not finish (cap, factorisation), and on a first tick (no last
+         * QP; the OSQP workspace's digest is checked there). On biped3d the stage changes were 11
+         * of 532 ticks at ~3 M instructions each (OSQP's 200 iterations), the tick's p99. */
+        feasctrl_real yt[NC];
+        to_unit(w, w->qp_z, zt);
+        memcpy(yt, w->qp_y, sizeof(yt));
+        *refine_status = feasctrl_qp_refine(NZ, NC, rw->C, rw->l, rw->u, zt, yt, FEASCTRL_REFINE_MAX_ITER,
+                                            refine_iters, rw);
+        if (*refine_status == FEASCTRL_REFINE_OK) {
+            from_unit(w, zt, w->qp_z);
+            memcpy(w->qp_y, yt, sizeof(yt));
+            return OSQP_SOLVED;
+        }
+        if (*refine_status == FEASCTRL_REFINE_INFEASIBLE) return OSQP_PRIMAL_INFEASIBLE;
+        *refine_iters = 0;
+    }
+    if (!feasctrl_i_tick_solver_intact(c)) {
+        *refine_status = FEASCTRL_REFINE_NUMERICAL;
+        return -2;
+    }
+    if (osqp_update_data_mat(s, w->qp_Px, NULL, FEASCTRL_QP_TICK_NNZ_P, w->qp_Ax, NULL, FEASCTRL_QP_TICK_NNZ_A) != 0)
+        return -1;
+    if (osqp_update_data_vec(s, w->qp_q, w->qp_l, w->qp_u) != 0) return -1;
+    osqp_solve(s);
+    st = (int)s->info->status_val;
+    *iters = (int)s->info->iter;
+    for (i = 0; i < NZ; ++i) w->qp_z[i] = s->solution->x[i];
+    for (i = 0; i < NC; ++i) w->qp_y[i] = s->solution->y[i];
+    if (!feasctrl_all_finite(NZ, w->qp_z) || !feasctrl_all_finite(NC, w->qp_y)) {
+        for (i = 0; i < NZ; ++i) w->qp_z[i] = 0;
+        for (i = 0; i < NC; ++i) w->qp_y[i] = 0;
+    }
+    to_unit(w, w->qp_z, zt);
+    *refine_status = feasctrl_qp_refine(NZ, NC, rw->C, rw->l, rw->u, zt, w->qp_y, FEASCTRL_REFINE_MAX_ITER,
+                                        refine_iters, rw);
+    if (*refine_status == FEASCTRL_REFINE_OK) {
+        from_unit(w, zt, w->qp_z);
+        /* Hand the exact answer back to OSQP as its next warm start. */
+        osqp_warm_start(s, w->qp_z, w->qp_y);
+    }
+    return st;
+}
