@@ -117,7 +117,7 @@ int feasctrl_i_reset_solve(feasctrl_t *c, feasctrl_real t, feasctrl_real target,
     st = feasctrl_sqp_solve(&w->sqp, &c->qp_sqp, &w->refine, w->iw, w->w, FEASCTRL_SQP_ITER_CAP, SQP_TOL,
                             iters, viol);
     *usable = feasctrl_all_finite(FEASCTRL_SQP_NZ, w->sqp.z) &&
-              (st == FEASCTRL_SQP_CONVERGED || *viol <= SQP_TOL);
+              (st == FEASCTRL_RESET_CONVERGED || *viol <= SQP_TOL);
     return st;
 }
 

@@ -161,17 +161,17 @@ static int subproblem(feasctrl_sqp_work_t *w, feasctrl_qp_sqp_ws_t *qp, feasctrl
 int feasctrl_sqp_solve(feasctrl_sqp_work_t *w, feasctrl_qp_sqp_ws_t *qp, feasctrl_refine_work_t *rw, int *iw,
                        feasctrl_real *cw, int max_iter, feasctrl_real tol, int *iters, feasctrl_real *violation) {
     feasctrl_real nu = 1;
-    int it, i, status = FEASCTRL_SQP_MAX_ITER;
+    int it, i, status = FEASCTRL_RESET_MAX_ITER;
 
     for (i = 0; i < NG; ++i) w->lam[i] = 0;
     eval(w->z, w->p, &w->f, w->grad, w->g, w->Jg, iw, cw);
     for (it = 0; it < max_iter; ++it) {
         feasctrl_real dmax = 0, zmax = 0, ymax = 0, D, phi0, t = 1, pred;
         int ls, accepted = 0;
-        if (!feasctrl_all_finite(NZ, w->grad) || !feasctrl_all_finite(NG, w->g)) { status = FEASCTRL_SQP_NUMERICAL; break; }
+        if (!feasctrl_all_finite(NZ, w->grad) || !feasctrl_all_finite(NG, w->g)) { status = FEASCTRL_RESET_NUMERICAL; break; }
         hessian(w->z, w->lam, w->p, w->H, w->Hc, iw, cw);
-        if (choose_hessian(w, w->Huse) != 0) { status = FEASCTRL_SQP_NUMERICAL; break; }
-        if (subproblem(w, qp, rw, w->Huse) != 0) { status = FEASCTRL_SQP_QP_FAILED; break; }
+        if (choose_hessian(w, w->Huse) != 0) { status = FEASCTRL_RESET_NUMERICAL; break; }
+        if (subproblem(w, qp, rw, w->Huse) != 0) { status = FEASCTRL_RESET_QP_FAILED; break; }
         for (i = 0; i < NZ; ++i) {
             if (absval(w->d[i]) > dmax) dmax = absval(w->d[i]);
             if (absval(w->z[i]) > zmax) zmax = absval(w->z[i]);
@@ -189,7 +189,7 @@ int feasctrl_sqp_solve(feasctrl_sqp_work_t *w, feasctrl_qp_sqp_ws_t *qp, feasctr
         }
         if (violation_of(w->g) <= tol && (dmax <= tol * (1 + zmax) || pred <= tol * absval(w->f) + R_(1e-15))) {
             for (i = 0; i < NG; ++i) w->lam[i] = w->y[i] > 0 ? w->y[i] : 0;
-            status = FEASCTRL_SQP_CONVERGED;
+            status = FEASCTRL_RESET_CONVERGED;
             break;
         }
         /* l1 merit: the penalty must exceed the multipliers for d to descend. */
@@ -209,7 +209,7 @@ int feasctrl_sqp_solve(feasctrl_sqp_work_t *w, feasctrl_qp_sqp_ws_t *qp, feasctr
             }
             t *= R_(0.5);
         }
-        if (!accepted) { status = FEASCTRL_SQP_LINESEARCH; break; }
+        if (!accepted) { status = FEASCTRL_RESET_LINESEARCH; break; }
         memcpy(w->z, w->z_try, sizeof(w->z));
         w->f = w->f_try;
         memcpy(w->grad, w->grad_try, sizeof(w->grad));

@@ -19,19 +19,15 @@
 #ifndef FEASCTRL_SQP_H
 #define FEASCTRL_SQP_H
 
+#include "feasctrl.h"
 #include "feasctrl_work.h"
-
-enum feasctrl_sqp_status {
-    FEASCTRL_SQP_CONVERGED = 0,   /* step and constraint violation below the tolerance */
-    FEASCTRL_SQP_MAX_ITER = 1,    /* iteration cap; z is the last accepted iterate */
-    FEASCTRL_SQP_LINESEARCH = 2,  /* no step decreased the merit function */
-    FEASCTRL_SQP_QP_FAILED = 3,   /* a subproblem could not be solved (inconsistent linearisation) */
-    FEASCTRL_SQP_NUMERICAL = 4    /* a non-finite value or a Hessian that no shift made definite */
-};
 
 /* Solve from w->z (the initial point) with parameters w->p; on return w->z
  * and w->lam hold the last iterate and multipliers, *iters the iterations
- * and *violation max(0, max g_i) at w->z. iw and cw are CasADi scratch. */
+ * and *violation max(0, max g_i) at w->z. iw and cw are CasADi scratch.
+ * Returns how the SQP ended: an enum feasctrl_reset_status of feasctrl.h
+ * (CONVERGED, MAX_ITER, LINESEARCH, QP_FAILED or NUMERICAL; never NONE), the
+ * value feasctrl_info_t.sqp_status and feasctrl_reset_info_t.status report. */
 int feasctrl_sqp_solve(feasctrl_sqp_work_t *w, feasctrl_qp_sqp_ws_t *qp, feasctrl_refine_work_t *rw, int *iw,
                        feasctrl_real *cw, int max_iter, feasctrl_real tol, int *iters, feasctrl_real *violation);
 
