@@ -13,7 +13,7 @@ import argparse
 import sys
 from pathlib import Path
 
-from .errors import FeasctrlError
+from robot.errors import FeasctrlError
 from .pipeline import generate
 
 
@@ -35,7 +35,7 @@ def main(argv: list[str] | None = None) -> int:
     args = ap.parse_args(argv)
     if args.cmd == "new":
         from .scaffold import parse_locks, scaffold
-        from .spec import ROBOTS_DIR
+        from robot.spec import ROBOTS_DIR
         try:
             folder = scaffold(args.name, args.urdf, args.stance, args.swing, parse_locks(args.lock),
                               args.out or ROBOTS_DIR, args.force)

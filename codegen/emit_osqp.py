@@ -32,7 +32,7 @@ import numpy as np
 import osqp
 import scipy.sparse as sp
 
-from .errors import GenerationError
+from robot.errors import GenerationError
 
 OSQP_DIR = "feasctrl_osqp"
 

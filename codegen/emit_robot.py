@@ -16,10 +16,10 @@ import math
 import numpy as np
 
 from .clf import ResClf
-from .contact import contact_rows
+from robot.contact import contact_rows
 from .emit_osqp import EmittedQp
 from .qcqp import QcqpLayout
-from .robot_model import RobotModel
+from robot.robot_model import RobotModel
 
 
 def c_real(x: float) -> str:
@@ -61,7 +61,7 @@ def emit_robot_files(robot: RobotModel, banner: str, work_sizes: dict, alpha_nom
     contact_tables, contact_decl = "", ""
     if spec.contact is not None:
         C, d = contact_rows(spec.contact)
-        contact_tables = (f"\n/* The contact rows C w <= d on the sole wrench w = (f, n) (codegen/contact.py), C row-major. */\n"
+        contact_tables = (f"\n/* The contact rows C w <= d on the sole wrench w = (f, n) (robot/contact.py), C row-major. */\n"
                           f"{c_table(f'{pre}_zmp_C', C)}\n{c_table(f'{pre}_zmp_d', d)}\n")
         contact_decl = (f"extern const feasctrl_real {pre}_zmp_C[FEASCTRL_NZMP * 6];\n"
                         f"extern const feasctrl_real {pre}_zmp_d[FEASCTRL_NZMP];\n"
@@ -69,7 +69,7 @@ def emit_robot_files(robot: RobotModel, banner: str, work_sizes: dict, alpha_nom
     ratio = spec.reset_target / spec.omega_star if spec.omega_star > 0 else 1.0
     relabel_table, relabel_decl = "", "#define FEASCTRL_HAS_RELABEL 0\n"
     if spec.walking is not None:
-        relabel_table = (f"\n/* The leg swap x+ = (R q, R qdot) of [walking] (codegen/relabel.py), R row-major. */\n"
+        relabel_table = (f"\n/* The leg swap x+ = (R q, R qdot) of [walking] (robot/relabel.py), R row-major. */\n"
                          f"{c_table(f'{pre}_relabel', np.array(spec.walking.relabel))}\n")
         relabel_decl = (f"extern const feasctrl_real {pre}_relabel[FEASCTRL_NQ * FEASCTRL_NQ];\n"
                         f"#define FEASCTRL_HAS_RELABEL 1\n#define FEASCTRL_RELABEL {pre}_relabel\n")

@@ -6,7 +6,7 @@ of (34), the trajectory of (35)). q0 is found by Newton's method on the
 generated model's own y and J from ``[initial].q_guess`` of the robot's
 ``scenario.toml``, which picks the branch of the inverse kinematics (knees
 forward, say): the same x0 the harness starts from before its perturbation
-(sim_harness/scenario.py: nominal_initial_state).
+(sim_harness/initial_state.py: nominal_initial_state).
 """
 
 from __future__ import annotations
@@ -17,8 +17,8 @@ from pathlib import Path
 import casadi as ca
 import numpy as np
 
-from .errors import SpecError
-from .spec import RobotSpec
+from robot.errors import SpecError
+from robot.spec import RobotSpec
 
 SCENARIO_NAME = "scenario.toml"
 

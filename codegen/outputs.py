@@ -13,8 +13,8 @@ from dataclasses import dataclass
 
 import casadi as ca
 
-from .robot_model import RobotModel
-from .spatial import SymbolicRobot, rpy_from_matrix
+from robot.robot_model import RobotModel
+from robot.spatial import SymbolicRobot, rpy_from_matrix
 
 _AXIS = {"x": 0, "y": 1, "z": 2}
 _RPY = {"roll": 0, "pitch": 1, "yaw": 2}

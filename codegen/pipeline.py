@@ -31,15 +31,15 @@ from .clf import ResClf, res_clf
 from .emit_casadi import dense_function, emit_functions
 from .emit_osqp import copy_osqp_sources, emit_qp
 from .emit_robot import emit_robot_files
-from .errors import SpecError
+from robot.errors import SpecError
 from .nominal_state import SCENARIO_NAME, nominal_state, q_guess
 from .outputs import output_expressions
 from .progress import bar
 from .qcqp import Lqr, QcqpLayout, lqr, qcqp_functions, sqp_qp_problem
-from .robot_model import RobotModel, load_robot
-from .spec import RobotSpec, load_spec
+from robot.robot_model import RobotModel, load_robot
+from robot.spec import RobotSpec, load_spec
 from .tick_qp import tick_qp_problem
-from .trajectory import desired_outputs, nominal_alpha
+from robot.trajectory import desired_outputs, nominal_alpha
 
 GENERATOR = "feasctrl codegen"
 CODEGEN_DIR = Path(__file__).resolve().parent

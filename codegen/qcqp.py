@@ -67,7 +67,7 @@ import numpy as np
 import scipy.linalg
 
 from .clf import ResClf
-from .trajectory import desired_outputs
+from robot.trajectory import desired_outputs
 
 
 @dataclass

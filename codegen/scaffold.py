@@ -8,7 +8,7 @@ that a user then checks field by field (every field they must check says
 * the legs: the joints on the kinematic path from the stance foot to the
   swing foot are kept, every other joint is locked (at 0, or at the value
   ``--lock`` gives; ``--lock`` on a leg joint locks it too: a hip yaw, say);
-  the kept joints are listed in the re-rooted model's order (codegen/reroot.py:
+  the kept joints are listed in the re-rooted model's order (robot/reroot.py:
   the stance leg from ankle to hip, then the swing leg);
 * the torque bounds: each joint's URDF effort limit;
 * the soles: a frame below each foot frame, at the lowest point of the
@@ -46,9 +46,9 @@ from pathlib import Path
 import numpy as np
 import pinocchio as pin
 
-from .errors import SpecError, UrdfError
-from .reroot import lock_joints, reroot
-from .spec import ROBOTS_DIR
+from robot.errors import SpecError, UrdfError
+from robot.reroot import lock_joints, reroot
+from robot.spec import ROBOTS_DIR
 
 # jvrc1's and biped3d's steps in units of L (the straight-leg pelvis height above the stance sole).
 COM_HEIGHT_FRACTION = 0.9      # of the straight-leg COM height
@@ -158,7 +158,7 @@ def _list(vs) -> str:
 
 def _urdf_reference(urdf: Path, folder: Path) -> str:
     """package://<pkg>/<rel> when an installed package holds the file (portable), else a relative path."""
-    from .package_path import candidates
+    from robot.package_path import candidates
 
     parts = urdf.resolve().parts
     for i in range(len(parts) - 1, 0, -1):
@@ -212,7 +212,7 @@ def scaffold(name: str, urdf: Path, stance: str, swing: str, lock: dict[str, flo
     sole_names = _sole_names(stance, swing, taken)
     soles = [_sole(model, data, xml, f, n) for f, n in zip((stance, swing), sole_names)]
 
-    # The controller's model, as codegen/robot_model.py builds it from the spec written below.
+    # The controller's model, as robot/robot_model.py builds it from the spec written below.
     cm = model.copy()
     for s in soles:
         parent = cm.frames[cm.getFrameId(s.parent)]
@@ -267,8 +267,8 @@ def scaffold(name: str, urdf: Path, stance: str, swing: str, lock: dict[str, flo
     # Check the draft through the real loaders before writing anything.
     import tempfile
 
-    from .robot_model import load_robot
-    from .spec import load_spec
+    from robot.robot_model import load_robot
+    from robot.spec import load_spec
     with tempfile.TemporaryDirectory(prefix=f"feasctrl-new-{name}-") as tmp:
         draft = Path(tmp) / name
         draft.mkdir()

@@ -38,7 +38,7 @@ import numpy as np
 import scipy.sparse as sp
 
 from .emit_osqp import QpProblem
-from .robot_model import RobotModel
+from robot.robot_model import RobotModel
 
 OSQP_INF = 1e30
 

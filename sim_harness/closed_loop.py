@@ -23,10 +23,10 @@ from typing import Any, Callable, Protocol
 import numpy as np
 
 from codegen.progress import bar
-from codegen.robot_model import RobotModel
+from robot.robot_model import RobotModel
 
 from .plant import Plant
-from .scenario import Scenario
+from robot.scenario import Scenario
 
 
 class Controller(Protocol):

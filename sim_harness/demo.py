@@ -25,7 +25,7 @@ from pathlib import Path
 
 import numpy as np
 
-from codegen.contact import zmp_margin
+from robot.contact import zmp_margin
 from codegen.progress import bar
 
 from .closed_loop import run_step

@@ -13,13 +13,14 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
-from codegen.robot_model import RobotModel, load_robot
-from codegen.spec import load_spec
+from robot.robot_model import RobotModel, load_robot
+from robot.spec import load_spec
 
 from .closed_loop import Trace, run_step
 from .library import CController, Library, load_library
 from .reference import ReferenceController
-from .scenario import Scenario, load_scenario, nominal_initial_state
+from robot.scenario import Scenario, load_scenario
+from .initial_state import nominal_initial_state
 
 
 @dataclass

@@ -28,7 +28,7 @@ from dataclasses import dataclass
 import numpy as np
 import pinocchio as pin
 
-from codegen.robot_model import RobotModel
+from robot.robot_model import RobotModel
 
 LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
 

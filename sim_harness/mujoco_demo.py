@@ -49,14 +49,14 @@ from pathlib import Path  # noqa: E402
 import numpy as np  # noqa: E402
 from codegen.progress import bar as progress_bar  # noqa: E402
 
-from codegen.errors import SpecError  # noqa: E402
-from codegen.spec import ROBOTS_DIR  # noqa: E402
+from robot.errors import SpecError  # noqa: E402
+from robot.spec import ROBOTS_DIR  # noqa: E402
 
 from .library import CController  # noqa: E402
 from .mujoco_loop import PushSpec, run_mujoco, run_summary  # noqa: E402
 from .mujoco_model import GroundStep, PlantParams  # noqa: E402
 from .mujoco_plots import animate, plot_overview, plot_torques  # noqa: E402
-from .scenario import tight_walk_bounds  # noqa: E402
+from robot.scenario import tight_walk_bounds# noqa: E402
 
 ROOT = Path(__file__).resolve().parent.parent
 CONTROLLERS = (("naive", 0, "naive"), ("relaxed", 0, "relaxed"), ("hybrid", 1, "relaxed"))
@@ -188,9 +188,9 @@ def run(robot: str, steps: int | None, out: Path, animation: bool = True,
 
 def asking_walking(robot: str):
     """The [walking] scenario of the robot the demo was asked for (None if it has none)."""
-    from codegen.robot_model import load_robot
-    from codegen.spec import load_spec
-    from .scenario import load_scenario
+    from robot.robot_model import load_robot
+    from robot.spec import load_spec
+    from robot.scenario import load_scenario
     return load_scenario(load_robot(load_spec(robot))).walking
 
 

@@ -80,7 +80,7 @@ from typing import Any, Callable
 
 import numpy as np
 
-from codegen.robot_model import RobotModel
+from robot.robot_model import RobotModel
 
 from .mujoco_model import GroundStep, PlantParams, published_model
 from .mujoco_plant import MujocoPlant

@@ -61,7 +61,7 @@ from dataclasses import dataclass
 import numpy as np
 import pinocchio as pin
 
-from codegen.robot_model import RobotModel, controller_model, load_pin_model
+from robot.robot_model import RobotModel, controller_model, load_pin_model
 
 SOLE_THICKNESS = 0.02      # m, the collision box's height above the sole plane
 GROUND_MARGIN_X = 50.0     # m, half-extent of the ground boxes
@@ -142,7 +142,7 @@ def swing_sole(robot: RobotModel) -> str | None:
     spec = robot.spec
     if spec.walking is not None:
         return spec.walking.swing_frame
-    from .scenario import load_scenario
+    from robot.scenario import load_scenario
     return load_scenario(robot).touchdown_frame if (spec.folder / "scenario.toml").is_file() else None
 
 

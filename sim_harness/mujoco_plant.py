@@ -27,7 +27,7 @@ import mujoco
 import numpy as np
 import pinocchio as pin
 
-from codegen.robot_model import RobotModel
+from robot.robot_model import RobotModel
 
 from .mujoco_model import GroundStep, PlantParams, is_planar, mjcf, published_model, root_body_name, sole_frames, swing_sole
 

@@ -3,7 +3,7 @@
 This is the independent yardstick: the reference controller, the plant and
 the derivation tests use it, and it never touches the CasADi expressions or
 the generated code. Outputs follow the spec's definitions (see
-:class:`codegen.spec.OutputSpec`):
+:class:`robot.spec.OutputSpec`):
 
 * COM: ``centerOfMass`` / ``jacobianCenterOfMass``; drift from the COM
   acceleration at qddot = 0.
@@ -21,7 +21,7 @@ from dataclasses import dataclass
 import numpy as np
 import pinocchio as pin
 
-from codegen.robot_model import RobotModel
+from robot.robot_model import RobotModel
 
 _AXIS = {"x": 0, "y": 1, "z": 2}
 _RPY = {"roll": 0, "pitch": 1, "yaw": 2}

@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from codegen.robot_model import RobotModel
+from robot.robot_model import RobotModel
 
 from .pin_numerics import PinNumerics
 

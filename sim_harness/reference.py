@@ -19,12 +19,12 @@ import scipy.linalg
 import scipy.optimize
 import scipy.sparse as sp
 
-from codegen.robot_model import RobotModel
-from codegen.trajectory import nominal_alpha, refit_alpha
+from robot.robot_model import RobotModel
+from robot.trajectory import nominal_alpha, refit_alpha
 
 from .pin_numerics import PinNumerics
 from .reference_qcqp import ReferenceQcqp
-from codegen.contact import contact_rows
+from robot.contact import contact_rows
 
 # Status values, the same meanings as the C library's (see feasctrl.h).
 OK = 0

@@ -34,7 +34,8 @@ from codegen.progress import bar
 from .experiments import Setup, setup
 from .library import CController
 from .reference import ReferenceController
-from .scenario import nominal_initial_state, tight_walk_bounds
+from robot.scenario import tight_walk_bounds
+from .initial_state import nominal_initial_state
 from .plots import width_label
 from .walk_plots import animate_walk, plot_phase_portrait, plot_walk_width
 from .walking import Push, Walk, Walker, periodic_orbit

@@ -26,14 +26,14 @@ from typing import Callable
 import numpy as np
 import pinocchio as pin
 
-from codegen.contact import zmp, zmp_margin
+from robot.contact import zmp, zmp_margin
 from codegen.progress import bar
-from codegen.robot_model import RobotModel
+from robot.robot_model import RobotModel
 
 from .closed_loop import Hil, Trace, run_step
 from .impact import ImpactMap, ImpactResult
 from .pin_numerics import PinNumerics
-from .scenario import Scenario
+from robot.scenario import Scenario
 
 
 @dataclass

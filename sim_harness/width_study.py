@@ -23,12 +23,13 @@ from pathlib import Path
 
 import numpy as np
 
-from codegen.robot_model import load_robot
-from codegen.spec import load_spec
+from robot.robot_model import load_robot
+from robot.spec import load_spec
 
 from .closed_loop import run_step
 from .reference import ReferenceController, width_of
-from .scenario import load_scenario, nominal_initial_state
+from robot.scenario import load_scenario
+from .initial_state import nominal_initial_state
 
 ROOT = Path(__file__).resolve().parent.parent
 

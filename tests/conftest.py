@@ -11,11 +11,12 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from codegen.robot_model import load_robot
-from codegen.spec import load_spec
+from robot.robot_model import load_robot
+from robot.spec import load_spec
 from sim_harness.library import load_library
 from sim_harness.reference import ReferenceController
-from sim_harness.scenario import load_scenario, nominal_initial_state
+from robot.scenario import load_scenario
+from sim_harness.initial_state import nominal_initial_state
 
 ROOT = Path(__file__).resolve().parent.parent
 
@@ -44,7 +45,7 @@ def x0_2d(robot2d, scenario2d):
 def contact_rows_error(s, count: int, expect_rows: int) -> float:
     """Worst relative mismatch between the tick's contact rows R_c mu <= b_c (feasctrl_last_qp) and
     C w(u) <= d with w from Pinocchio's ABA and RNEA, over `count` random states and 3 random mu each."""
-    from codegen.contact import contact_rows
+    from robot.contact import contact_rows
     from sim_harness.library import CController
     from sim_harness.pin_numerics import PinNumerics
 

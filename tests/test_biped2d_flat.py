@@ -8,12 +8,12 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from codegen.contact import contact_rows, zmp
-from codegen.errors import SpecError
+from robot.contact import contact_rows, zmp
+from robot.errors import SpecError
 from codegen.pipeline import derive_all
-from codegen.relabel import relabel_error
-from codegen.robot_model import load_robot
-from codegen.spec import ROBOTS_DIR, load_spec
+from robot.relabel import relabel_error
+from robot.robot_model import load_robot
+from robot.spec import ROBOTS_DIR, load_spec
 from conftest import contact_rows_error
 from sim_harness.experiments import compare_in_loop, perturbed, run_c, setup
 from sim_harness.pin_numerics import PinNumerics

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from codegen.contact import zmp
+from robot.contact import zmp
 from conftest import contact_rows_error
 from sim_harness.closed_loop import run_step
 from sim_harness.experiments import compare_in_loop, perturbed, run_c, setup

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 
 from codegen.clf import res_clf
-from codegen.trajectory import nominal_alpha
+from robot.trajectory import nominal_alpha
 
 
 def test_care_residual_and_shapes(robot2d):

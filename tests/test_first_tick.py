@@ -7,11 +7,12 @@ import math
 import numpy as np
 import pytest
 
-from codegen.robot_model import load_robot
-from codegen.spec import load_spec
+from robot.robot_model import load_robot
+from robot.spec import load_spec
 from sim_harness.library import CController, load_library
 from sim_harness.reference import ReferenceController
-from sim_harness.scenario import load_scenario, nominal_initial_state
+from robot.scenario import load_scenario
+from sim_harness.initial_state import nominal_initial_state
 
 ROBOTS = ["biped2d", "biped3d", "jvrc1"]
 

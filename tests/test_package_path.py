@@ -7,8 +7,8 @@ from pathlib import Path
 
 import pytest
 
-from codegen.errors import SpecError
-from codegen.spec import load_spec
+from robot.errors import SpecError
+from robot.spec import load_spec
 
 ROOT = Path(__file__).resolve().parent.parent
 SRC = ROOT / "codegen" / "robots" / "biped2d"

@@ -13,12 +13,13 @@ import numpy as np
 import pytest
 
 from codegen.pipeline import generate
-from codegen.robot_model import load_robot
-from codegen.spec import load_spec
+from robot.robot_model import load_robot
+from robot.spec import load_spec
 from sim_harness.closed_loop import run_step
 from sim_harness.library import CController, load_library
 from sim_harness.reference import ReferenceController, width_of
-from sim_harness.scenario import load_scenario, nominal_initial_state
+from robot.scenario import load_scenario
+from sim_harness.initial_state import nominal_initial_state
 
 ROOT = Path(__file__).resolve().parent.parent
 NAME = "biped2dpaper"   # its own name, so its library's soname differs from biped2d's

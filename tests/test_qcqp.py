@@ -11,7 +11,7 @@ import pytest
 
 from codegen.pipeline import derive_all
 from codegen.qcqp import qcqp_expressions
-from codegen.trajectory import desired_outputs
+from robot.trajectory import desired_outputs
 from conftest import random_states
 from sim_harness.closed_loop import run_step
 from sim_harness.library import CController

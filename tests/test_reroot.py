@@ -13,9 +13,9 @@ import pinocchio as pin
 import pytest
 
 from codegen.pipeline import derive_all
-from codegen.reroot import lock_joints
-from codegen.robot_model import load_robot
-from codegen.spec import load_spec
+from robot.reroot import lock_joints
+from robot.robot_model import load_robot
+from robot.spec import load_spec
 
 N_STATES = 120
 

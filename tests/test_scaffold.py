@@ -15,10 +15,10 @@ from pathlib import Path
 
 import pytest
 
-from codegen.errors import InputError
-from codegen.robot_model import load_robot
+from robot.errors import InputError
+from robot.robot_model import load_robot
 from codegen.scaffold import parse_locks, scaffold
-from codegen.spec import ROBOTS_DIR, load_spec
+from robot.spec import ROBOTS_DIR, load_spec
 
 ROOT = Path(__file__).resolve().parent.parent
 BIPED3D_URDF = ROBOTS_DIR / "biped3d" / "biped3d.urdf"

@@ -109,8 +109,8 @@ MISSPELT = [
 
 @pytest.mark.parametrize("case", MISSPELT, ids=[c[0] for c in MISSPELT])
 def test_a_misspelling_names_the_stray_key_and_the_closest_known(tmp_path, case):
-    from codegen.errors import SpecError
-    from codegen.spec import load_spec
+    from robot.errors import SpecError
+    from robot.spec import load_spec
 
     _, old, new, message = case
     robot = tmp_path / "biped2d"
@@ -125,8 +125,8 @@ def test_a_misspelling_names_the_stray_key_and_the_closest_known(tmp_path, case)
 
 def test_a_missing_key_without_a_look_alike_still_says_missing(tmp_path):
     """Not every absence is a misspelling: a far-off stray key does not hide the missing one."""
-    from codegen.errors import SpecError
-    from codegen.spec import load_spec
+    from robot.errors import SpecError
+    from robot.spec import load_spec
 
     robot = tmp_path / "biped2d"
     shutil.copytree(SRC, robot)

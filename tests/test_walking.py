@@ -6,8 +6,8 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from codegen.relabel import relabel_error
-from codegen.trajectory import refit_alpha
+from robot.relabel import relabel_error
+from robot.trajectory import refit_alpha
 from sim_harness.experiments import setup
 from sim_harness.library import CController, load_library
 from sim_harness.pin_numerics import PinNumerics
@@ -207,7 +207,7 @@ def test_c_and_reference_agree_while_walking(s2d):
 def test_the_tight_walk_takes_each_motor_pair_s_larger_bound():
     """A single step may derate one role (biped3d's swing ankle); in a walk each motor plays both."""
     from sim_harness.experiments import setup
-    from sim_harness.scenario import tight_walk_bounds
+    from robot.scenario import tight_walk_bounds
     s = setup("biped3d")
     R = np.abs(np.array(s.robot.spec.walking.relabel, float))
     u = np.array([90.0] * 8 + [10.0, 10.0])

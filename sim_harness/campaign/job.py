@@ -27,10 +27,10 @@ DEFAULT_STEPS = 6     # the push (step 2) and the ground step (third footfall) t
 
 def ranges_for(plant_robot: str, robot: str) -> sampling.Ranges:
     """The robot-dependent factor ends, from the plant robot's spec and walking scenario."""
-    from codegen.robot_model import load_robot
-    from codegen.spec import load_spec
+    from robot.robot_model import load_robot
+    from robot.spec import load_spec
     from ..mujoco_demo import asking_walking
-    from ..scenario import load_scenario
+    from robot.scenario import load_scenario
 
     r = load_robot(load_spec(plant_robot))
     ws = load_scenario(r).walking

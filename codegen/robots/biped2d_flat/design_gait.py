@@ -28,10 +28,10 @@ import numpy as np
 import pinocchio as pin
 from scipy.optimize import least_squares
 
-from codegen.contact import zmp
-from codegen.robot_model import load_robot
-from codegen.spec import NominalSpec, load_spec
-from codegen.trajectory import nominal_coefficients
+from robot.contact import zmp
+from robot.robot_model import load_robot
+from robot.spec import NominalSpec, load_spec
+from robot.trajectory import nominal_coefficients
 from sim_harness.pin_numerics import PinNumerics
 from sim_harness.reference import ReferenceController
 

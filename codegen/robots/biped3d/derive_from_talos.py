@@ -19,7 +19,7 @@ mass distribution above the hips is Talos's, frozen.
 Made mirror-symmetric (x-z plane): Talos's published legs differ from each
 other by up to 0.2 mm in their inertias' centres and its upper body's centre
 of mass is 2 mm off the mid-plane. Walking swaps the legs by mirroring
-(codegen/relabel.py, one stance-leg model for both stance legs), which is
+(robot/relabel.py, one stance-leg model for both stance legs), which is
 exact only for a symmetric robot, so each left/right pair is replaced by the
 mean of the left body and the mirrored right one, and the upper body by the
 mean of itself and its mirror image (the changes are printed to stderr).

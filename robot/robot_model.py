@@ -1,7 +1,7 @@
 """The robot as Pinocchio loads it, checked against the spec.
 
 This is the one place the URDF is read. It returns the ``pin.Model`` that
-both the symbolic layer (:mod:`codegen.spatial`) and the numeric harness use,
+both the symbolic layer (:mod:`robot.spatial`) and the numeric harness use,
 so the controller, the reference and the plant all see one joint order: the
 order ``pin.buildModelFromUrdf`` gives, which the spec must name.
 """
@@ -114,7 +114,7 @@ def _joint_infos(spec: RobotSpec, model: pin.Model) -> list[JointInfo]:
 
 
 def controller_model(spec: RobotSpec, model: pin.Model) -> pin.Model:
-    """Lock and re-root the URDF's model as the spec's [model] says (codegen/reroot.py)."""
+    """Lock and re-root the URDF's model as the spec's [model] says (robot/reroot.py)."""
     ms = spec.model
     for k, fs in enumerate(ms.frames):
         if not model.existFrame(fs.parent):

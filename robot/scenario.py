@@ -1,4 +1,4 @@
-"""A robot's closed-loop scenario: ``codegen/robots/<robot>/scenario.toml``.
+"""A robot's closed-loop scenario: ``codegen/robots/<robot>/scenario.toml``, read and validated.
 
 Plant and controller rates, the initial state (nominal post-impact state by
 inverse kinematics, plus a perturbation) and the touchdown event; for robots
@@ -15,12 +15,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from codegen.errors import SpecError
-from codegen.robot_model import RobotModel
-from codegen.spec import NominalSpec, _read_nominal, _Reader
-from codegen.trajectory import nominal_coefficients
-
-from .pin_numerics import PinNumerics
+from .errors import SpecError
+from .robot_model import RobotModel
+from .spec import NominalSpec, TomlReader, read_nominal
+from .trajectory import nominal_coefficients
 
 SCENARIO_NAME = "scenario.toml"
 
@@ -67,15 +65,15 @@ class WalkingScenario:
 
 def _load_walking(path, robot: RobotModel, table: dict) -> WalkingScenario:
     n = robot.n
-    wr = _Reader(path, table, "walking")
+    wr = TomlReader(path, table, "walking")
     names = [o.name for o in robot.spec.outputs]
     gait = {}
     for name, t in wr.table_of("gait", {}).items():
         if name not in names:
             raise SpecError(path, f"[walking.gait.{name}]", f"no such output (outputs: {', '.join(names)})")
-        gait[name] = _read_nominal(path, name, t, robot.spec.degree, where=f"walking.gait.{name}")
-    push = _Reader(path, wr.table_of("push", {}), "walking.push")
-    ground = _Reader(path, wr.table_of("ground", {}), "walking.ground")
+        gait[name] = read_nominal(path, name, t, robot.spec.degree, where=f"walking.gait.{name}")
+    push = TomlReader(path, wr.table_of("push", {}), "walking.push")
+    ground = TomlReader(path, wr.table_of("ground", {}), "walking.ground")
     w = WalkingScenario(
         steps=wr.integer("steps", 20, lo=1),
         gait=gait,
@@ -102,10 +100,10 @@ def load_scenario(robot: RobotModel) -> Scenario:
         raise SpecError(path, "(file)", "no scenario file for this robot")
     data = tomllib.loads(path.read_text())
     n = robot.n
-    plant = _Reader(path, data.get("plant", {}), "plant")
-    ctrl = _Reader(path, data.get("controller", {}), "controller")
-    init = _Reader(path, data.get("initial", {}), "initial")
-    td = _Reader(path, data.get("touchdown", {}), "touchdown")
+    plant = TomlReader(path, data.get("plant", {}), "plant")
+    ctrl = TomlReader(path, data.get("controller", {}), "controller")
+    init = TomlReader(path, data.get("initial", {}), "initial")
+    td = TomlReader(path, data.get("touchdown", {}), "touchdown")
     sc = Scenario(
         plant_dt=plant.number("dt", 1e-4, lo=0.0, lo_open=True),
         control_rate=ctrl.number("rate", 1000.0, lo=0.0, lo_open=True),
@@ -138,21 +136,3 @@ def tight_walk_bounds(robot: RobotModel, u_max: np.ndarray) -> np.ndarray:
     if robot.spec.walking is None:
         return u.copy()
     return np.maximum(u, np.abs(np.array(robot.spec.walking.relabel, float)) @ u)
-
-
-def nominal_initial_state(robot: RobotModel, desired, q_guess: np.ndarray) -> np.ndarray:
-    """x0 = (q0, q0dot) with y^a(q0) = y^d(0) and J(q0) q0dot = ydot^d(0), by Newton's method."""
-    pn = PinNumerics(robot)
-    n = robot.n
-    y0, yd0, _ = desired(0.0)
-    q = np.array(q_guess, float)
-    for _ in range(100):
-        o = pn.outputs(q, np.zeros(n))
-        e = y0 - o.y
-        if np.max(np.abs(e)) < 1e-13:
-            break
-        q = q + np.linalg.solve(o.J, e)
-    else:
-        raise RuntimeError("inverse kinematics of the initial state did not converge")
-    o = pn.outputs(q, np.zeros(n))
-    return np.r_[q, np.linalg.solve(o.J, yd0)]

@@ -81,5 +81,5 @@ def check_relabel(spec, model: pin.Model, samples: int = 20, seed: int = 0) -> f
         raise SpecError(spec.spec_path, "[walking].relabel",
                         f"does not map a configuration to the same robot seen from '{w.swing_frame}'"
                         f"{' mirrored' if w.mirror else ''} (mismatch {worst:.3g} m or kg m^2 over {samples} "
-                        "random configurations): see codegen/relabel.py")
+                        "random configurations): see robot/relabel.py")
     return worst

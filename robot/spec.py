@@ -7,8 +7,8 @@ RES-CLF parameters, the step duration and nominal trajectory y^d(t, alpha) of
 solvers' iteration caps.
 
 Every check here only looks at the file itself; checks against the URDF
-(do the joints and frames exist?) happen in :mod:`codegen.robot_model`, and
-raise the same :class:`~codegen.errors.SpecError` naming the field.
+(do the joints and frames exist?) happen in :mod:`robot.robot_model`, and
+raise the same :class:`~robot.errors.SpecError` naming the field.
 """
 
 from __future__ import annotations
@@ -23,7 +23,8 @@ from typing import Any
 
 from .errors import SpecError
 
-ROBOTS_DIR = Path(__file__).resolve().parent / "robots"
+# The robots' folders (URDF, robot.toml, scenario.toml): the generator's inputs, beside it.
+ROBOTS_DIR = Path(__file__).resolve().parent.parent / "codegen" / "robots"
 SPEC_NAME = "robot.toml"
 
 OUTPUT_KINDS = ("com", "frame_position", "frame_rpy")
@@ -66,7 +67,7 @@ class NominalSpec:
     at both ends.  "pendulum": the linear
     inverted pendulum's COM, yddot = g / height (y - zmp), from start to end
     (least squares fit with the end values and velocities exact; see
-    codegen/trajectory.py).  "poly": raw coefficients of t^0..t^deg.
+    robot/trajectory.py).  "poly": raw coefficients of t^0..t^deg.
     """
 
     shape: str
@@ -83,7 +84,7 @@ class NominalSpec:
 class ModelSpec:
     """How the controller's model is made from a published URDF.
 
-    root_frame: the stance sole; the model is re-rooted there (codegen/reroot.py).
+    root_frame: the stance sole; the model is re-rooted there (robot/reroot.py).
     None: the URDF is already rooted at the stance foot.
     lock: joints locked at the given positions (rad or m).
     lock_others: lock every joint not named in [robot].joints (at 0 unless in lock).
@@ -115,9 +116,9 @@ class ContactSpec:
     is at least ``fz_min`` (N); the tangential force lies in the pyramid
     |f_x|, |f_y| <= mu/sqrt(2) f_z inscribed in the friction cone of ``friction`` mu.
     ``planar``: the robot moves in the root frame's x-z plane (checked against
-    the model by codegen/robot_model.py): only the ZMP x rows and
+    the model by robot/robot_model.py): only the ZMP x rows and
     |f_x| <= mu f_z, with fz_min; y_min, y_max are the sole's width for a
-    plant's collision box and enter no row (codegen/contact.py).
+    plant's collision box and enter no row (robot/contact.py).
     """
 
     x_min: float
@@ -139,7 +140,7 @@ class WalkingSpec:
     """The leg swap at touchdown of ``swing_frame``: the post-impact state in
     the new stance leg's coordinates is (R q, R qdot), R = ``relabel`` (rows:
     the new coordinates). ``mirror``: the swap also mirrors the world in its
-    x-z plane (a 3D robot whose model has one stance leg); codegen/relabel.py
+    x-z plane (a 3D robot whose model has one stance leg); robot/relabel.py
     checks R against the model's geometry."""
 
     swing_frame: str
@@ -249,7 +250,7 @@ class RobotSpec:
         return d
 
 
-class _Reader:
+class TomlReader:
     """Typed access to a TOML table that names the field in every error."""
 
     def __init__(self, path: Path, table: dict[str, Any], where: str, known: tuple[str, ...] = ()):
@@ -344,14 +345,14 @@ class _Reader:
             raise SpecError(self.path, self._field(unknown[0]), f"{what}; {hint}(known: {', '.join(known)})")
 
 
-def _boolean(r: _Reader, key: str, default: bool) -> bool:
+def _boolean(r: TomlReader, key: str, default: bool) -> bool:
     v = r.get(key, default)
     if not isinstance(v, bool):
         r.fail(key, f"must be true or false, got {v!r}")
     return v
 
 
-def _identifier(r: _Reader, key: str) -> str:
+def _identifier(r: TomlReader, key: str) -> str:
     s = r.string(key)
     if not _IDENT.match(s):
         r.fail(key, f"must be a lowercase C identifier ([a-z][a-z0-9_]*), got {s!r}")
@@ -361,7 +362,7 @@ def _identifier(r: _Reader, key: str) -> str:
 def _read_output(path: Path, i: int, table: Any) -> OutputSpec:
     if not isinstance(table, dict):
         raise SpecError(path, f"[[outputs]][{i}]", "must be a table")
-    r = _Reader(path, table, f"outputs[{i}]")
+    r = TomlReader(path, table, f"outputs[{i}]")
     name = _identifier(r, "name")
     kind = r.string("kind", choices=OUTPUT_KINDS)
     axes = RPY_AXES if kind == "frame_rpy" else POSITION_AXES
@@ -373,11 +374,11 @@ def _read_output(path: Path, i: int, table: Any) -> OutputSpec:
     return OutputSpec(name=name, kind=kind, axis=axis, frame=frame)
 
 
-def _read_nominal(path: Path, output: str, table: Any, degree: int, where: str | None = None) -> NominalSpec:
+def read_nominal(path: Path, output: str, table: Any, degree: int, where: str | None = None) -> NominalSpec:
     where = where or f"trajectory.nominal.{output}"
     if not isinstance(table, dict):
         raise SpecError(path, f"[{where}]", "must be a table")
-    r = _Reader(path, table, where)
+    r = TomlReader(path, table, where)
     shape = r.string("shape", choices=TRAJECTORY_SHAPES)
     if shape == "constant":
         ns = NominalSpec(shape, value=r.number("value"))
@@ -427,9 +428,9 @@ def load_spec(robot_or_path: str | Path) -> RobotSpec:
     except tomllib.TOMLDecodeError as e:
         raise SpecError(spec_path, "(syntax)", f"not valid TOML: {e}") from None
     folder = spec_path.parent
-    top = _Reader(spec_path, data, "", known=SECTIONS)
+    top = TomlReader(spec_path, data, "", known=SECTIONS)
 
-    robot = _Reader(spec_path, top.table_of("robot"), "robot")
+    robot = TomlReader(spec_path, top.table_of("robot"), "robot")
     name = _identifier(robot, "name")
     if name != folder.name:
         robot.fail("name", f"must equal the robot's folder name {folder.name!r}, got {name!r}")
@@ -457,7 +458,7 @@ def load_spec(robot_or_path: str | Path) -> RobotSpec:
         # Feedback linearisation (15) needs A_io = L_g L_f y square.
         raise SpecError(spec_path, "[[outputs]]", f"needs as many outputs as actuated joints ({n}) so that A_io is square; got {m}")
 
-    clf = _Reader(spec_path, top.table_of("clf"), "clf")
+    clf = TomlReader(spec_path, top.table_of("clf"), "clf")
     epsilon = clf.number("epsilon", lo=0.0, hi=1.0, lo_open=True, hi_open=True)
     qw = clf.get("q_weights", 1.0)
     if isinstance(qw, (int, float)) and not isinstance(qw, bool):
@@ -467,7 +468,7 @@ def load_spec(robot_or_path: str | Path) -> RobotSpec:
     lqr_r = clf.number("lqr_r", 1.0, lo=0.0, lo_open=True)
     clf.reject_unknown()
 
-    traj = _Reader(spec_path, top.table_of("trajectory"), "trajectory")
+    traj = TomlReader(spec_path, top.table_of("trajectory"), "trajectory")
     duration = traj.number("duration", lo=0.0, lo_open=True)
     degree = traj.integer("degree", 4, lo=2, hi=8)
     nominal_t = traj.table_of("nominal")
@@ -482,14 +483,14 @@ def load_spec(robot_or_path: str | Path) -> RobotSpec:
     for o in outputs:
         if o.name not in nominal_t:
             raise SpecError(spec_path, f"[trajectory.nominal.{o.name}]", "is missing: every output needs a nominal trajectory")
-        nominal.append(_read_nominal(spec_path, o.name, nominal_t[o.name], degree))
+        nominal.append(read_nominal(spec_path, o.name, nominal_t[o.name], degree))
 
-    torque = _Reader(spec_path, top.table_of("torque", {}), "torque")
+    torque = TomlReader(spec_path, top.table_of("torque", {}), "torque")
     um = torque.get("u_max", "urdf")
     u_max = None if um == "urdf" else torque.numbers("u_max", length=n, positive=True)
     torque.reject_unknown()
 
-    feas = _Reader(spec_path, top.table_of("feasibility"), "feasibility")
+    feas = TomlReader(spec_path, top.table_of("feasibility"), "feasibility")
     omega_star = feas.number("omega_star")
     width_mode = feas.string("width", "paper", choices=WIDTH_MODES)
     reset_target = feas.number("reset_target", omega_star, lo=omega_star)
@@ -499,7 +500,7 @@ def load_spec(robot_or_path: str | Path) -> RobotSpec:
     reset_step_end_max = feas.number("reset_step_end_max", 0.0, lo=0.0)
     feas.reject_unknown()
 
-    sol = _Reader(spec_path, top.table_of("solver", {}), "solver")
+    sol = TomlReader(spec_path, top.table_of("solver", {}), "solver")
     d = SolverSpec()
     solver = SolverSpec(
         qp_max_iter=sol.integer("qp_max_iter", d.qp_max_iter, lo=1, hi=100000),
@@ -523,7 +524,7 @@ def load_spec(robot_or_path: str | Path) -> RobotSpec:
     sol.used.add("t_max")
     sol.reject_unknown()
 
-    mod = _Reader(spec_path, top.table_of("model", {}), "model")
+    mod = TomlReader(spec_path, top.table_of("model", {}), "model")
     root_frame = mod.string("root_frame") if "root_frame" in mod.table else None
     mod.used.add("root_frame")
     lock_t = mod.table_of("lock", {})
@@ -541,7 +542,7 @@ def load_spec(robot_or_path: str | Path) -> RobotSpec:
     for k, ft in enumerate(mod.get("frames", [])):
         if not isinstance(ft, dict):
             raise SpecError(spec_path, f"[[model.frames]][{k}]", "must be a table")
-        fr = _Reader(spec_path, ft, f"model.frames[{k}]")
+        fr = TomlReader(spec_path, ft, f"model.frames[{k}]")
         frames.append(FrameSpec(name=fr.string("name"), parent=fr.string("parent"),
                                 xyz=fr.numbers("xyz", length=3), rpy=fr.numbers("rpy", [0.0, 0.0, 0.0], length=3)))
         fr.reject_unknown()
@@ -550,7 +551,7 @@ def load_spec(robot_or_path: str | Path) -> RobotSpec:
 
     contact = None
     if "contact" in top.table:
-        con = _Reader(spec_path, top.table_of("contact"), "contact",
+        con = TomlReader(spec_path, top.table_of("contact"), "contact",
                       known=("x_min", "x_max", "y_min", "y_max", "margin", "friction", "fz_min"))
         contact = ContactSpec(
             x_min=con.number("x_min"), x_max=con.number("x_max"), y_min=con.number("y_min"), y_max=con.number("y_max"),
@@ -564,7 +565,7 @@ def load_spec(robot_or_path: str | Path) -> RobotSpec:
 
     walking = None
     if "walking" in top.table:
-        wr = _Reader(spec_path, top.table_of("walking"), "walking")
+        wr = TomlReader(spec_path, top.table_of("walking"), "walking")
         rel = wr.get("relabel", required=True)
         n = len(joints_v)
         if (not isinstance(rel, list) or len(rel) != n
@@ -593,8 +594,8 @@ def load_spec(robot_or_path: str | Path) -> RobotSpec:
     )
 
 
-def _resolve_urdf(robot: _Reader, folder: Path, source: str) -> Path:
-    """A path in the robot folder, or package://<pkg>/<path> of an installed package (codegen/package_path.py)."""
+def _resolve_urdf(robot: TomlReader, folder: Path, source: str) -> Path:
+    """A path in the robot folder, or package://<pkg>/<path> of an installed package (robot/package_path.py)."""
     if source.startswith("package://"):
         from .package_path import resolve
 
