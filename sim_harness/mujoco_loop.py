@@ -145,6 +145,42 @@ def _frame_body(plant: MujocoPlant, frame: str) -> tuple[int, np.ndarray]:
     return plant.m.body(name).id, np.array(f.placement.translation)
 
 
+@dataclass
+class TouchdownRule:
+    """When the next step begins: the firmware's touchdown logic (module docstring), one sole reading a tick.
+
+    ``landed``: the swing sole's normal force is above ``threshold`` once the step clock is past ``earliest``
+    (the step counts as completed there). ``lifted``: with ``rearm``, a landing sole that carries no force
+    again (a bounce) restarts the delay. ``due``: ``delay`` after the (last) contact, or at once when the
+    old stance sole has handed over, the new step begins."""
+
+    earliest: float      # s of step clock before which no contact counts
+    delay: float         # s from the (last) contact to begin_step
+    threshold: float     # N
+    rearm: bool
+    contact_at: float | None = None   # step-clock time of the landing contact; None: no landing pending
+
+    @property
+    def pending(self) -> bool:
+        return self.contact_at is not None
+
+    def landed(self, t: float, normal: float) -> bool:
+        if self.contact_at is None and t >= self.earliest and normal > self.threshold:
+            self.contact_at = t
+            return True
+        return False
+
+    def lifted(self, t: float, normal: float) -> None:
+        if self.contact_at is not None and self.rearm and normal <= 0.0:
+            self.contact_at = t
+
+    def due(self, t: float, handed_over: bool = False) -> bool:
+        if self.contact_at is not None and (t >= self.contact_at + self.delay - 1e-12 or handed_over):
+            self.contact_at = None
+            return True
+        return False
+
+
 def run_mujoco(controller, robot: RobotModel, x0: np.ndarray, steps: int, *, u_max: np.ndarray,
                control_dt: float, touchdown_after: float, params: PlantParams = PlantParams(),
                ground: GroundStep | None = None, push: PushSpec | None = None, begin_first: bool = False,
@@ -193,7 +229,7 @@ def run_mujoco(controller, robot: RobotModel, x0: np.ndarray, steps: int, *, u_m
     if push is not None:
         push_body, push_point = _frame_body(plant, push.frame)
     push_t0 = None
-    contact_at = None
+    touchdown = TouchdownRule(touchdown_after * T, touchdown_delay, f_touchdown, touchdown_rearm)
     if begin_first:
         st = controller.begin_step(np.asarray(x0, float))
         if st != 0:
@@ -212,7 +248,7 @@ def run_mujoco(controller, robot: RobotModel, x0: np.ndarray, steps: int, *, u_m
         x = x_phys if (parity == 0 or not has_relabel) else controller.relabel(x_phys)
         # between the touchdown and begin_step the old step's clock holds at T: its trajectory past T is an
         # extrapolation of the polynomial (the swing sole's z^d below the ground, x^d past the footfall)
-        t_c = min(t, T) if (hold_step_end and contact_at is not None) else t
+        t_c = min(t, T) if (hold_step_end and touchdown.pending) else t
         u, info = controller.step(t_c, x)
         u = np.asarray(u, float)
         u_phys = u if parity == 0 else R.T @ u
@@ -276,19 +312,17 @@ def run_mujoco(controller, robot: RobotModel, x0: np.ndarray, steps: int, *, u_m
         t_walk += control_dt
         # touchdown: the swing sole's normal force, after the minimum fraction of the step; the new step
         # begins touchdown_delay later (the old step's controller runs on meanwhile, its clock held at T)
-        if contact_at is None and t >= touchdown_after * T and plant.sole_contact(swing_now).normal > f_touchdown:
-            contact_at = t                      # the step is done at its touchdown ...
+        swing_normal = plant.sole_contact(swing_now).normal
+        if touchdown.landed(t, swing_normal):   # the step is done at its touchdown ...
             touchdowns.append(t_walk)
             footfalls.append(plant.site_pose(swing_now)[0])
             steps_done += 1
             if steps_done >= steps:
                 break
-        if contact_at is not None and touchdown_rearm and plant.sole_contact(swing_now).normal <= 0.0:
-            contact_at = t                      # the landing sole left the ground (a bounce): the delay restarts
-        handed_over = (contact_at is not None and handover_fraction is not None
+        touchdown.lifted(t, swing_normal)       # a bounce restarts the delay
+        handed_over = (touchdown.pending and handover_fraction is not None
                        and plant.sole_contact(stance_now).normal < handover_fraction * weight)
-        if contact_at is not None and (t >= contact_at + touchdown_delay - 1e-12 or handed_over):
-            contact_at = None                   # ... and the next one begins touchdown_delay later
+        if touchdown.due(t, handed_over):       # ... and the next one begins touchdown_delay later
             step_index += 1
             x_phys = plant.measure()
             x_old = x_phys if (parity == 0 or not has_relabel) else controller.relabel(x_phys)

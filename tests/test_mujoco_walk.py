@@ -14,7 +14,7 @@ import pytest
 
 from sim_harness.experiments import setup
 from sim_harness.library import CController
-from sim_harness.mujoco_loop import TOUCHDOWN_DELAY, PushSpec, both_soles_at_rest, run_mujoco
+from sim_harness.mujoco_loop import TOUCHDOWN_DELAY, PushSpec, TouchdownRule, both_soles_at_rest, run_mujoco
 from sim_harness.walk_demo import Gait
 
 RATE = 0.1
@@ -86,26 +86,55 @@ def test_touchdown_projection_stops_the_swing_sole_and_nothing_else(robot):
     np.testing.assert_allclose(both_soles_at_rest(s.robot, xp), xp, atol=1e-12)
 
 
-def test_a_landing_that_bounces_restarts_the_touchdown_delay():
-    """biped2d_flat's push walk (its scenario's 100 N on the torso in step 3): the next step's sole lands
-    toe first, leaves the ground and strikes again with the heel. The delay to begin_step restarts at the
-    second contact; counted from the first one, begin_step came in the heel's slap and the walk diverged in
-    step 5 (measured). Five steps, with and without the re-arm."""
+def test_the_touchdown_rule_restarts_its_delay_on_a_bounce():
+    """TouchdownRule on a made-up sole: nothing before ``earliest``; a toe strike at 0.400 s, no force from 0.403
+    to 0.407 s (the bounce), the heel from 0.408 s. With the re-arm the delay restarts at every tick the sole
+    carries no force, so the step begins 15 ms after the last of them (0.407 s: 0.422 s); without it 15 ms after
+    the first contact (0.415 s); a handover begins it at once."""
+    ts = np.round(np.arange(0.0, 0.5, 0.001), 6)
+
+    def normal(t):
+        if 0.2 <= t < 0.21:
+            return 500.0                      # before ``earliest``: no touchdown
+        return 500.0 if (0.400 <= t < 0.403 or t >= 0.408) else 0.0
+
+    def run(rearm, handover_at=None):
+        rule = TouchdownRule(earliest=0.3, delay=TOUCHDOWN_DELAY, threshold=50.0, rearm=rearm)
+        landed, begun = [], []
+        for t in ts:
+            if rule.landed(t, normal(t)):
+                landed.append(float(t))
+            rule.lifted(t, normal(t))
+            if rule.due(t, handed_over=handover_at is not None and t >= handover_at and rule.pending):
+                begun.append(float(t))
+                break
+        return landed, begun
+
+    assert run(True) == ([0.4], [0.422])      # the delay counted from the bounce's last tick (0.407 s)
+    assert run(False) == ([0.4], [0.415])     # counted from the toe
+    assert run(True, handover_at=0.402) == ([0.4], [0.402])
+
+
+def test_a_push_walk_with_bouncing_landings_completes():
+    """biped2d_flat's push walk (its scenario's 100 N on the torso in step 3), 5 steps, from x0 and 4 states
+    x0 + 1e-6 N(0, I): each completes within the rate bound, and no step began before the delay. A landing after
+    the push may strike toe first, leave the ground and strike again with the heel; the re-arm then waits for
+    the second contact. Measured 2026-12-20 (seed 5): 2 of the 5 runs bounced (waits of 20 and 33 ms); without
+    the re-arm, the 33 ms one diverged in step 5 and the other four completed (on 2026-12-18's packages the
+    x0 run bounced and diverged without it). Whether a run bounces moves with rounding, so the bounce itself is
+    asserted on a made-up sole above."""
     s = setup("biped2d_flat")
     g = Gait(s)
     ws = g.ws
     push = PushSpec(ws.push_frame, ws.push_force, ws.push_step, ws.push_phase, ws.push_duration)
-    out = {}
-    for rearm in (True, False):
+    rng = np.random.default_rng(5)
+    for k in range(5):
+        x0 = g.x0 + (0.0 if k == 0 else 1e-6 * rng.standard_normal(len(g.x0)))
         ctrl = CController(s.lib, alpha0=g.alpha, enable_reset=0, u_max=g.u_max)
-        out[rearm] = run_mujoco(ctrl, s.robot, g.x0, 5, u_max=g.u_max, control_dt=s.scenario.control_dt,
-                                touchdown_after=s.scenario.touchdown_after, push=push, touchdown_rearm=rearm)
-    r = out[True]
-    assert r.completed, (r.failure, r.detail)
-    assert np.max(r.ticks["torque_rate"]) <= RATE * (1 + 1e-9)
-    # when each step began, against its touchdown: one of them waited past the delay (the bounce)
-    begin = np.array([r.ticks["t"][np.argmax(r.ticks["step"] == k + 1)] for k in range(4)])
-    waited = begin - np.array(r.touchdowns[:4])
-    assert np.all(waited >= TOUCHDOWN_DELAY - 1e-9) and np.max(waited) > TOUCHDOWN_DELAY + 0.005, waited
-    assert out[False].failure == "diverged" and out[False].steps_completed == 4, (out[False].failure,
-                                                                                   out[False].steps_completed)
+        r = run_mujoco(ctrl, s.robot, x0, 5, u_max=g.u_max, control_dt=s.scenario.control_dt,
+                       touchdown_after=s.scenario.touchdown_after, push=push)
+        assert r.completed, (k, r.failure, r.detail)
+        assert np.max(r.ticks["torque_rate"]) <= RATE * (1 + 1e-9)
+        begin = np.array([r.ticks["t"][np.argmax(r.ticks["step"] == j + 1)] for j in range(4)])
+        waited = begin - np.array(r.touchdowns[:4])
+        assert np.all(waited >= TOUCHDOWN_DELAY - 1e-9), (k, waited)

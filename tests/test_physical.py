@@ -17,6 +17,8 @@
   and none; on biped3d's Figs. 2-3 (welded) 0.284, none, 0.425, 0.423 s; on
   biped3d's MuJoCo tight walk one run of three resets. The events are
   one-tick width dips in a chattering closed loop (README "The physical plant").
+* What holds over perturbed runs instead (biped3d's Figs. 2-3 on MuJoCo, 8 runs
+  1e-6 apart): naive fails in all, relaxed diverges in 7, hybrid completes 7.
 """
 
 from __future__ import annotations
@@ -119,22 +121,42 @@ def _figs23_mujoco(s, x0, policy, er):
                       touchdown_after=sc.touchdown_after)
 
 
-def test_figs23_step_on_mujoco_fails_without_the_reset():
-    """biped3d's Figs. 2-3 step (90 N m, the swing ankle 10 N m) on MuJoCo without the reset: naive (the paper's
-    CLF-QP, u clipped) fails, relaxed loses tracking. Measured on 2026-12-18 from x0 and x0 + 1e-9 N(0, I), 3 runs:
-    naive diverged at 0.253 / 0.178 s, slipped at 0.303 s (max V 376-797, torque rate 2.0 u_max); relaxed
-    diverged at 0.505-0.507 s in 3 of 3. (At 90 N m everywhere: naive slipped at 0.453 s, relaxed diverged at
-    0.494 s.) How naive fails (tracking or the foot) differs between runs, so only that it fails is asserted."""
+def test_figs23_step_on_mujoco_the_reset_prevents_the_failure():
+    """biped3d's Figs. 2-3 step (90 N m, the swing ankle 10 N m) on MuJoCo, from x0 and 7 states x0 + 1e-6 N(0, I):
+    naive (the paper's CLF-QP, u clipped) fails in every run, relaxed loses tracking in most, and hybrid (the
+    reset) completes most. The loop is chaotic (1e-6 in x0 is 0.1 in ~38 ms), so one run's outcome is not a
+    property: what is asserted is each controller's count over the 8 runs, and that hybrid without a reset is
+    relaxed tick for tick. Measured 2026-12-20 (seed 3): naive fails 8/8 (slipped 6, diverged 2, 0.15-0.38 s);
+    relaxed diverges 7/8 (0.46-0.52 s) and completes from x0 only; hybrid completes 7/8 with 1-2 resets each
+    (max V 5.6-23.2), and its one failure is a run where no guard fired (= relaxed). On 2026-12-18's packages
+    relaxed diverged from x0 too: which run completes moves with rounding, the counts do not."""
+    from sim_harness.experiments import perturbed
+
     s = setup("biped3d")
-    naive = _figs23_mujoco(s, s.x0, "naive", 0)
-    relaxed = _figs23_mujoco(s, s.x0, "relaxed", 0)
-    assert naive.failure in ("tipped", "slipped", "fell", "diverged"), naive.failure
-    assert relaxed.failure == "diverged", relaxed.failure
+    outcome = {"naive": [], "relaxed": [], "hybrid": []}
+    for si in perturbed(s, 8, 1e-6, seed=3):
+        naive = _figs23_mujoco(si, si.x0, "naive", 0)
+        relaxed = _figs23_mujoco(si, si.x0, "relaxed", 0)
+        hybrid = _figs23_mujoco(si, si.x0, "relaxed", 1)
+        outcome["naive"].append(naive.failure)
+        outcome["relaxed"].append(relaxed.failure)
+        outcome["hybrid"].append(hybrid.failure)
+        assert naive.failure in ("tipped", "slipped", "fell", "diverged"), naive.failure
+        assert np.max(hybrid.ticks["torque_rate"]) <= 0.1 + 1e-6
+        if not np.any(hybrid.ticks["reset"]):
+            n = min(len(hybrid.ticks["u"]), len(relaxed.ticks["u"]))
+            assert len(hybrid.ticks["u"]) == len(relaxed.ticks["u"]) and hybrid.failure == relaxed.failure
+            np.testing.assert_array_equal(hybrid.ticks["u"][:n], relaxed.ticks["u"][:n])
+        if hybrid.completed:
+            assert np.max(hybrid.ticks["V"]) < 30.0
+    done = {k: sum(f is None for f in v) for k, v in outcome.items()}
+    assert sum(f == "diverged" for f in outcome["relaxed"]) >= 5, outcome
+    assert done["hybrid"] >= 5 and done["hybrid"] >= done["relaxed"] + 3, outcome
 
 
 @pytest.mark.xfail(strict=True, reason="MuJoCo's Figs. 2-3 step (swing ankle 10 N m) is chaotic before any guard: "
-                   "from x0 no guard fires and hybrid diverges at 0.505 s as relaxed does; 1e-9 perturbations land "
-                   "it with one reset (2 of 3 runs), the figs branch's 1e-6 ones in 2 of 4")
+                   "over x0 and 7 states 1e-6 apart (2026-12-20) hybrid's first reset falls anywhere in 0.29-0.42 s, "
+                   "and one run fires none and diverges with relaxed")
 def test_figs23_step_on_mujoco_hybrid_lands_reproducibly():
     """With the reset the step lands with V bounded from x0 and from x0 + 1e-6 N(0, I), the guard's tick
     within 5 ms (issue 13)."""
