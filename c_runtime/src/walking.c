@@ -36,7 +36,7 @@ int feasctrl_desired(const feasctrl_t *c, feasctrl_real t, feasctrl_real *yd, fe
 
 /* Per output i: alpha_{i,0}, alpha_{i,1} from the post-impact outputs, the
  * middle coefficients the gait's, and the top three solving a 3 x 3 system
- * so that y^d, ydot^d, yddot^d (T) equal the gait's (codegen/trajectory.py
+ * so that y^d, ydot^d, yddot^d (T) equal the gait's (robot/trajectory.py
  * refit_alpha is the same rule in numpy). */
 int feasctrl_begin_step(feasctrl_t *c, const feasctrl_real *x) {
 #define K_ (FEASCTRL_DEGREE + 1)
