@@ -34,7 +34,7 @@ sys.path.insert(0, str(HERE))
 from tqdm import tqdm  # noqa: E402
 
 import cbench  # noqa: E402
-from codegen.progress import bar  # noqa: E402
+from feasctrl_tools.progress import bar  # noqa: E402
 import peers  # noqa: E402
 import report  # noqa: E402
 

@@ -34,7 +34,7 @@ from .emit_robot import emit_robot_files
 from robot.errors import SpecError
 from .nominal_state import SCENARIO_NAME, nominal_state, q_guess
 from .outputs import output_expressions
-from .progress import bar
+from feasctrl_tools.progress import bar
 from .qcqp import Lqr, QcqpLayout, lqr, qcqp_functions, sqp_qp_problem
 from robot.robot_model import RobotModel, load_robot
 from robot.spec import RobotSpec, load_spec

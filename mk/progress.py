@@ -6,7 +6,7 @@ Every output line of COMMAND is passed through (above the bar) unless --silent (
 last 40 lines are shown, and only if COMMAND fails); each line matching --count advances the bar
 towards --total. Lines matching --quiet are dropped (pip's notices about absent local indexes).
 The exit status is COMMAND's; --done is printed after a success.
-The bar follows codegen/progress.py (stderr, shown on a terminal or with FEASCTRL_PROGRESS=1).
+The bar follows feasctrl_tools/progress.py (stderr, shown on a terminal or with FEASCTRL_PROGRESS=1).
 """
 
 from __future__ import annotations
@@ -18,7 +18,7 @@ import sys
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
-from codegen.progress import bar  # noqa: E402
+from feasctrl_tools.progress import bar  # noqa: E402
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -22,7 +22,7 @@ from typing import Any, Callable, Protocol
 
 import numpy as np
 
-from codegen.progress import bar
+from feasctrl_tools.progress import bar
 from robot.robot_model import RobotModel
 
 from .plant import Plant
@@ -85,7 +85,7 @@ def run_step(controller: Controller, robot: RobotModel, scenario: Scenario, x0: 
     Trace.x holds the plant's true state at each tick; ``ground(p)`` is the
     ground height (m, the stance foot's frame) under the swing frame at p
     (default 0); ``external(t, x)`` a generalised force the plant adds; ``progress``: a tick bar
-    with that description (codegen/progress.py)."""
+    with that description (feasctrl_tools/progress.py)."""
     spec = robot.spec
     pb = None
     if progress:

@@ -26,7 +26,7 @@ from pathlib import Path
 import numpy as np
 
 from robot.contact import zmp_margin
-from codegen.progress import bar
+from feasctrl_tools.progress import bar
 
 from .closed_loop import run_step
 from .experiments import compare_in_loop, run_c, run_reference, setup

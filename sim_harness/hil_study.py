@@ -20,7 +20,7 @@ from pathlib import Path
 
 import numpy as np
 
-from codegen.progress import bar
+from feasctrl_tools.progress import bar
 
 from .closed_loop import Hil
 from .experiments import setup

@@ -47,7 +47,7 @@ import tomllib  # noqa: E402
 from pathlib import Path  # noqa: E402
 
 import numpy as np  # noqa: E402
-from codegen.progress import bar as progress_bar  # noqa: E402
+from feasctrl_tools.progress import bar as progress_bar  # noqa: E402
 
 from robot.errors import SpecError  # noqa: E402
 from robot.spec import ROBOTS_DIR  # noqa: E402

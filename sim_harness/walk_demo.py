@@ -29,7 +29,7 @@ from pathlib import Path
 
 import numpy as np
 
-from codegen.progress import bar
+from feasctrl_tools.progress import bar
 
 from .experiments import Setup, setup
 from .library import CController

@@ -106,7 +106,7 @@ def animate_walk(path: Path, robot, walk, frames_per_second: int = 25, extra_fra
     the torso and both legs whole, a camera that follows the robot so that it fills the frame.
     Every frame of the model that sits away from its joint is drawn (``extra_frames`` is kept for
     callers and no longer needed)."""
-    from codegen.progress import bar
+    from feasctrl_tools.progress import bar
 
     model = robot.model
     data = model.createData()

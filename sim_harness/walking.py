@@ -27,7 +27,7 @@ import numpy as np
 import pinocchio as pin
 
 from robot.contact import zmp, zmp_margin
-from codegen.progress import bar
+from feasctrl_tools.progress import bar
 from robot.robot_model import RobotModel
 
 from .closed_loop import Hil, Trace, run_step
@@ -165,7 +165,7 @@ class Walker:
         """Walk ``steps`` steps from x0 (the first step's initial state). ``begin_first``: call
         begin_step on x0 too (otherwise the controller's configured alpha drives the first step).
         ``on_tick(t, x, u, info)`` sees every tick, ``on_begin_step(x_post)`` every leg swap;
-        ``progress``: a bar over the steps with that description (codegen/progress.py)."""
+        ``progress``: a bar over the steps with that description (feasctrl_tools/progress.py)."""
         with bar(total=steps, desc=progress, unit="step", leave=False, **({} if progress else {"disable": True})) as pb:
             return self._walk(controller, x0, steps, hil, terrain, pushes, begin_first, on_tick, on_begin_step, pb)
 

@@ -26,7 +26,7 @@ import os
 import time
 from pathlib import Path
 
-from codegen.progress import bar
+from feasctrl_tools.progress import bar
 
 from .runner import execute
 from .sampling import RunSpec

@@ -1,0 +1,7 @@
+"""Low-level tools shared by the harness, the benchmark, the firmware tooling and the generator.
+
+    feasctrl_tools.progress   the progress bars of the long jobs (tqdm)
+
+The house rule: this package imports nothing of the project (codegen, robot, sim_harness,
+bench, firmware); everything else may import it.
+"""
