@@ -1,5 +1,7 @@
 """Low-level tools shared by the harness, the benchmark, the firmware tooling and the generator.
 
+    feasctrl_tools.capi       the public header feasctrl.h read through cffi: the cdef, the status
+                              codes, the policies and the fields of the info structs
     feasctrl_tools.progress   the progress bars of the long jobs (tqdm)
 
 The house rule: this package imports nothing of the project (codegen, robot, sim_harness,

@@ -33,7 +33,7 @@ from .experiments import compare_in_loop, run_c, run_reference, setup
 from .library import CController
 from .pin_numerics import PinNumerics
 from .plots import output_unit, plot_outputs, plot_snapshots, plot_torques, plot_width, plot_zmp
-from .reference import omega_target
+from .reference import WARN_QP_INFEASIBLE, omega_target
 from .walking import contact_history as sole_history
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -73,7 +73,7 @@ def run_summary(tr, u_max) -> dict:
         "max_u_ratio": float(np.max(np.abs(tr.u) / u_max)),
         "torque_violations": int(tr.torque_violations),
         "min_width": float(np.min(tr.width)),
-        "infeasible_ticks": int(np.sum(tr.status == 1)),
+        "infeasible_ticks": int(np.sum(tr.status == WARN_QP_INFEASIBLE)),
         "ticks": int(len(tr.t)),
         "status_counts": {str(int(k)): int(v) for k, v in zip(statuses, counts)},
     }

@@ -17,19 +17,22 @@ from __future__ import annotations
 
 import hashlib
 import importlib.util
-import subprocess
 import sys
-from dataclasses import dataclass
+from dataclasses import dataclass, make_dataclass
 from pathlib import Path
 
 import cffi
 import numpy as np
 
+from feasctrl_tools.capi import preprocess, public_header
+
 ROOT = Path(__file__).resolve().parent.parent
 BUILD_ROOT = ROOT / "build"
 
-INFO_FIELDS = ("status", "width", "reset", "V", "qp_iter", "qp_relaxed", "qp_refined", "refine_iter", "delta", "zeta", "lp_iter",
-               "pivot_ratio", "guard", "sqp_status", "sqp_iter", "qcqp_w", "width_before", "rate_relaxed")
+# The names and numbers of feasctrl.h, from the header itself (feasctrl_tools.capi): the scalar
+# fields of feasctrl_info_t in its order (mu, the array, is CInfo's last field), the policies.
+HEADER = public_header()
+INFO_FIELDS = HEADER.fields("info", scalar=True)
 
 
 class LibraryNotBuilt(RuntimeError):
@@ -101,9 +104,7 @@ class Library:
 
 
 def _cdef(include: Path, cc: str = "cc") -> str:
-    out = subprocess.run([cc, "-E", "-P", "-DFEASCTRL_CDEF", f"-I{include}", str(include / "feasctrl.h")],
-                         check=True, capture_output=True, text=True).stdout
-    return out
+    return preprocess([include], cc)
 
 
 _loaded: dict[Path, Library] = {}
@@ -142,30 +143,12 @@ def load_library(robot: str = "biped2d", build: Path | None = None) -> Library:
     return lib
 
 
-@dataclass
-class CInfo:
-    status: int
-    width: float
-    reset: int
-    V: float
-    qp_iter: int
-    qp_relaxed: int
-    qp_refined: int
-    refine_iter: int
-    delta: float
-    zeta: float
-    lp_iter: int
-    pivot_ratio: float
-    guard: int
-    sqp_status: int
-    sqp_iter: int
-    qcqp_w: float
-    width_before: float
-    rate_relaxed: int
-    mu: np.ndarray
+# What a tick did (feasctrl_info_t): its scalar fields as ints and floats, then mu as an array.
+CInfo = make_dataclass("CInfo", [(f.name, int if f.kind == "int" else float) for f in HEADER.info_fields
+                                 if f.length is None] + [("mu", np.ndarray)])
+CInfo.__module__ = __name__   # (make_dataclass would name another module: pickling finds it here)
 
-
-POLICIES = {"relaxed": 0, "naive": 1}   # feasctrl_config_t.infeasible_policy (FEASCTRL_POLICY_*)
+POLICIES = dict(HEADER.policies)   # feasctrl_config_t.infeasible_policy: FEASCTRL_POLICY_<NAME> as "name"
 
 
 class CController:

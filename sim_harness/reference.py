@@ -19,6 +19,7 @@ import scipy.linalg
 import scipy.optimize
 import scipy.sparse as sp
 
+from feasctrl_tools.capi import public_header
 from robot.robot_model import RobotModel
 from robot.trajectory import nominal_alpha, refit_alpha
 
@@ -26,11 +27,12 @@ from .pin_numerics import PinNumerics
 from .reference_qcqp import ReferenceQcqp
 from robot.contact import contact_rows
 
-# Status values, the same meanings as the C library's (see feasctrl.h).
-OK = 0
-WARN_QP_INFEASIBLE = 1
-WARN_RESET_FAILED = 6
-WARN_CONTACT_RELAXED = 7
+# Status values: the C library's own (enum feasctrl_status, read from feasctrl.h; no robot built).
+_STATUS = public_header().status
+OK = _STATUS["OK"]
+WARN_QP_INFEASIBLE = _STATUS["WARN_QP_INFEASIBLE"]
+WARN_RESET_FAILED = _STATUS["WARN_RESET_FAILED"]
+WARN_CONTACT_RELAXED = _STATUS["WARN_CONTACT_RELAXED"]
 
 
 @dataclass

@@ -27,7 +27,7 @@ from robot.robot_model import load_robot
 from robot.spec import load_spec
 
 from .closed_loop import run_step
-from .reference import ReferenceController, width_of
+from .reference import WARN_QP_INFEASIBLE, WARN_RESET_FAILED, ReferenceController, width_of
 from robot.scenario import load_scenario
 from .initial_state import nominal_initial_state
 
@@ -52,7 +52,8 @@ def run(robot, scenario, x0, u_max, enable_reset, omega=None, reg_derivative=2):
     return {
         "completed": bool(tr.step_completed), "t_end": tr.t_end,
         "resets": int(tr.reset.sum()), "reset_times": [float(v) for v in tr.t[tr.reset == 1]][:10],
-        "failed_resets": int(np.sum(tr.status == 6)), "infeasible_ticks": int(np.sum(tr.status == 1)),
+        "failed_resets": int(np.sum(tr.status == WARN_RESET_FAILED)),
+        "infeasible_ticks": int(np.sum(tr.status == WARN_QP_INFEASIBLE)),
         "t_first_negative_width": float(tr.t[neg[0]]) if len(neg) else None,
         "width_first_last_min": [float(tr.width[0]), float(tr.width[-1]), float(np.min(tr.width))],
         "paper_width_first_last_min": [float(paper[0]), float(paper[-1]), float(np.min(paper))],

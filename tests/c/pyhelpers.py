@@ -17,18 +17,23 @@ from pathlib import Path
 
 import numpy as np
 
+from feasctrl_tools.capi import public_header
+
 HERE = Path(__file__).resolve().parent
 
-INFO_REALS = ("width", "V", "delta", "zeta", "pivot_ratio", "qcqp_w", "width_before")
-INFO_INTS = ("status", "reset", "qp_iter", "qp_relaxed", "qp_refined", "refine_iter", "lp_iter", "guard", "sqp_status",
-             "sqp_iter")
+# feasctrl_info_t's scalar fields (ints, reals) and its status codes, from feasctrl.h itself
+# (feasctrl_tools.capi): a field or a status the header gains is here without an edit.
+HEADER = public_header()
+INFO_REALS = HEADER.fields("info", kind="real", scalar=True)
+INFO_INTS = HEADER.fields("info", kind="int", scalar=True)
+INFO_ARRAYS = HEADER.fields("info", scalar=False)   # mu: compared element by element (ny of them)
+if INFO_ARRAYS != ("mu",):
+    raise RuntimeError(f"feasctrl_info_t has arrays {INFO_ARRAYS}: Raw.step compares mu only")
 
-# Status codes (feasctrl.h)
-OK, ERR_NULL, ERR_NOT_INITIALISED, ERR_CORRUPTED = 0, -1, -2, -3
-ERR_BAD_CONFIG, ERR_BAD_STATE, ERR_BAD_TIME, ERR_SINGULAR, ERR_QP_FAILED = -4, -5, -6, -7, -8
-WARN_RESET_FAILED, WARN_CONTACT_RELAXED = 6, 7
-WARNINGS = {1, 2, 3, 4, 5, 6, 7}
-KNOWN = {0, *WARNINGS, -1, -2, -3, -4, -5, -6, -7, -8}
+# Status codes: OK, WARN_..., ERR_... as module names (enum feasctrl_status without FEASCTRL_).
+globals().update(HEADER.status)
+WARNINGS = set(HEADER.warnings)
+KNOWN = set(HEADER.status.values())
 
 
 LAYOUT_FIELDS = ("guard_head", "alpha", "alpha_gait", "omega_star", "enable_reset", "u_max", "param_check", "qp_digest", "sqp_digest",
