@@ -28,17 +28,16 @@ from pathlib import Path
 import numpy as np
 
 ROOT = Path(__file__).resolve().parent.parent
+if __name__ == "__main__":   # run as a script (make firmware): the tree's packages first
+    sys.path.insert(0, str(ROOT))
+
+# The cross builds (firmware/targets.mk, which make includes): build directory suffix -> QEMU
+# board, core, scalar, compiler flags.
+from feasctrl_tools.targets import TARGETS  # noqa: E402
+
 FIRMWARE = ROOT / "firmware"
 MAGIC = b"FCSAMP02"
 MAGIC_V1 = b"FCSAMP01"  # (t, x) only: enable_reset = 0, the robot's omega* and u_max
-
-# The two cross builds: build directory suffix, QEMU board, compiler flags, scalar.
-TARGETS = {
-    "m7": dict(machine="mps2-an500", cpu="Cortex-M7", real="double",
-               flags="-mcpu=cortex-m7 -mfpu=fpv5-d16 -mfloat-abi=hard -mthumb"),
-    "m4f": dict(machine="mps2-an386", cpu="Cortex-M4F", real="float",
-                flags="-mcpu=cortex-m4 -mfpu=fpv4-sp-d16 -mfloat-abi=hard -mthumb"),
-}
 
 # What CI must install for the firmware tests (Debian 12 package names).
 APT_PACKAGES = ("gcc-arm-none-eabi", "libnewlib-arm-none-eabi", "qemu-system-arm", "valgrind")
@@ -50,10 +49,12 @@ def missing_tools() -> list[str]:
     """Tools the firmware tests need that are not on PATH, with the Debian package of each."""
     out = [f"{t} (apt-get install {pkg})" for t, pkg in TOOLS.items() if shutil.which(t) is None]
     if shutil.which("arm-none-eabi-gcc"):
-        r = subprocess.run(["arm-none-eabi-gcc", "-mcpu=cortex-m4", "-mthumb", "-mfloat-abi=hard",
-                            "-mfpu=fpv4-sp-d16", "-print-file-name=libm.a"], capture_output=True, text=True)
-        if r.returncode != 0 or not Path(r.stdout.strip()).is_file():
-            out.append("newlib's libm for arm-none-eabi (apt-get install libnewlib-arm-none-eabi)")
+        for tgt in TARGETS.values():   # each target's multilib (the hard-float ones a partial install lacks)
+            r = subprocess.run(["arm-none-eabi-gcc", *tgt["flags"].split(), "-print-file-name=libm.a"],
+                               capture_output=True, text=True)
+            if r.returncode != 0 or not Path(r.stdout.strip()).is_file():
+                out.append(f"newlib's libm for arm-none-eabi, {tgt['cpu']} (apt-get install libnewlib-arm-none-eabi)")
+                break
     return out
 
 
@@ -812,5 +813,4 @@ def main(argv: list[str]) -> int:
 
 
 if __name__ == "__main__":
-    sys.path.insert(0, str(ROOT))
     sys.exit(main(sys.argv[1:]))

@@ -10,18 +10,18 @@
 #   make icount ROBOT=r          x86 instructions per feasctrl_step under callgrind, both recorded runs:
 #                                build/r/icount.json
 #
-# Targets:
+# Targets (firmware/targets.mk: their flags, boards and scalars, which firmware/fwtools.py reads too):
 #   build/<robot>-m7/   Cortex-M7, FPv5 double-precision FPU, double build  (QEMU mps2-an500)
 #   build/<robot>-m4f/  Cortex-M4F, FPv4 single-precision FPU, FLOAT=1 build (QEMU mps2-an386)
 # Both use the main Makefile's build-static target with the cross tools.
+
+include firmware/targets.mk
 
 FW_CROSS ?= arm-none-eabi-
 # -O2: the M7 spends its time in floating-point loops, and the code (~45 KB)
 # fits any M7's flash either way; FW_OPT=-Os gives the smaller build (figures
 # for both in firmware/README.md).
 FW_OPT ?= -O2
-FW_M7_ARCH := -mcpu=cortex-m7 -mfpu=fpv5-d16 -mfloat-abi=hard -mthumb
-FW_M4F_ARCH := -mcpu=cortex-m4 -mfpu=fpv4-sp-d16 -mfloat-abi=hard -mthumb
 # Per-function stack frames and the call graph, for the static worst path
 # (informational outputs: the code is the same).
 FW_STACK_INFO := -fstack-usage -fcallgraph-info=su
@@ -75,8 +75,8 @@ $(BUILD)/obj/osqp_%.o: OSQP_NOWARN += $(FW_OSQP_CFLAGS)
 endif
 
 firmware-libs: firmware-tools
-	$(call fw_static_lib,$(FW_M7),0,$(FW_M7_ARCH))
-	$(call fw_static_lib,$(FW_M4F),1,$(FW_M4F_ARCH),$(FW_M4F_OSQP_FLAGS))
+	$(call fw_static_lib,$(FW_M7),$(FW_M7_FLOAT),$(FW_M7_ARCH))
+	$(call fw_static_lib,$(FW_M4F),$(FW_M4F_FLOAT),$(FW_M4F_ARCH),$(FW_M4F_OSQP_FLAGS))
 
 # The replay program: bare metal for each board, and hosted (x86) against build/<robot>/.
 $(FW_M7)/firmware/replay.elf: FW_ARCH = $(FW_M7_ARCH)
