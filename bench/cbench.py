@@ -7,26 +7,21 @@ driver's output file.
 
 from __future__ import annotations
 
-import importlib.util
 import re
 import shutil
 import signal
 import statistics
 import struct
 import subprocess
-import sys
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 
+from feasctrl_tools import callgrind, samples
+
 ROOT = Path(__file__).resolve().parent.parent
 PHASES = ("model", "law+rows", "width LP", "reset SQP", "QP", "rest")
-
-_spec = importlib.util.spec_from_file_location("fwtools", ROOT / "firmware" / "fwtools.py")
-fwtools = importlib.util.module_from_spec(_spec)
-sys.modules.setdefault("fwtools", fwtools)
-_spec.loader.exec_module(fwtools)
 
 
 def driver(robot: str, profile: bool) -> Path:
@@ -38,8 +33,8 @@ def driver(robot: str, profile: bool) -> Path:
 
 
 def write_samples(path: Path, t, x) -> None:
-    """The replay's input: firmware/fwtools.py's samples format (the one make icount replays)."""
-    fwtools.write_samples(Path(path), np.asarray(t, float), np.asarray(x, float))
+    """The replay's input: the samples file (feasctrl_tools.samples, FCSAMP01: the one make icount replays)."""
+    samples.write_samples(Path(path), np.asarray(t, float), np.asarray(x, float))
 
 
 def write_instances(path: Path, u_max, items) -> None:
@@ -150,8 +145,8 @@ def tick_args(enable_reset: int, u_max) -> list[str]:
 
 # ---- callgrind ----------------------------------------------------------------
 
-def callgrind_ticks(exe: Path, samples: Path, workdir: Path, enable_reset: int, u_max) -> dict:
-    """Instructions per feasctrl_step, per tick: make icount's mechanism (firmware/fwtools.py icount:
+def callgrind_ticks(exe: Path, samples_file: Path, workdir: Path, enable_reset: int, u_max) -> dict:
+    """Instructions per feasctrl_step, per tick: make icount's mechanism (feasctrl_tools.callgrind:
     valgrind --tool=callgrind --collect-atstart=no --toggle-collect=feasctrl_step, a dump after every
     tick) on the benchmark's driver, so both scenarios of the benchmark are counted."""
     if shutil.which("valgrind") is None:
@@ -159,17 +154,10 @@ def callgrind_ticks(exe: Path, samples: Path, workdir: Path, enable_reset: int, 
     workdir = Path(workdir)
     shutil.rmtree(workdir, ignore_errors=True)
     workdir.mkdir(parents=True)
-    prefix = ["valgrind", "--tool=callgrind", "--collect-atstart=no", "--toggle-collect=feasctrl_step",
-              f"--callgrind-out-file={workdir}/cg.out"]
-    res = run_driver(exe, "tick", samples, workdir / "out.bin", 1, tick_args(enable_reset, u_max), dump=True,
+    prefix = callgrind.command(f"{workdir}/cg.out", "feasctrl_step")
+    res = run_driver(exe, "tick", samples_file, workdir / "out.bin", 1, tick_args(enable_reset, u_max), dump=True,
                      prefix=prefix)
-    per_tick = {}
-    for f in workdir.glob("cg.out.*"):
-        text = f.read_text()
-        m = re.search(r"^desc: Trigger: Client Request: tick (\d+)$", text, re.M)
-        s = re.search(r"^summary:\s+(\d+)", text, re.M) or re.search(r"^totals:\s+(\d+)", text, re.M)
-        if m and s:
-            per_tick[int(m.group(1))] = int(s.group(1))
+    per_tick = callgrind.per_tick(workdir)
     if sorted(per_tick) != list(range(res.n)):
         raise RuntimeError(f"callgrind gave {len(per_tick)} per-tick dumps for {res.n} ticks")
     ir = np.array([per_tick[k] for k in range(res.n)])
@@ -189,8 +177,7 @@ def callgrind_profile(exe: Path, mode: str, inp: Path, workdir: Path, toggle: st
     workdir = Path(workdir)
     workdir.mkdir(parents=True, exist_ok=True)
     out = workdir / "profile.cg"
-    prefix = ["valgrind", "--tool=callgrind", "--collect-atstart=no", f"--toggle-collect={toggle}",
-              f"--callgrind-out-file={out}"]
+    prefix = callgrind.command(out, toggle)
     run_driver(exe, mode, inp, workdir / "profile.bin", 1, extra, prefix=prefix)
     top = 15
 
@@ -227,14 +214,12 @@ def callgrind_total(exe: Path, mode: str, inp: Path, workdir: Path, toggle: str,
     workdir = Path(workdir)
     workdir.mkdir(parents=True, exist_ok=True)
     out = workdir / "total.cg"
-    prefix = ["valgrind", "--tool=callgrind", "--collect-atstart=no", f"--toggle-collect={toggle}",
-              f"--callgrind-out-file={out}"]
+    prefix = callgrind.command(out, toggle)
     run_driver(exe, mode, inp, workdir / "total.bin", reps, extra, prefix=prefix)
-    text = out.read_text()
-    m = re.search(r"^summary:\s+(\d+)", text, re.M) or re.search(r"^totals:\s+(\d+)", text, re.M)
-    if not m:
+    n = callgrind.total(out.read_text())
+    if n is None:
         raise RuntimeError(f"{out}: no callgrind totals")
-    return int(m.group(1))
+    return n
 
 
 def stats_ns(v) -> dict:

@@ -4,7 +4,7 @@
 
 The file is make syntax restricted to plain ``NAME := value`` lines (and comments):
 anything else is refused rather than guessed at, so what Python reads is what make
-expands (tests/test_firmware.py asks make).
+expands (tests/test_targets.py asks make).
 """
 
 from __future__ import annotations

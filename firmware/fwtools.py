@@ -8,7 +8,8 @@ instruction-count reports behind ``make firmware`` and ``make icount``.
     python firmware/fwtools.py icount ROBOT REPLAY_EXE SAMPLES... (the host replay under callgrind)
 
 Nothing here is imported by the library's harness; tests/test_firmware.py
-imports it by path.
+imports it by path. What bench shares with it (the samples file, callgrind,
+the targets) is in the package feasctrl_tools; the names are re-exported here.
 """
 
 from __future__ import annotations
@@ -31,13 +32,13 @@ ROOT = Path(__file__).resolve().parent.parent
 if __name__ == "__main__":   # run as a script (make firmware): the tree's packages first
     sys.path.insert(0, str(ROOT))
 
+from feasctrl_tools import callgrind  # noqa: E402
+from feasctrl_tools.samples import MAGIC, MAGIC_V1, ReplayConfig, read_samples, write_samples  # noqa: E402,F401
 # The cross builds (firmware/targets.mk, which make includes): build directory suffix -> QEMU
 # board, core, scalar, compiler flags.
 from feasctrl_tools.targets import TARGETS  # noqa: E402
 
 FIRMWARE = ROOT / "firmware"
-MAGIC = b"FCSAMP02"
-MAGIC_V1 = b"FCSAMP01"  # (t, x) only: enable_reset = 0, the robot's omega* and u_max
 
 # What CI must install for the firmware tests (Debian 12 package names).
 APT_PACKAGES = ("gcc-arm-none-eabi", "libnewlib-arm-none-eabi", "qemu-system-arm", "valgrind")
@@ -60,72 +61,12 @@ def missing_tools() -> list[str]:
 
 # ---- samples -------------------------------------------------------------------
 
-@dataclass(frozen=True)
-class ReplayConfig:
-    """What feasctrl_init is given for a replay (alpha0 is always the nominal alpha):
-    enable_reset, and omega* and the torque bounds (None: the robot's)."""
+def replay_controller(cfg: ReplayConfig, lib):
+    """A fresh CController as feasctrl_init is given it for a replay of cfg (alpha0: the nominal alpha)."""
+    from sim_harness.library import CController
 
-    enable_reset: int = 0
-    omega_star: float | None = None
-    u_max: tuple[float, ...] | None = None
-
-    @property
-    def name(self) -> str:
-        """The scenario's name in file names and reports: plain (CLF-QP) or hybrid (with resets)."""
-        return "hybrid" if self.enable_reset else "plain"
-
-    def controller(self, lib):
-        from sim_harness.library import CController
-
-        return CController(lib, enable_reset=self.enable_reset, omega_star=self.omega_star,
-                           u_max=None if self.u_max is None else np.array(self.u_max))
-
-    def bounds(self, lib) -> np.ndarray:
-        return lib.u_max() if self.u_max is None else np.array(self.u_max, float)
-
-
-def write_samples(path: Path, t: np.ndarray, x: np.ndarray, nu: int | None = None,
-                  cfg: ReplayConfig | None = None) -> None:
-    """With cfg (and nu): FCSAMP02, the magic, nx, n, nu, enable_reset, omega* and u_max (NaN: the
-    robot's), the records. Without: FCSAMP01, the magic, nx, n, the records (a plain run with the
-    robot's omega* and bounds), the format bench/bench.c also reads."""
-    t = np.asarray(t, float)
-    x = np.asarray(x, float)
-    assert x.ndim == 2 and len(t) == len(x)
-    recs = np.column_stack([t, x]).astype("<f8").tobytes()
-    if cfg is None:
-        with open(path, "wb") as f:
-            f.write(MAGIC_V1 + struct.pack("<II", x.shape[1], len(t)) + recs)
-        return
-    if nu is None:
-        raise ValueError("write_samples: FCSAMP02 needs nu")
-    assert cfg.u_max is None or len(cfg.u_max) == nu
-    omega = float("nan") if cfg.omega_star is None else float(cfg.omega_star)
-    um = [float("nan")] * nu if cfg.u_max is None else [float(v) for v in cfg.u_max]
-    with open(path, "wb") as f:
-        f.write(MAGIC + struct.pack("<IIIi", x.shape[1], len(t), nu, int(cfg.enable_reset)))
-        f.write(struct.pack(f"<{1 + nu}d", omega, *um))
-        f.write(recs)
-
-
-def read_samples(path: Path) -> tuple[np.ndarray, np.ndarray, ReplayConfig]:
-    data = Path(path).read_bytes()
-    if data[:8] == MAGIC_V1:
-        nx, n = struct.unpack("<II", data[8:16])
-        off, cfg = 16, ReplayConfig()
-    elif data[:8] == MAGIC:
-        nx, n, nu, er = struct.unpack("<IIIi", data[8:24])
-        vals = struct.unpack(f"<{1 + nu}d", data[24:32 + 8 * nu])
-        um = vals[1:]
-        if any(np.isnan(um)) and not all(np.isnan(um)):
-            raise ValueError(f"{path}: u_max partly NaN")
-        cfg = ReplayConfig(enable_reset=er, omega_star=None if np.isnan(vals[0]) else vals[0],
-                           u_max=None if np.isnan(um).all() else tuple(um))
-        off = 32 + 8 * nu
-    else:
-        raise ValueError(f"{path}: not a samples file")
-    a = np.frombuffer(data[off:], dtype="<f8").reshape(n, 1 + nx)
-    return a[:, 0].copy(), a[:, 1:].copy(), cfg
+    return CController(lib, enable_reset=cfg.enable_reset, omega_star=cfg.omega_star,
+                       u_max=None if cfg.u_max is None else np.array(cfg.u_max))
 
 
 @dataclass
@@ -161,12 +102,12 @@ def record(robot: str, hybrid: bool = False):
         cfg = ReplayConfig(enable_reset=1, u_max=tuple(float(v) for v in s.scenario.u_max))
     else:
         cfg = ReplayConfig(enable_reset=0)
-    return run_step(cfg.controller(s.lib), s.robot, s.scenario, s.x0), s, cfg
+    return run_step(replay_controller(cfg, s.lib), s.robot, s.scenario, s.x0), s, cfg
 
 
 def replay_cffi(lib, t: np.ndarray, x: np.ndarray, cfg: ReplayConfig = ReplayConfig()) -> Run:
     """Replay (t, x) in order through one fresh context of the host library (cffi)."""
-    ctrl = cfg.controller(lib)
+    ctrl = replay_controller(cfg, lib)
     us, st, w, rs, gd, sq, al = [], [], [], [], [], [], {}
     for k, (tk, xk) in enumerate(zip(t, x)):
         u, info = ctrl.step(float(tk), xk)
@@ -710,19 +651,12 @@ def icount(robot: str, exe: Path, samples: Path, outdir: Path) -> dict:
     dumps = outdir / f"callgrind-{read_samples(samples)[2].name}"
     shutil.rmtree(dumps, ignore_errors=True)
     dumps.mkdir(parents=True)
-    cmd = ["valgrind", "--tool=callgrind", "--collect-atstart=no", "--toggle-collect=feasctrl_step",
-           f"--callgrind-out-file={dumps}/cg.out", str(exe), str(samples), str(dumps / "replay.txt")]
+    cmd = [*callgrind.command(f"{dumps}/cg.out", "feasctrl_step"), str(exe), str(samples), str(dumps / "replay.txt")]
     r = subprocess.run(cmd, capture_output=True, text=True)
     if r.returncode != 0:
         raise SystemExit(f"{' '.join(cmd)}: exit {r.returncode}\n{r.stderr[-3000:]}")
     run = parse_replay(dumps / "replay.txt")
-    per_tick = {}
-    for f in dumps.glob("cg.out.*"):
-        text = f.read_text()
-        m = re.search(r"^desc: Trigger: Client Request: tick (\d+)$", text, re.M)
-        s = re.search(r"^summary:\s+(\d+)", text, re.M) or re.search(r"^totals:\s+(\d+)", text, re.M)
-        if m and s:
-            per_tick[int(m.group(1))] = int(s.group(1))
+    per_tick = callgrind.per_tick(dumps)
     n = len(run.u)
     if sorted(per_tick) != list(range(n)):
         raise SystemExit(f"callgrind gave {len(per_tick)} per-tick dumps for {n} ticks")

@@ -1,7 +1,7 @@
 # The Cortex-M targets of make firmware: the one source of their flags, boards and scalars.
 # mk/firmware.mk includes this file; Python reads it (feasctrl_tools/targets.py), so it holds
 # only plain assignments `FW_<TARGET>_<KEY> := value`, without make references or functions
-# (the reader refuses anything else; tests/test_firmware.py checks make sees the same values).
+# (the reader refuses anything else; tests/test_targets.py checks make sees the same values).
 #
 # FW_TARGETS: the targets in report order; each one builds in build/<robot>-<target, lower case>/.
 #   _ARCH     compiler flags (also the multilib that newlib's libm is looked up for)
