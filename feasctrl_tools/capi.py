@@ -10,6 +10,7 @@ from, and, parsed by an FFI that loads no library, the description below:
     h.status["WARN_RESET_FAILED"]   # enum feasctrl_status, FEASCTRL_ dropped, sentinels apart
     h.reset_status["CONVERGED"]     # enum feasctrl_reset_status, FEASCTRL_RESET_ dropped
     h.policies["relaxed"]           # FEASCTRL_POLICY_* macros, lower-case
+    h.codes.WARN_RESET_FAILED, h.codes.RESET_NONE   # the same, by attribute
     h.info_fields                   # feasctrl_info_t's fields in order: Field(name, kind, length)
 
 Without a build, the generated headers that ``feasctrl.h`` includes (the
@@ -26,6 +27,7 @@ import subprocess
 import tempfile
 from dataclasses import dataclass
 from pathlib import Path
+from types import SimpleNamespace
 
 import cffi
 
@@ -61,6 +63,12 @@ class Header:
     policies: dict[str, int]          # FEASCTRL_POLICY_<NAME> as name.lower()
     info_fields: tuple[Field, ...]    # feasctrl_info_t
     reset_info_fields: tuple[Field, ...]  # feasctrl_reset_info_t
+
+    @property
+    def codes(self) -> SimpleNamespace:
+        """The codes by attribute: codes.WARN_RESET_FAILED, codes.ERR_NULL; the reset statuses
+        with their prefix (codes.RESET_CONVERGED, codes.RESET_NONE)."""
+        return SimpleNamespace(**self.status, **{f"RESET_{k}": v for k, v in self.reset_status.items()})
 
     @property
     def warnings(self) -> frozenset[int]:

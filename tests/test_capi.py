@@ -143,28 +143,35 @@ def _int(node) -> int | None:
     return None
 
 
+def _field(node) -> str | None:
+    if isinstance(node, ast.Attribute) and not (isinstance(node.value, ast.Name) and node.value.id == "res"):
+        return node.attr
+    return node.id if isinstance(node, ast.Name) else None
+
+
 def _status_literals(path: Path) -> list[str]:
-    """Comparisons of a .status (or status) with an integer other than by sign: a restated code."""
+    """Comparisons of a status (x.status, x.sqp_status) with an integer: a restated code. Allowed:
+    a status against 0 (success, and the sign that tells warnings from errors: the header's
+    convention), an SQP status against 0 by sign only (0 is RESET_CONVERGED)."""
     out = []
     for node in ast.walk(ast.parse(path.read_text())):
         if not isinstance(node, ast.Compare):
             continue
-        sides = [node.left, *node.comparators]
-        if not any((isinstance(s, ast.Attribute) and s.attr in ("status", "sqp_status")
-                    and not (isinstance(s.value, ast.Name) and s.value.id == "res")) or
-                   (isinstance(s, ast.Name) and s.id in ("status", "sqp_status")) for s in sides):
+        fields = {_field(s) for s in (node.left, *node.comparators)} & {"status", "sqp_status"}
+        if not fields:
             continue
         for op, s in zip(node.ops, node.comparators):
             for c in list(s.elts) if isinstance(s, (ast.Tuple, ast.Set, ast.List)) else [s]:
                 v = _int(c)
-                if v is not None and not (v == 0 and isinstance(op, (ast.Lt, ast.LtE, ast.Gt, ast.GtE))):
-                    out.append(f"{path.relative_to(ROOT)}:{node.lineno}")
+                if v is None or (v == 0 and (fields == {"status"} or isinstance(op, (ast.Lt, ast.LtE, ast.Gt, ast.GtE)))):
+                    continue
+                out.append(f"{path.relative_to(ROOT)}:{node.lineno}")
     return out
 
 
-def test_the_harness_restates_no_status_number():
-    """sim_harness/, bench/ and firmware/ compare statuses only by name or by sign (< 0: an error).
-    (res.status is scipy's linprog result, another enum.)"""
-    files = [p for d in ("sim_harness", "bench", "firmware") for p in sorted((ROOT / d).rglob("*.py"))]
+def test_no_status_number_is_restated():
+    """sim_harness/, bench/, firmware/ and the tests name the status codes (by the header's names)
+    instead of writing their numbers. (res.status is scipy's linprog result, another enum.)"""
+    files = [p for d in ("sim_harness", "bench", "firmware", "tests") for p in sorted((ROOT / d).rglob("*.py"))]
     hits = [h for p in files for h in _status_literals(p)]
     assert not hits, hits

@@ -5,9 +5,12 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from feasctrl_tools.capi import public_header
 from conftest import random_states
 from sim_harness.library import CController
 from sim_harness.reference import ReferenceController
+
+S = public_header().codes   # feasctrl.h's status codes by name
 
 N_STATES = 250
 
@@ -20,7 +23,7 @@ def samples(robot2d, x0_2d):
     far = []
     for t, x in random_states(robot2d, x0_2d, 4000, seed=22, dq=1.0, dqd=8.0):
         ref.u_last = None   # each state stands alone (no slew-rate rows from the last sample's torque)
-        if ref.step(t, x)[1].status == 1:
+        if ref.step(t, x)[1].status == S.WARN_QP_INFEASIBLE:
             far.append((t, x))
             if len(far) == 30:
                 break

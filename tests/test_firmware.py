@@ -25,7 +25,11 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from feasctrl_tools.capi import public_header
 from sim_harness.library import load_library
+
+
+S = public_header().codes   # feasctrl.h's status codes by name
 
 ROOT = Path(__file__).resolve().parent.parent
 ROBOTS = ("biped2d", "biped3d")
@@ -305,7 +309,7 @@ def test_m4f_torques_are_finite_and_within_the_float_bounds(get, robot, scen):
 def test_no_replay_reports_a_corrupted_context(get, robot, scen, target):
     """One context in static storage, never copied: FEASCTRL_ERR_CORRUPTED is never right."""
     run = get.qemu(robot, scen, target)
-    assert not np.any(run.status == -3), np.flatnonzero(run.status == -3)[:10]
+    assert not np.any(run.status == S.ERR_CORRUPTED), np.flatnonzero(run.status == S.ERR_CORRUPTED)[:10]
 
 
 # ---- footprint, stack, instructions -------------------------------------------------

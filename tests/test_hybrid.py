@@ -6,10 +6,13 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from feasctrl_tools.capi import public_header
 from sim_harness.closed_loop import run_step
 from sim_harness.experiments import compare_in_loop, run_c, run_reference, setup
 from sim_harness.library import CController
 from sim_harness.reference import ReferenceController
+
+S = public_header().codes   # feasctrl.h's status codes by name
 
 
 @pytest.fixture(scope="module")
@@ -97,8 +100,8 @@ def test_reset_info_reports_the_solve(fig1, lib2d):
     infos = []
     run_step(ctrl, fig1.robot, fig1.scenario, fig1.x0, on_tick=lambda t, x, u, info: infos.append(info))
     resets = [i for i in infos if i.reset]
-    assert resets and all(i.guard == 1 and i.sqp_status == 0 and i.sqp_iter >= 1 for i in resets)
+    assert resets and all(i.guard == 1 and i.sqp_status == S.RESET_CONVERGED and i.sqp_iter >= 1 for i in resets)
     assert all(i.width_before <= fig1.robot.spec.omega_star for i in resets)
     target = fig1.robot.spec.reset_target
     assert all(abs(i.qcqp_w - target) < 1e-6 or i.qcqp_w > target for i in resets)
-    assert all(i.sqp_status == -1 and i.guard == 0 for i in infos if not i.reset)
+    assert all(i.sqp_status == S.RESET_NONE and i.guard == 0 for i in infos if not i.reset)

@@ -16,6 +16,7 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
+from feasctrl_tools.capi import public_header
 from sim_harness.closed_loop import run_step
 from sim_harness.experiments import perturbed, setup
 from sim_harness.library import CController
@@ -23,6 +24,8 @@ from sim_harness.mujoco_loop import run_mujoco, run_summary
 from sim_harness.mujoco_model import mjcf, published_model
 from sim_harness.mujoco_plant import MujocoPlant
 from sim_harness.mujoco_timestep import open_loop_vs_welded
+
+S = public_header().codes   # feasctrl.h's status codes by name
 
 
 @pytest.fixture(scope="module")
@@ -159,7 +162,7 @@ def test_naive_policy_is_the_clf_qp_alone_clipped():
     checked = []
 
     def check(t, x, u, info):
-        if info.status != 1:
+        if info.status != S.WARN_QP_INFEASIBLE:
             return
         A, b, _ = ctrl.last_qp()
         a, bc = A[0], b[0]

@@ -14,6 +14,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from feasctrl_tools.capi import public_header
 from codegen.clf import res_clf
 from codegen.pipeline import derive_all, generate
 from codegen.qcqp import clf_curvature
@@ -24,6 +25,8 @@ from sim_harness.library import CController, load_library
 from sim_harness.reference import ReferenceController
 from robot.scenario import load_scenario
 from sim_harness.initial_state import nominal_initial_state
+
+S = public_header().codes   # feasctrl.h's status codes by name
 
 ROOT = Path(__file__).resolve().parent.parent
 NAME = "biped2dfree"
@@ -169,7 +172,7 @@ def test_fig1_every_reset_keeps_its_promise(variant):
     print("resets", len(resets), "guard ticks", sum(i.guard for i in infos))
     assert resets
     for i in resets:
-        assert i.width > om and i.qcqp_w <= i.width + 1e-9 and i.status != 6
+        assert i.width > om and i.qcqp_w <= i.width + 1e-9 and i.status != S.WARN_RESET_FAILED
     for k in np.flatnonzero(tr.reset):
         assert tr.V[k] <= tr.V[k - 1] * 1.05   # V at the reset tick (new alpha) against the tick before
         assert np.polyfit(tr.t[k:k + 50], tr.V[k:k + 50], 1)[0] < 0

@@ -6,10 +6,13 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from feasctrl_tools.capi import public_header
 from conftest import random_states
 from sim_harness.experiments import setup
 from sim_harness.library import CController
 from sim_harness.reference import ReferenceController
+
+S = public_header().codes   # feasctrl.h's status codes by name
 
 
 @pytest.fixture(scope="module")
@@ -39,7 +42,7 @@ def test_rate_rows_hold_or_give_way_as_the_reference_says(s3d):
         assert np.all(np.abs(u - u_ref) <= 1e-6 * um), k
         if info.rate_relaxed:
             relaxed += 1
-            assert info.status in (1, 7)
+            assert info.status in (S.WARN_QP_INFEASIBLE, S.WARN_CONTACT_RELAXED)
         elif info.status >= 0:
             held += 1
             assert np.all(np.abs(u - u1) <= r * um * (1 + 1e-9)), k

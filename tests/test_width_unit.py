@@ -7,12 +7,15 @@ import numpy as np
 import pytest
 import scipy.optimize
 
+from feasctrl_tools.capi import public_header
 from sim_harness.closed_loop import run_step
 from sim_harness.experiments import perturbed, run_c, setup
 from sim_harness.library import CController
 from sim_harness.reference import ReferenceController
 from sim_harness.walk_demo import Gait
 from sim_harness.walking import Walker
+
+S = public_header().codes   # feasctrl.h's status codes by name
 
 
 @pytest.fixture(scope="module")
@@ -128,7 +131,7 @@ def test_a_reset_that_cannot_reach_omega_star_says_so(s2d):
     run_step(ctrl, s2d.robot, s2d.scenario, s2d.x0, on_tick=lambda t, x, u, info: infos.append(info))
     guarded = [i for i in infos if i.guard]
     assert guarded
-    assert all(i.status in (1, 6) for i in guarded)
+    assert all(i.status in (S.WARN_QP_INFEASIBLE, S.WARN_RESET_FAILED) for i in guarded)
     assert all(i.width > i.width_before for i in guarded if i.reset)
     assert all(i.width <= 0.95 for i in guarded)
 
