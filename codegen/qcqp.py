@@ -67,6 +67,7 @@ import numpy as np
 import scipy.linalg
 
 from .clf import ResClf
+from .records import QcqpLayout, QpProblem, osqp_settings
 from robot.trajectory import desired_outputs
 
 
@@ -92,40 +93,11 @@ def lqr(clf: ResClf, r: float) -> Lqr:
     return Lqr(K=K, S=S, W=W, W_plus=0.5 * (W_plus + W_plus.T))
 
 
-@dataclass
-class QcqpLayout:
-    """Sizes of the QCQP and of its parameter vector p."""
-
-    n: int
-    m: int
-    nalpha: int
-    nzmp: int
-    free_input: bool = False     # [feasibility].reset_input = "free": v in z
-
-    @property
-    def nz(self) -> int:         # (alpha*, w), or (alpha*, v, w) with the input free
-        return self.nalpha + (self.m if self.free_input else 0) + 1
-
-    @property
-    def ng(self) -> int:         # CLF, 2n torque rows, ZMP rows, (input free: V(e*) <= V(e)), the w target
-        return 1 + 2 * self.n + self.nzmp + (1 if self.free_input else 0) + 1
-
-    @property
-    def nrows(self) -> int:      # rows with a scale s_i: CLF, torque, ZMP
-        return 1 + 2 * self.n + self.nzmp
-
-    @property
-    def nin(self) -> int:        # input rows: torque bounds and ZMP
-        return 2 * self.n + self.nzmp
-
-    def p_parts(self) -> list[tuple[str, int]]:
-        m = self.m
-        return [("t", 1), ("alpha", self.nalpha), ("eta", 2 * m), ("R", self.nin * m), ("r", self.nin),
-                ("s", self.nrows), ("sv", 1), ("omega", 1)]
-
-    @property
-    def np(self) -> int:
-        return sum(k for _, k in self.p_parts())
+def qcqp_layout(spec, n: int) -> QcqpLayout:
+    """The QCQP's sizes and p's layout for a robot spec with n joints (the one source of
+    feasctrl_robot_layout.h's FEASCTRL_QCQP_P_* and of the generated qcqp functions' p)."""
+    return QcqpLayout(n=n, m=spec.n_outputs, nalpha=spec.n_outputs * (spec.degree + 1), nzmp=spec.nzmp,
+                      free_input=spec.reset_input == "free")
 
 
 def gram_remaining(t, T: float, degree: int):
@@ -161,10 +133,7 @@ def _parameters(layout: QcqpLayout, z, degree: int):
     desired part does."""
     m, na = layout.m, layout.nalpha
     p = ca.SX.sym("p", layout.np)
-    parts, k = {}, 0
-    for name, size in layout.p_parts():
-        parts[name] = p[k:k + size]
-        k += size
+    parts = {name: p[k:k + size] for name, (k, size) in layout.p_offsets().items()}
     t, alpha, eta = parts["t"], parts["alpha"], parts["eta"]
     R = ca.reshape(parts["R"], layout.nin, m)
     yd, ydd, yddd = desired_outputs(t, z[:na], m, degree)
@@ -227,7 +196,7 @@ def _lqr_functions(prefix: str, layout: QcqpLayout, clf: ResClf, lq: Lqr, T: flo
     Tz = ca.horzcat(Tm, ca.SX.zeros(Tm.shape[0], 1))
     # W + sv w (c3/eps) P_eps is the CLF row's curvature in e; W+ + max(sv w, 0) (c3/eps) P_eps
     # bounds its positive part from above (P_eps is positive definite); the (e, w) cross term is left out.
-    curv = ca.DM(lq.W_plus) + ca.fmax(p[layout.np - 2] * z[layout.nalpha], 0) * (clf.c3 / clf.epsilon) * ca.DM(clf.P_eps)
+    curv = ca.DM(lq.W_plus) + ca.fmax(p[layout.p_offset("sv")] * z[layout.nalpha], 0) * (clf.c3 / clf.epsilon) * ca.DM(clf.P_eps)
     H_cvx = H_f + 2 * ca.fmax(lam[0], 0) * ca.mtimes([Tz.T, curv, Tz])
     opts = {"cse": True}
     ev = ca.Function(f"{prefix}_qcqp_eval", [z, p], [f, grad_f, g, ca.densify(jac_g)],
@@ -301,7 +270,7 @@ def _free_functions(prefix: str, layout: QcqpLayout, clf: ResClf, lq: Lqr | None
     Pblk = np.zeros_like(Cp)
     Pblk[:m2, :m2] = clf.P_eps
     kappa = clf.c3 / clf.epsilon
-    sv, w = p[layout.np - 2], z[layout.nz - 1]
+    sv, w = p[layout.p_offset("sv")], z[layout.nz - 1]
     curv = ca.DM(Cp) + 2 * ca.fmax(sv * w * kappa, 0) * ca.DM(Pblk)
     H_cvx = H_f + ca.fmax(lam[0], 0) * ca.mtimes([Jy.T, curv, Jy])
     H_cvx += ca.fmax(lam[layout.ng - 2], 0) * ca.hessian(g[layout.ng - 2], z)[0]   # V row: 2 T'P T, convex
@@ -350,11 +319,9 @@ def sqp_qp_pattern(layout: QcqpLayout) -> tuple[np.ndarray, np.ndarray, np.ndarr
     return np.array(Pp), np.array(Pi), np.array(Ap), np.array(Ai)
 
 
-def sqp_qp_problem(layout: QcqpLayout, max_iter: int):
+def sqp_qp_problem(layout: QcqpLayout, max_iter: int) -> QpProblem:
     """The SQP subproblem as an OSQP problem with its fixed pattern and representative values."""
     import scipy.sparse as sp
-
-    from .emit_osqp import QpProblem
 
     nz, ng = layout.nz, layout.ng
     Pp, Pi, Ap, Ai = sqp_qp_pattern(layout)
@@ -364,8 +331,6 @@ def sqp_qp_problem(layout: QcqpLayout, max_iter: int):
     Ax = rng.uniform(0.5, 1.5, len(Ai))
     P = sp.csc_matrix((Px, Pi, Pp), shape=(nz, nz))
     A = sp.csc_matrix((Ax, Ai, Ap), shape=(ng, nz))
-    settings = dict(eps_abs=1e-6, eps_rel=1e-6, max_iter=max_iter, rho=0.1, check_termination=5, polishing=False,
-                    warm_starting=True, adaptive_rho=1, adaptive_rho_interval=25, scaling=10, sigma=1e-6, alpha=1.6,
-                    eps_prim_inf=1e-6, eps_dual_inf=1e-6)
+    settings = osqp_settings(eps_abs=1e-6, eps_rel=1e-6, max_iter=max_iter, rho=0.1, check_termination=5)
     return QpProblem(name="the SQP subproblem of the QCQP (24)", P=P, q=np.ones(nz), A=A, l=np.full(ng, -1e30),
                      u=np.ones(ng), settings=settings)

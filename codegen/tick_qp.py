@@ -25,8 +25,10 @@ zeta's bound opens too and the contact rows give way by the least uniform
 amount (the foot would tip: a warning, never an infeasible QP). The torque
 box never relaxes.
 
-This module fixes the sparsity pattern, which is the contract with the C
-runtime (c_runtime/src/feasctrl.c fills A's values in this order):
+The sparsity pattern is the contract with the C runtime, and it has one
+source, records.TickQpLayout (tick_qp_layout below): the pattern OSQP is set
+up with and the FEASCTRL_QP_TICK_* macros of feasctrl_robot_layout.h, which
+the C runtime's fill of A's values uses, are both made from it.
 CSC column j < m holds rows (0: a_clf[j], 1..n: N[:, j], n+1..n+nc: R_c[:, j]);
 column m holds rows (0: -1, n+nc+1: +1); with contact rows column m+1 holds
 rows (n+1..n+nc: -1, n+nc+2: +1).
@@ -37,55 +39,50 @@ from __future__ import annotations
 import numpy as np
 import scipy.sparse as sp
 
-from .emit_osqp import QpProblem
+from .records import QpProblem, TickQpLayout, osqp_settings as _osqp_settings
 from robot.robot_model import RobotModel
 
 OSQP_INF = 1e30
 
 
+def tick_qp_layout(robot: RobotModel) -> TickQpLayout:
+    """The tick QP's rows and columns for this robot (the one source of feasctrl_robot_layout.h's FEASCTRL_QP_TICK_*)."""
+    return TickQpLayout(m=robot.spec.n_outputs, n=robot.n, nc=robot.spec.nzmp)
+
+
 def tick_qp_pattern(m: int, n: int, nc: int = 0) -> tuple[np.ndarray, np.ndarray]:
-    """(indptr, indices) of A, rows ordered as in the module docstring."""
-    indptr, indices = [0], []
-    for _ in range(m):
-        indices += list(range(0, 1 + n + nc))
-        indptr.append(len(indices))
-    indices += [0, n + nc + 1]
-    indptr.append(len(indices))
-    if nc:
-        indices += list(range(n + 1, n + 1 + nc)) + [n + nc + 2]
-        indptr.append(len(indices))
-    return np.array(indptr), np.array(indices)
+    """(indptr, indices) of A, rows ordered as in the module docstring (records.TickQpLayout)."""
+    return TickQpLayout(m=m, n=n, nc=nc).pattern()
 
 
 def osqp_settings(robot: RobotModel) -> dict:
     s = robot.spec.solver
-    return dict(eps_abs=s.qp_eps_abs, eps_rel=s.qp_eps_rel, max_iter=s.qp_max_iter, rho=s.qp_rho,
-                check_termination=s.qp_check_termination, polishing=False, warm_starting=True,
-                adaptive_rho=1, adaptive_rho_interval=25, scaling=10, sigma=1e-6, alpha=1.6,
-                eps_prim_inf=1e-6, eps_dual_inf=1e-6)
+    return _osqp_settings(eps_abs=s.qp_eps_abs, eps_rel=s.qp_eps_rel, max_iter=s.qp_max_iter, rho=s.qp_rho,
+                          check_termination=s.qp_check_termination)
 
 
 def tick_qp_problem(robot: RobotModel) -> QpProblem:
-    m, n, nc = robot.spec.n_outputs, robot.n, robot.spec.nzmp
+    lay = tick_qp_layout(robot)
+    m, n, nc = lay.m, lay.n, lay.nc
     rng = np.random.default_rng(1)
     # Representative, non-zero values: the runtime replaces them every tick.
     N = 1.0 + rng.uniform(0.1, 1.0, (n + nc, m))
-    indptr, indices = tick_qp_pattern(m, n, nc)
+    indptr, indices = lay.pattern()
     data = []
     for j in range(m):
         data += [1.0] + list(N[:, j])
     data += [-1.0, 1.0]
     if nc:
         data += [-1.0] * nc + [1.0]
-    nz = m + 1 + (1 if nc else 0)
-    A = sp.csc_matrix((np.array(data), indices, indptr), shape=(n + nc + 2 + (1 if nc else 0), nz))
+    nz = lay.nz
+    A = sp.csc_matrix((np.array(data), indices, indptr), shape=(lay.nrows, nz))
     pw = [robot.spec.solver.relax_weight] + ([robot.spec.solver.contact_relax_weight] if nc else [])
     # P: the dense upper triangle of the mu block (the torque-rate term), then the relaxations' diagonal.
     Pd = np.eye(nz)
     Pd[:m, :m] += 0.01 * (np.ones((m, m)) - np.eye(m))
     Pd[m:, m:] = np.diag(pw)
     P = sp.csc_matrix(np.triu(Pd))
-    assert P.nnz == m * (m + 1) // 2 + len(pw)
+    assert P.nnz == lay.nnz_P
     l = np.r_[-OSQP_INF, -robot.u_max, np.full(nc, -OSQP_INF), 0.0, np.zeros(1 if nc else 0)]
     u = np.r_[1.0, robot.u_max, np.ones(nc), 0.0, np.zeros(1 if nc else 0)]
     return QpProblem(name="the tick QP (19)", P=P, q=np.zeros(nz), A=A, l=l, u=u, settings=osqp_settings(robot))
