@@ -70,7 +70,7 @@ CASADI_NOWARN := -Wno-unused-parameter
 OSQP_NOWARN := -Wno-unused-parameter -Wno-unused-function -Wno-parentheses -Wno-empty-body \
                -Wno-missing-field-initializers
 
-CODEGEN_SRCS := $(wildcard codegen/*.py robot/*.py)
+CODEGEN_SRCS := $(wildcard codegen/*.py codegen/templates/*.in robot/*.py)
 ROBOT_INPUTS := $(wildcard $(ROBOT_DIR)/*.toml $(ROBOT_DIR)/*.urdf)
 RUNTIME_SRCS := $(wildcard c_runtime/src/*.c)
 RUNTIME_HDRS := $(wildcard c_runtime/include/*.h c_runtime/src/*.h)

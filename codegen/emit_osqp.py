@@ -34,6 +34,9 @@ import scipy.sparse as sp
 
 from robot.errors import GenerationError
 
+from .records import QpProblem
+from .render import render
+
 OSQP_DIR = "feasctrl_osqp"
 
 # (file relative to OSQP's codegen tree, text, replacement): make the message
@@ -47,46 +50,10 @@ _PATCHES = (
      "extern const char * const OSQP_ERROR_MESSAGE[];"),
 )
 
-_CONFIGURE_H = """\
-#ifndef OSQP_CONFIGURE_H
-#define OSQP_CONFIGURE_H
-
-/* OSQP's build configuration for feasctrl: the builtin algebra in embedded
- * mode 2 (matrix updates, no allocation, no printing). The scalar type
- * follows feasctrl's one switch, FEASCTRL_USE_FLOAT. */
-#include "feasctrl_build_config.h"  /* written by the build: the float switch */
-
-#define OSQP_ALGEBRA_BUILTIN
-#define OSQP_EMBEDDED_MODE 2
-#ifdef FEASCTRL_USE_FLOAT
-#define OSQP_USE_FLOAT
-#endif
-
-#endif /* OSQP_CONFIGURE_H */
-"""
-
 _DECL = re.compile(
     r"^(?P<type>[A-Za-z_]\w*)\s+(?P<name>[A-Za-z_]\w*)\s*(?:\[(?P<dim>\d+)\])?\s*(?:=\s*\{(?P<init>.*)\})?\s*$",
     re.S,
 )
-
-
-@dataclass
-class QpProblem:
-    """A QP  min 1/2 z'Pz + q'z  s.t.  l <= A z <= u  with a fixed sparsity pattern.
-
-    P (upper triangle) and A are given with their full patterns; the values
-    are representative only (the runtime overwrites them every solve), but
-    must be non-zero so that no entry of the pattern is dropped.
-    """
-
-    name: str
-    P: sp.csc_matrix
-    q: np.ndarray
-    A: sp.csc_matrix
-    l: np.ndarray
-    u: np.ndarray
-    settings: dict
 
 
 @dataclass
@@ -208,7 +175,30 @@ def _mixed_struct_checks(bound: dict[str, tuple[str, list[str]]]) -> list[str]:
 
 def transform_workspace(ws_c: str, type_name: str, bind_name: str) -> tuple[str, str, str, str, list[str], str]:
     """Rewrite OSQP's workspace.c into (struct members, static tables, bind body, digest body, includes,
-    the digest's check of the structs OSQP partly updates)."""
+    the digest's check of the structs OSQP partly updates).
+
+    The one step of the generator that edits text it did not write; why it is a
+    rewrite and not a template: the workspace's values (scaling, the KKT
+    factorisation, its patterns) are OSQP's own set-up, which only OSQP's code
+    generator serialises, so the rewrite keeps every initialiser verbatim and
+    changes only where it lives. The input it accepts, after comments and
+    preprocessor lines are dropped: a sequence of top-level definitions
+    ``Type name[N] = {numbers};`` (an array) or ``Type name = {entries};``
+    (a struct: numbers, strings, and addresses of other globals), or either
+    without an initialiser. The output, per global ``name``:
+
+    * a member ``Type name[N];`` / ``Type name;`` of the struct ``<type_name>_t``;
+    * an array: a ``static const Type name_init[N]`` table and a ``memcpy`` in bind();
+    * a struct: an assignment of its compound literal in bind(), each reference
+      to another global ``g`` made ``w->g`` (the instance's own member);
+    * in the digest, the invariant structs and patterns (``_INVARIANT_*``), and
+      the pointer and size fields of the mixed structs (``_MIXED_FIELDS``).
+
+    Refused, with a GenerationError (never guessed at): a definition of another
+    shape, an array initialised with addresses, a mixed struct missing, doubled or
+    with more initialisers than the fields known for OSQP 1.x. Tested on its own in
+    tests/test_emit_osqp.py; pipeline-wide, the emitted solvers are byte-compared
+    by the regeneration tests."""
     body = _strip_comments(ws_c)
     includes = re.findall(r'^\s*#include\s+"([^"]+)"', body, flags=re.M)
     body = re.sub(r"^\s*#.*$", "", body, flags=re.M)
@@ -281,67 +271,14 @@ def emit_qp(problem: QpProblem, type_name: str, banner: str) -> EmittedQp:
     if not (np.array_equal(Ap, A.indptr) and np.array_equal(Ai, A.indices)):
         raise GenerationError(f"{problem.name}: OSQP changed the sparsity pattern of A")
     members, tables, bind, digest, includes, vec_fn = transform_workspace(ws_c, type_name, f"{type_name}_bind")
-    guard = type_name.upper() + "_H"
     inc = "\n".join(f'#include "{OSQP_DIR}/{Path(i).name}"' for i in includes)
-    header = f"""{banner}
-#ifndef {guard}
-#define {guard}
-
-/* The embedded OSQP solver of {problem.name}, as a caller-owned instance:
- * every global of OSQP's emitted workspace is a member here. Call
- * {type_name}_bind() once on an instance before using its solver. */
-{inc}
-
-typedef struct {{
-{members}
-}} {type_name}_t;
-
-/* Fill *w with the set-up solver (values and internal pointers). */
-void {type_name}_bind({type_name}_t *w);
-
-/* A digest (FNV-1a) of what bind() set and OSQP never changes: the structs of
- * pointers and sizes, the sparsity patterns, the symbolic factorisation. */
-unsigned long {type_name}_digest(const {type_name}_t *w);
-
-/* True while the settings that bound OSQP's work are as set up. */
-#define {type_name.upper()}_SETTINGS_OK(w) ((w)->ws_settings.max_iter == {problem.settings["max_iter"]} && \\
-    (w)->ws_settings.scaling == {problem.settings["scaling"]} && \\
-    (w)->ws_settings.check_termination == {problem.settings["check_termination"]} && \\
-    (w)->ws_settings.adaptive_rho_interval == {problem.settings["adaptive_rho_interval"]})
-
-/* True while the solver's pointers are into *w itself (not so in a copy). */
-#define {type_name.upper()}_BOUND(w) ((w)->ws_solver.work == &(w)->ws_work && \\
-    (w)->ws_solver.settings == &(w)->ws_settings && (w)->ws_solver.solution == &(w)->ws_sol && \\
-    (w)->ws_solver.info == &(w)->ws_info)
-
-#endif /* {guard} */
-"""
-    source = f"""{banner}
-#include <string.h>
-#include "{type_name}.h"
-
-{tables}
-
-void {type_name}_bind({type_name}_t *w) {{
-  memset(w, 0, sizeof(*w));
-{bind}
-}}
-
-static unsigned long digest_bytes(unsigned long h, const void *p, size_t n) {{
-  const unsigned char *b = (const unsigned char *)p;
-  size_t i;
-  for (i = 0; i < n; ++i) h = ((h ^ b[i]) * 16777619UL) & 0xffffffffUL;
-  return h;
-}}
-
-{vec_fn}
-
-unsigned long {type_name}_digest(const {type_name}_t *w) {{
-  unsigned long h = 2166136261UL;
-{digest}
-  return h;
-}}
-"""
+    st = problem.settings
+    header = render("osqp_solver.h.in", banner=banner, guard=type_name.upper() + "_H", problem=problem.name,
+                    type=type_name, upper=type_name.upper(), includes=inc, members=members,
+                    max_iter=st["max_iter"], scaling=st["scaling"], check_termination=st["check_termination"],
+                    adaptive_rho_interval=st["adaptive_rho_interval"])
+    source = render("osqp_solver.c.in", banner=banner, type=type_name, tables=tables, bind=bind, mixed=vec_fn,
+                    digest=digest)
     return EmittedQp(header=header, source=source, type_name=type_name, n=A.shape[1], m=A.shape[0],
                      nnz_P=P.nnz, nnz_A=A.nnz, A_pattern=(A.indptr.copy(), A.indices.copy()))
 
@@ -370,6 +307,6 @@ def copy_osqp_sources(dest: Path, banner: str) -> list[Path]:
         target.write_text(f"{banner}\n/* OSQP {osqp.__version__} ({rel}), Apache-2.0. */\n{text}")
         written.append(target)
     cfg = out / "osqp_configure.h"
-    cfg.write_text(f"{banner}\n{_CONFIGURE_H}")
+    cfg.write_text(render("osqp_configure.h.in", banner=banner))
     written.append(cfg)
     return written

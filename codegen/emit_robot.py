@@ -1,12 +1,17 @@
-"""Emit the robot's configuration: dimensions, constants and the generic names the runtime uses.
+"""Emit the robot's configuration: dimensions, constants, layouts and the generic names the runtime uses.
 
-Three files:
+Four files, each rendered from codegen/templates/ (render.py):
 
 * ``feasctrl_robot_dims.h``: dimensions only (also read by the cffi cdef);
+* ``feasctrl_robot_layout.h``: the QCQP's parameter vector and the tick QP's
+  rows and sparse columns, as offsets (records.QcqpLayout, TickQpLayout);
 * ``feasctrl_robot.h``: the generated functions and solver workspaces under
   the generic ``FEASCTRL_GEN_*`` names, scalar constants as macros;
 * ``feasctrl_<robot>_data.c``: the constant tables (torque bounds, nominal
   alpha and state, state sanity bounds), all ``const``.
+
+Rendering only: every number comes in a records.RobotConstants (computed by
+constants.py) or a layout record; nothing here derives anything.
 """
 
 from __future__ import annotations
@@ -15,11 +20,11 @@ import math
 
 import numpy as np
 
-from .clf import ResClf
-from robot.contact import contact_rows
 from .emit_osqp import EmittedQp
-from .qcqp import QcqpLayout
-from robot.robot_model import RobotModel
+from .records import QCQP_P_C_NAMES, QcqpLayout, RobotConstants, TickQpLayout
+from .render import render
+
+LAYOUT_HEADER = "feasctrl_robot_layout.h"
 
 
 def c_real(x: float) -> str:
@@ -34,170 +39,73 @@ def c_table(name: str, values) -> str:
     return f"const feasctrl_real {name}[{np.size(values)}] = {{\n  {vals}\n}};"
 
 
-def state_abs_max(robot: RobotModel) -> np.ndarray:
-    """Bounds beyond which a measured state is refused as absurd (not a gait limit).
-
-    |q_i| <= max(|lower_i|, |upper_i|) + pi; |qdot_i| <= 10 x the URDF velocity limit
-    (1000 rad/s where the URDF gives none).
-    """
-    m = robot.model
-    qmax = np.maximum(np.abs(m.lowerPositionLimit), np.abs(m.upperPositionLimit))
-    qmax = np.where(np.isfinite(qmax), qmax, 1e3) + np.pi
-    vlim = np.array(m.velocityLimit, dtype=float)
-    vmax = np.where(np.isfinite(vlim) & (vlim > 0), 10.0 * vlim, 1e3)
-    return np.r_[qmax, vmax]
+def _block(template: str, **values) -> str:
+    """An optional block of the data file: a blank line, then the block without its final newline."""
+    return "\n\n" + render(template, **values).rstrip("\n")
 
 
-def emit_robot_files(robot: RobotModel, banner: str, work_sizes: dict, alpha_nominal: np.ndarray,
-                     qps: dict[str, EmittedQp], clf: ResClf, layout: QcqpLayout,
-                     x_nominal: np.ndarray) -> dict[str, str]:
-    spec = robot.spec
-    name = spec.name
-    n, m = robot.n, spec.n_outputs
-    nalpha = m * (spec.degree + 1)
-    pre = f"feasctrl_{name}"
-    nzmp = layout.nzmp
+def emit_layout_header(banner: str, qcqp: QcqpLayout, tick: TickQpLayout) -> str:
+    """feasctrl_robot_layout.h: the shared layouts' offsets, from the objects the derivation used."""
+    names = [QCQP_P_C_NAMES[name] for name, _ in qcqp.p_parts()]
+    if len(set(names)) != len(names):
+        raise ValueError(f"QCQP parameter parts with one C name: {names}")
+    lines = []
+    for name, (k, size) in qcqp.p_offsets().items():
+        c = QCQP_P_C_NAMES[name]
+        lines += [f"#define FEASCTRL_QCQP_P_{c} {k}", f"#define FEASCTRL_QCQP_P_{c}_N {size}"]
+    lines.append(f"#define FEASCTRL_QCQP_P_END {qcqp.np}  /* = FEASCTRL_QCQP_NP */")
+    z = tick.has_zeta
+    return render(
+        "feasctrl_robot_layout.h.in", banner=banner, qcqp_p="\n".join(lines) + "\n",
+        row_clf=tick.row_clf, row_torque=tick.row_torque, row_zmp=tick.row_zmp, row_delta=tick.row_delta,
+        has_zeta=int(z), zeta_rows=render("layout_zeta_rows.h.in", row_zeta=tick.row_zeta) if z else "",
+        col_mu=0, mu_nnz=tick.nnz_mu_col, col_delta=tick.col_delta, ax_delta=tick.col_start(tick.col_delta),
+        delta_nnz=len(tick.column_rows()[tick.col_delta]),
+        zeta_cols=render("layout_zeta_cols.h.in", col_zeta=tick.col_zeta, ax_zeta=tick.col_start(tick.col_zeta),
+                         zeta_nnz=len(tick.column_rows()[tick.col_zeta])) if z else "")
+
+
+def emit_robot_files(rc: RobotConstants, banner: str, work_sizes: dict, qps: dict[str, EmittedQp],
+                     qcqp: QcqpLayout, tick: TickQpLayout) -> dict[str, str]:
+    pre = f"feasctrl_{rc.name}"
     qp, sq = qps["tick"], qps["sqp"]
     contact_tables, contact_decl = "", ""
-    if spec.contact is not None:
-        C, d = contact_rows(spec.contact)
-        contact_tables = (f"\n/* The contact rows C w <= d on the sole wrench w = (f, n) (robot/contact.py), C row-major. */\n"
-                          f"{c_table(f'{pre}_zmp_C', C)}\n{c_table(f'{pre}_zmp_d', d)}\n")
-        contact_decl = (f"extern const feasctrl_real {pre}_zmp_C[FEASCTRL_NZMP * 6];\n"
-                        f"extern const feasctrl_real {pre}_zmp_d[FEASCTRL_NZMP];\n"
-                        f"#define FEASCTRL_ZMP_C {pre}_zmp_C\n#define FEASCTRL_ZMP_D {pre}_zmp_d\n")
-    ratio = spec.reset_target / spec.omega_star if spec.omega_star > 0 else 1.0
+    if rc.contact_C is not None:
+        contact_tables = _block("robot_contact.c.in", C=c_table(f"{pre}_zmp_C", rc.contact_C),
+                                d=c_table(f"{pre}_zmp_d", rc.contact_d))
+        contact_decl = render("robot_contact.h.in", pre=pre)
     relabel_table, relabel_decl = "", "#define FEASCTRL_HAS_RELABEL 0\n"
-    if spec.walking is not None:
-        relabel_table = (f"\n/* The leg swap x+ = (R q, R qdot) of [walking] (robot/relabel.py), R row-major. */\n"
-                         f"{c_table(f'{pre}_relabel', np.array(spec.walking.relabel))}\n")
-        relabel_decl = (f"extern const feasctrl_real {pre}_relabel[FEASCTRL_NQ * FEASCTRL_NQ];\n"
-                        f"#define FEASCTRL_HAS_RELABEL 1\n#define FEASCTRL_RELABEL {pre}_relabel\n")
+    if rc.relabel is not None:
+        relabel_table = _block("robot_relabel.c.in", R=c_table(f"{pre}_relabel", rc.relabel))
+        relabel_decl = render("robot_relabel.h.in", pre=pre)
 
-    dims = f"""{banner}
-#ifndef FEASCTRL_ROBOT_DIMS_H
-#define FEASCTRL_ROBOT_DIMS_H
-
-#define FEASCTRL_ROBOT_NAME "{name}"
-#define FEASCTRL_NQ {n}            /* joints; x = (q, qdot) in the URDF's joint order */
-#define FEASCTRL_NX {2 * n}
-#define FEASCTRL_NU {n}            /* actuated joints */
-#define FEASCTRL_NY {m}            /* outputs y = y^a(q) - y^d(t, alpha), (14) */
-#define FEASCTRL_NETA {2 * m}      /* eta = (y, ydot) */
-#define FEASCTRL_DEGREE {spec.degree}         /* of the polynomials y^d, (35) */
-#define FEASCTRL_NALPHA {nalpha}
-#define FEASCTRL_NZMP {nzmp}            /* input rows beyond the torque bounds */
-#define FEASCTRL_NIN (2 * FEASCTRL_NU + FEASCTRL_NZMP)        /* input rows (18): torque, ZMP */
-#define FEASCTRL_NROWS (1 + FEASCTRL_NIN)                      /* rows of (10): CLF, then the input rows */
-
-#endif /* FEASCTRL_ROBOT_DIMS_H */
-"""
+    dims = render("feasctrl_robot_dims.h.in", banner=banner, name=rc.name, n=rc.n, nx=2 * rc.n, m=rc.m,
+                  neta=2 * rc.m, degree=rc.degree, nalpha=rc.nalpha, nzmp=rc.nzmp)
 
     def biggest(key: str) -> int:
         return max(max(1, s[key]) for s in work_sizes.values())
 
-    width_norm = 1 if spec.width_mode == "normalized" else 0
-    header = f"""{banner}
-#ifndef FEASCTRL_ROBOT_H
-#define FEASCTRL_ROBOT_H
+    header = render(
+        "feasctrl_robot.h.in", banner=banner, pre=pre, tick=qp.type_name, sqp=sq.type_name,
+        tick_upper=qp.type_name.upper(), sqp_upper=sq.type_name.upper(),
+        sz_arg=biggest("arg"), sz_res=biggest("res"), sz_iw=biggest("iw"), sz_w=biggest("w"),
+        qcqp_nz=qcqp.nz, qcqp_ng=qcqp.ng, qcqp_np=qcqp.np,
+        sqp_n=sq.n, sqp_m=sq.m, sqp_nnz_A=sq.nnz_A, sqp_nnz_P=sq.nnz_P,
+        tick_n=qp.n, tick_m=qp.m, tick_nnz_A=qp.nnz_A, tick_nnz_P=qp.nnz_P,
+        contact_decl=contact_decl, relabel_decl=relabel_decl,
+        c3_over_eps=c_real(rc.c3_over_eps), omega_star=c_real(rc.omega_star), duration=c_real(rc.duration),
+        t_max=c_real(rc.t_max), width_normalized=int(rc.width_normalized), v_floor=c_real(rc.v_floor),
+        relax_weight=c_real(rc.relax_weight), contact_relax_weight=c_real(rc.contact_relax_weight),
+        torque_rate_weight=c_real(rc.torque_rate_weight), torque_rate_onset=c_real(rc.torque_rate_onset),
+        torque_rate_full=c_real(rc.torque_rate_full), torque_rate_max=c_real(rc.torque_rate_max),
+        qp_warm_active_set=int(rc.qp_warm_active_set), lp_max_iter=rc.lp_max_iter,
+        reset_target_ratio=c_real(rc.reset_target_ratio), sqp_iter_cap=rc.sqp_iter_cap,
+        free_input=int(rc.free_input), sqp_tol=c_real(rc.sqp_tol), reset_step_end_max=c_real(rc.reset_step_end_max))
 
-#include "feasctrl_real.h"
-#include "feasctrl_robot_dims.h"
-#include "{pre}_casadi.h"
-#include "{qp.type_name}.h"
-#include "{sq.type_name}.h"
-
-/* The generated model, trajectory and CLF functions (CasADi). */
-#define FEASCTRL_GEN_MODEL {pre}_model
-#define FEASCTRL_GEN_TRAJ {pre}_traj
-#define FEASCTRL_GEN_CLF {pre}_clf
-#define FEASCTRL_GEN_SZ_ARG {biggest('arg')}
-#define FEASCTRL_GEN_SZ_RES {biggest('res')}
-#define FEASCTRL_GEN_SZ_IW {biggest('iw')}
-#define FEASCTRL_GEN_SZ_W {biggest('w')}
-
-/* The QCQP (24) of the reset, over z = (alpha*, w) with parameters p; see codegen/qcqp.py. */
-#define FEASCTRL_GEN_QCQP_EVAL {pre}_qcqp_eval
-#define FEASCTRL_GEN_QCQP_HESS {pre}_qcqp_hess
-#define FEASCTRL_QCQP_NZ {layout.nz}
-#define FEASCTRL_QCQP_NG {layout.ng}
-#define FEASCTRL_QCQP_NP {layout.np}
-
-/* The SQP's QP subproblem: embedded OSQP over the step d; pattern in codegen/qcqp.py. */
-typedef {sq.type_name}_t feasctrl_qp_sqp_ws_t;
-#define FEASCTRL_QP_SQP_BIND {sq.type_name}_bind
-#define FEASCTRL_QP_SQP_DIGEST {sq.type_name}_digest
-#define FEASCTRL_QP_SQP_BOUND {sq.type_name.upper()}_BOUND
-#define FEASCTRL_QP_SQP_SETTINGS_OK {sq.type_name.upper()}_SETTINGS_OK
-#define FEASCTRL_QP_SQP_NZ {sq.n}
-#define FEASCTRL_QP_SQP_NC {sq.m}
-#define FEASCTRL_QP_SQP_NNZ_A {sq.nnz_A}
-#define FEASCTRL_QP_SQP_NNZ_P {sq.nnz_P}
-
-/* The tick's QP (19): embedded OSQP over z = (mu, delta); see codegen/tick_qp.py. */
-typedef {qp.type_name}_t feasctrl_qp_tick_ws_t;
-#define FEASCTRL_QP_TICK_BIND {qp.type_name}_bind
-#define FEASCTRL_QP_TICK_DIGEST {qp.type_name}_digest
-#define FEASCTRL_QP_TICK_BOUND {qp.type_name.upper()}_BOUND
-#define FEASCTRL_QP_TICK_SETTINGS_OK {qp.type_name.upper()}_SETTINGS_OK
-#define FEASCTRL_QP_TICK_NZ {qp.n}
-#define FEASCTRL_QP_TICK_NC {qp.m}
-#define FEASCTRL_QP_TICK_NNZ_A {qp.nnz_A}
-#define FEASCTRL_QP_TICK_NNZ_P {qp.nnz_P}
-
-/* Constants from the spec. */
-extern const feasctrl_real {pre}_u_max[FEASCTRL_NU];
-extern const feasctrl_real {pre}_alpha_nominal[FEASCTRL_NALPHA];
-extern const feasctrl_real {pre}_x_nominal[FEASCTRL_NX];
-extern const feasctrl_real {pre}_x_abs_max[FEASCTRL_NX];
-extern const feasctrl_real {pre}_p_eps[FEASCTRL_NETA * FEASCTRL_NETA];
-{contact_decl}{relabel_decl}
-#define FEASCTRL_U_MAX {pre}_u_max
-#define FEASCTRL_ALPHA_NOMINAL {pre}_alpha_nominal
-#define FEASCTRL_X_NOMINAL {pre}_x_nominal
-#define FEASCTRL_X_ABS_MAX {pre}_x_abs_max
-#define FEASCTRL_P_EPS {pre}_p_eps
-#define FEASCTRL_C3_OVER_EPS {c_real(clf.c3 / clf.epsilon)}
-#define FEASCTRL_OMEGA_STAR_DEFAULT {c_real(spec.omega_star)}
-#define FEASCTRL_STEP_DURATION {c_real(spec.duration)}
-#define FEASCTRL_T_MAX {c_real(spec.t_max)}
-#define FEASCTRL_WIDTH_NORMALIZED {width_norm}
-#define FEASCTRL_V_FLOOR {c_real(spec.v_floor)}  /* V_f of the normalised width's CLF row (width_scale.h) */
-#define FEASCTRL_RELAX_WEIGHT {c_real(spec.solver.relax_weight)}
-#define FEASCTRL_CONTACT_RELAX_WEIGHT {c_real(spec.solver.contact_relax_weight)}
-#define FEASCTRL_TORQUE_RATE_WEIGHT {c_real(spec.solver.torque_rate_weight)}  /* lambda of |(u - u_prev)/u_max|^2 */
-#define FEASCTRL_RATE_ONSET {c_real(spec.solver.torque_rate_onset)}  /* the width below which it starts */
-#define FEASCTRL_RATE_FULL {c_real(spec.solver.torque_rate_full)}  /* the width below which it is whole */
-#define FEASCTRL_TORQUE_RATE_MAX {c_real(spec.solver.torque_rate_max)}  /* r of |u - u_prev| <= r u_max (0: off) */
-#define FEASCTRL_QP_MAX_ITER {spec.solver.qp_max_iter}
-#define FEASCTRL_QP_WARM_ACTIVE_SET {1 if spec.solver.qp_warm_active_set else 0}  /* see feasctrl.c: solve_qp */
-#define FEASCTRL_LP_MAX_ITER {spec.solver.lp_max_iter}
-#define FEASCTRL_RESET_TARGET_RATIO {c_real(ratio)}  /* omega_target / omega* of the QCQP (24) */
-#define FEASCTRL_SQP_ITER_CAP {spec.solver.sqp_max_iter}
-#define FEASCTRL_QCQP_FREE_INPUT {1 if spec.reset_input == "free" else 0}  /* [feasibility].reset_input: z = (alpha*, v, w) */
-#define FEASCTRL_SQP_TOL {c_real(spec.solver.sqp_tol)}
-#define FEASCTRL_RESET_STEP_END_MAX {c_real(spec.reset_step_end_max)}  /* [feasibility].reset_step_end_max (0: no test) */
-
-#endif /* FEASCTRL_ROBOT_H */
-"""
-
-    data = f"""{banner}
-#include "feasctrl_robot.h"
-
-/* Torque bounds u_max (N m or N), A_u = [I; -I], b_u = [u_max; u_max] of (9). */
-{c_table(f"{pre}_u_max", robot.u_max)}
-
-/* The nominal alpha of (35), output-major: alpha[i * (deg + 1) + j] = alpha_ij. */
-{c_table(f"{pre}_alpha_nominal", alpha_nominal)}
-
-/* The nominal post-impact state x0 = (q0, q0dot) on the nominal trajectory at t = 0
- * (codegen/nominal_state.py): eta = 0 there. */
-{c_table(f"{pre}_x_nominal", x_nominal)}
-
-/* |x_i| beyond these is refused as absurd sensor data (codegen/emit_robot.py: state_abs_max). */
-{c_table(f"{pre}_x_abs_max", state_abs_max(robot))}
-
-/* P_eps of the RES-CLF V = eta' P_eps eta (column-major; symmetric). */
-{c_table(f"{pre}_p_eps", clf.P_eps.T)}
-{contact_tables}{relabel_table}"""
-    return {"feasctrl_robot_dims.h": dims, "feasctrl_robot.h": header, f"{pre}_data.c": data}
+    data = render(
+        "robot_data.c.in", banner=banner, u_max=c_table(f"{pre}_u_max", rc.u_max),
+        alpha_nominal=c_table(f"{pre}_alpha_nominal", rc.alpha_nominal),
+        x_nominal=c_table(f"{pre}_x_nominal", rc.x_nominal), x_abs_max=c_table(f"{pre}_x_abs_max", rc.x_abs_max),
+        contact_tables=contact_tables, relabel_table=relabel_table)
+    return {"feasctrl_robot_dims.h": dims, LAYOUT_HEADER: emit_layout_header(banner, qcqp, tick),
+            "feasctrl_robot.h": header, f"{pre}_data.c": data}

@@ -3,12 +3,21 @@
     spec (robot.toml) + URDF
       -> validated RobotSpec and pin.Model            (spec.py, robot_model.py)
       -> canonical inputs JSON, hashed                 (the banner's input hash)
-      -> symbolic model, outputs, trajectory, CLF      (spatial.py, outputs.py, trajectory.py, clf.py)
-      -> the explicit list of emitted files            (emit_casadi.py, emit_osqp.py, emit_robot.py)
+      -> symbolic model, outputs, trajectory, CLF      (robot/spatial.py, outputs.py, robot/trajectory.py, clf.py)
+      -> derivation: CasADi functions and plain records (qcqp.py, tick_qp.py, constants.py -> records.py:
+         QpProblem, QcqpLayout, TickQpLayout, RobotConstants)
+      -> emission: the records rendered, never derived  (emit_casadi.py, emit_osqp.py, emit_robot.py,
+         from codegen/templates/ through render.py)
+      -> the explicit list of emitted files
       -> written to a temporary folder, then swapped in for generated/<robot>/
 
 Nothing is written to generated/<robot>/ until every file exists, so a bad
 spec or an interrupted run leaves the previous output exactly as it was.
+
+This module is the only one that imports both sides: a derivation module
+(qcqp, tick_qp, constants, clf, outputs, nominal_state) imports no emitter,
+and an emitter (emit_*) imports no derivation module; both may import
+records.py, render.py (emitters) and the robot package.
 """
 
 from __future__ import annotations
@@ -28,21 +37,24 @@ import pinocchio as pin
 
 from . import __version__
 from .clf import ResClf, res_clf
+from .constants import robot_constants
 from .emit_casadi import dense_function, emit_functions
-from .emit_osqp import copy_osqp_sources, emit_qp
+from .emit_osqp import EmittedQp, copy_osqp_sources, emit_qp
 from .emit_robot import emit_robot_files
-from robot.errors import SpecError
+from robot.errors import GenerationError, SpecError
 from .nominal_state import SCENARIO_NAME, nominal_state, q_guess
 from .outputs import output_expressions
 from .progress import bar
-from .qcqp import Lqr, QcqpLayout, lqr, qcqp_functions, sqp_qp_problem
+from .qcqp import Lqr, lqr, qcqp_functions, qcqp_layout, sqp_qp_problem
+from .records import QcqpLayout, TickQpLayout
 from robot.robot_model import RobotModel, load_robot
 from robot.spec import RobotSpec, load_spec
-from .tick_qp import tick_qp_problem
+from .tick_qp import tick_qp_layout, tick_qp_problem
 from robot.trajectory import desired_outputs, nominal_alpha
 
 GENERATOR = "feasctrl codegen"
 CODEGEN_DIR = Path(__file__).resolve().parent
+ROBOT_DIR = CODEGEN_DIR.parent / "robot"
 
 
 @dataclass
@@ -60,10 +72,15 @@ def tool_versions() -> dict[str, str]:
 
 def canonical_inputs(spec: RobotSpec) -> dict:
     """Everything the emitted bytes depend on, as plain sorted data."""
+    # The generator's code and templates, and the robot package it derives from.
+    sources = [*CODEGEN_DIR.rglob("*.py"), *CODEGEN_DIR.glob("templates/*.in")]
     generator_sources = {
-        str(p.relative_to(CODEGEN_DIR)): hashlib.sha256(p.read_bytes()).hexdigest()
-        for p in sorted(CODEGEN_DIR.rglob("*.py"))
+        str(p.relative_to(CODEGEN_DIR)): hashlib.sha256(p.read_bytes()).hexdigest() for p in sorted(sources)
     }
+    generator_sources.update({
+        str(p.relative_to(CODEGEN_DIR.parent)): hashlib.sha256(p.read_bytes()).hexdigest()
+        for p in sorted(ROBOT_DIR.rglob("*.py"))
+    })
     return {
         "spec": json.loads(json.dumps(spec.canonical(), default=str, sort_keys=True)),
         "urdf_sha256": hashlib.sha256(spec.urdf_path.read_bytes()).hexdigest(),
@@ -149,9 +166,16 @@ def derive_all(robot: RobotModel) -> tuple[list[ca.Function], ResClf, Lqr, QcqpL
     clf = res_clf(spec.n_outputs, spec.epsilon, spec.q_weights)
     lq = lqr(clf, spec.lqr_r)
     check_lqr(robot, lq)
-    layout = QcqpLayout(n=robot.n, m=spec.n_outputs, nalpha=spec.n_outputs * (spec.degree + 1), nzmp=spec.nzmp,
-                        free_input=spec.reset_input == "free")
+    layout = qcqp_layout(spec, robot.n)
     return derive_functions(robot, clf, lq, layout), clf, lq, layout
+
+
+def check_tick_layout(tick: TickQpLayout, qp: EmittedQp) -> None:
+    """The layout header's FEASCTRL_QP_TICK_* come from ``tick``; the solver OSQP set up must be that layout."""
+    indptr, indices = tick.pattern()
+    if (qp.n, qp.m, qp.nnz_A, qp.nnz_P) != (tick.nz, tick.nrows, tick.nnz_A, tick.nnz_P) or not (
+            np.array_equal(qp.A_pattern[0], indptr) and np.array_equal(qp.A_pattern[1], indices)):
+        raise GenerationError("the tick QP's emitted solver does not have records.TickQpLayout's pattern")
 
 
 def generate_into(spec: RobotSpec, folder: Path) -> tuple[str, dict[str, str]]:
@@ -180,6 +204,7 @@ def generate_into(spec: RobotSpec, folder: Path) -> tuple[str, dict[str, str]]:
         pb.update()
 
         stage("the OSQP workspaces")
+        tick = tick_qp_layout(robot)
         qps = {}
         for key, problem in (("tick", tick_qp_problem(robot)),
                              ("sqp", sqp_qp_problem(layout, spec.solver.sqp_qp_max_iter))):
@@ -187,12 +212,14 @@ def generate_into(spec: RobotSpec, folder: Path) -> tuple[str, dict[str, str]]:
             texts[f"{qp.type_name}.c"] = qp.source
             texts[f"{qp.type_name}.h"] = qp.header
             qps[key] = qp
+        check_tick_layout(tick, qps["tick"])
         pb.update()
 
         stage("the constants and the nominal state")
         alpha0 = nominal_alpha(spec)
         x0 = nominal_state(functions[0], alpha0, spec.degree, q_guess(spec), spec.folder / SCENARIO_NAME)
-        texts.update(emit_robot_files(robot, ban, emitted.work_sizes, alpha0, qps, clf, layout, x0))
+        constants = robot_constants(robot, clf, alpha0, x0)
+        texts.update(emit_robot_files(constants, ban, emitted.work_sizes, qps, layout, tick))
         texts["inputs.json"] = json.dumps(inputs, sort_keys=True, indent=1) + "\n"
         pb.update()
 
