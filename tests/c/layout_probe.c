@@ -1,0 +1,66 @@
+/*
+ * layout_probe: what the C runtime filled into the layouts it shares with the
+ * generator, for tests/test_layout.py. One tick (resets off) at a state off the
+ * nominal one, then one feasctrl_reset_solve there; printed, one array a line
+ * ("name v0 v1 ..."): the tick QP's OSQP values (qp_Ax), its dense rows (qp_C),
+ * bounds (qp_l, qp_u) and the pieces they are made of (a_clf, b_clf, N, Rin),
+ * then the QCQP's p and its pieces (alpha, eta, Rin, rin, width_scale), V,
+ * omega*. Reads the context's private fields: a test tool, never an example.
+ *
+ *   layout_probe T DV    tick at t = T from the nominal state with every
+ *                        velocity raised by DV
+ */
+#include <stdio.h>
+#include <stdlib.h>
+#include "feasctrl.h"
+
+static feasctrl_t ctx;
+
+static void put(const char *name, const feasctrl_real *v, int n) {
+    int i;
+    printf("%s", name);
+    for (i = 0; i < n; ++i) printf(" %.17g", (double)v[i]);
+    printf("\n");
+}
+
+int main(int argc, char **argv) {
+    feasctrl_config_t cfg;
+    feasctrl_info_t info;
+    feasctrl_reset_info_t r;
+    feasctrl_real x[FEASCTRL_NX], u[FEASCTRL_NU], a[FEASCTRL_NALPHA], t, dv, v[2];
+    const feasctrl_work_t *w = &ctx.work;
+    int i, st;
+    if (argc != 3) return 64;
+    t = (feasctrl_real)atof(argv[1]);
+    dv = (feasctrl_real)atof(argv[2]);
+    feasctrl_default_config(&cfg);
+    cfg.enable_reset = 0;
+    if (feasctrl_init(&ctx, &cfg) != FEASCTRL_OK) return 2;
+    feasctrl_nominal_state(x);
+    for (i = 0; i < FEASCTRL_NQ; ++i) x[FEASCTRL_NQ + i] += dv;
+    st = feasctrl_step(&ctx, t, x, u, &info);
+    printf("step_status %d\nqp_relaxed %d\n", st, info.qp_relaxed);
+    if (st < 0) return 3;
+    put("qp_Ax", w->qp_Ax, FEASCTRL_QP_TICK_NNZ_A);
+    put("qp_C", w->qp_C, FEASCTRL_QP_TICK_NC * FEASCTRL_QP_TICK_NZ);
+    put("qp_l", w->qp_l, FEASCTRL_QP_TICK_NC);
+    put("qp_u", w->qp_u, FEASCTRL_QP_TICK_NC);
+    put("a_clf", w->a_clf, FEASCTRL_NY);
+    put("b_clf", &w->b_clf, 1);
+    put("N", w->N, FEASCTRL_NU * FEASCTRL_NY);
+    put("tick_Rin", w->Rin, FEASCTRL_NIN * FEASCTRL_NY);
+    put("tick_b", w->b, FEASCTRL_NROWS);
+    st = feasctrl_reset_solve(&ctx, t, x, a, &r);
+    printf("reset_status %d\n", st);
+    if (st < 0) return 4;
+    put("p", w->sqp.p, FEASCTRL_QCQP_NP);
+    put("alpha", ctx.alpha, FEASCTRL_NALPHA);
+    put("eta", w->eta, FEASCTRL_NETA);
+    put("Rin", w->Rin, FEASCTRL_NIN * FEASCTRL_NY);
+    put("rin", w->rin, FEASCTRL_NIN);
+    put("width_scale", w->width_scale, FEASCTRL_NROWS);
+    v[0] = info.V;
+    v[1] = ctx.omega_star;
+    put("V_omega_star", v, 2);
+    return 0;
+}
