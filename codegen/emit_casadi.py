@@ -14,6 +14,8 @@ from pathlib import Path
 
 import casadi as ca
 
+from .render import render
+
 
 # The libm functions CasADi's C code may call.
 _LIBM = ("sin", "cos", "tan", "asin", "acos", "atan", "atan2", "sinh", "cosh", "tanh", "exp", "log", "pow", "sqrt",
@@ -46,26 +48,18 @@ def emit_functions(file_stem: str, functions: list[ca.Function], banner: str) ->
     # the libm calls CasADi emits become their C99 float forms (sinf, ...),
     # so an FPU without double precision never sees a double operation.
     float_math = "\n".join(f"#define {f}(...) {f}f(__VA_ARGS__)" for f in _LIBM)
-    prelude = (f'{banner}\n#include <math.h>\n#include "feasctrl_real.h"\n#ifdef FEASCTRL_USE_FLOAT\n'
-               f'{float_math}\n#endif\n')
+    prelude = render("casadi_prelude.c.in", banner=banner, float_math=float_math)
     source = prelude + body
     guard = file_stem.upper() + "_H"
-    lines = [banner, f"#ifndef {guard}", f"#define {guard}", "", '#include "feasctrl_real.h"', ""]
-    sizes = {}
+    sizes, decls = {}, []
     for f in functions:
         nm = f.name()
-        up = nm.upper()
         sizes[nm] = dict(arg=f.sz_arg(), res=f.sz_res(), iw=f.sz_iw(), w=f.sz_w())
-        sig = ", ".join(f"{f.name_in(i)}[{f.numel_in(i)}]" for i in range(f.n_in()))
-        outs = ", ".join(f"{f.name_out(i)}[{f.numel_out(i)}]" for i in range(f.n_out()))
-        lines += [
-            f"/* {nm}: ({sig}) -> ({outs}); matrices dense, column-major. */",
-            f"int {nm}(const feasctrl_real **arg, feasctrl_real **res, int *iw, feasctrl_real *w, int mem);",
-            f"#define {up}_SZ_ARG {sizes[nm]['arg']}",
-            f"#define {up}_SZ_RES {sizes[nm]['res']}",
-            f"#define {up}_SZ_IW {max(1, sizes[nm]['iw'])}",
-            f"#define {up}_SZ_W {max(1, sizes[nm]['w'])}",
-            "",
-        ]
-    lines += [f"#endif /* {guard} */", ""]
-    return EmittedFunctions(source=source, header="\n".join(lines), work_sizes=sizes)
+        decls.append(render(
+            "casadi_function.h.in", name=nm, upper=nm.upper(),
+            sig=", ".join(f"{f.name_in(i)}[{f.numel_in(i)}]" for i in range(f.n_in())),
+            outs=", ".join(f"{f.name_out(i)}[{f.numel_out(i)}]" for i in range(f.n_out())),
+            sz_arg=sizes[nm]["arg"], sz_res=sizes[nm]["res"], sz_iw=max(1, sizes[nm]["iw"]),
+            sz_w=max(1, sizes[nm]["w"])))
+    header = render("casadi.h.in", banner=banner, guard=guard, functions="".join(decls))
+    return EmittedFunctions(source=source, header=header, work_sizes=sizes)
