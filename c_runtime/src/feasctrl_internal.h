@@ -26,7 +26,39 @@
 #define NIN FEASCTRL_NIN
 #define NZ FEASCTRL_QP_TICK_NZ
 #define NC FEASCTRL_QP_TICK_NC
-#define ROW_DELTA (1 + NU + FEASCTRL_NZMP)
+/* The shared layouts (feasctrl_robot_layout.h, generated from codegen/records.py:
+ * QcqpLayout, TickQpLayout): the QCQP's p and the tick QP's rows and columns are
+ * filled and read through its FEASCTRL_QCQP_P_* and FEASCTRL_QP_TICK_* names only.
+ * What this code assumes of them beyond the names is checked here, at compile
+ * time: a generated layout it cannot fill does not build. */
+#define FEASCTRL_LAYOUT_CHECK(name, cond) typedef char feasctrl_layout_check_##name[(cond) ? 1 : -1]
+FEASCTRL_LAYOUT_CHECK(p_alpha, FEASCTRL_QCQP_P_ALPHA_N == FEASCTRL_NALPHA);
+FEASCTRL_LAYOUT_CHECK(p_eta, FEASCTRL_QCQP_P_ETA_N == FEASCTRL_NETA);
+FEASCTRL_LAYOUT_CHECK(p_rin, FEASCTRL_QCQP_P_RIN_N == FEASCTRL_NIN * FEASCTRL_NY);
+FEASCTRL_LAYOUT_CHECK(p_rin0, FEASCTRL_QCQP_P_RIN0_N == FEASCTRL_NIN);
+FEASCTRL_LAYOUT_CHECK(p_s, FEASCTRL_QCQP_P_S_N == FEASCTRL_NROWS);
+FEASCTRL_LAYOUT_CHECK(p_scalars, FEASCTRL_QCQP_P_T_N == 1 && FEASCTRL_QCQP_P_SV_N == 1 && FEASCTRL_QCQP_P_OMEGA_N == 1);
+FEASCTRL_LAYOUT_CHECK(p_size, FEASCTRL_QCQP_P_END == FEASCTRL_QCQP_NP);
+/* A mu column holds the rows CLF, torque, ZMP, which are rows 0 .. ROW_DELTA - 1. */
+FEASCTRL_LAYOUT_CHECK(mu_column, FEASCTRL_QP_TICK_COL_MU == 0 && FEASCTRL_QP_TICK_ROW_CLF == 0 &&
+                                 FEASCTRL_QP_TICK_MU_NNZ == FEASCTRL_QP_TICK_ROW_DELTA);
+FEASCTRL_LAYOUT_CHECK(tick_rows, FEASCTRL_QP_TICK_ROW_ZMP - FEASCTRL_QP_TICK_ROW_TORQUE == FEASCTRL_NU &&
+                                 FEASCTRL_QP_TICK_ROW_DELTA - FEASCTRL_QP_TICK_ROW_ZMP == FEASCTRL_NZMP);
+FEASCTRL_LAYOUT_CHECK(delta_column, FEASCTRL_QP_TICK_DELTA_NNZ == 2 && FEASCTRL_QP_TICK_COL_DELTA == FEASCTRL_NY);
+FEASCTRL_LAYOUT_CHECK(has_zeta, FEASCTRL_QP_TICK_HAS_ZETA == (FEASCTRL_NZMP > 0));
+#if FEASCTRL_QP_TICK_HAS_ZETA
+FEASCTRL_LAYOUT_CHECK(zeta_column, FEASCTRL_QP_TICK_ZETA_NNZ == FEASCTRL_NZMP + 1 &&
+                                   FEASCTRL_QP_TICK_AX_ZETA == FEASCTRL_QP_TICK_AX_DELTA + FEASCTRL_QP_TICK_DELTA_NNZ);
+#endif
+#define ROW_CLF FEASCTRL_QP_TICK_ROW_CLF
+#define ROW_TORQUE FEASCTRL_QP_TICK_ROW_TORQUE
+#define ROW_ZMP FEASCTRL_QP_TICK_ROW_ZMP
+#define ROW_DELTA FEASCTRL_QP_TICK_ROW_DELTA
+#define COL_DELTA FEASCTRL_QP_TICK_COL_DELTA
+#if FEASCTRL_QP_TICK_HAS_ZETA
+#define ROW_ZETA FEASCTRL_QP_TICK_ROW_ZETA
+#define COL_ZETA FEASCTRL_QP_TICK_COL_ZETA
+#endif
 /* The tick QP's stages, in the order its rows give way: the QP (19) within
  * the slew-rate rows; the CLF row relaxed; the rate rows dropped (only when
  * they were on); the contact rows relaxed. */

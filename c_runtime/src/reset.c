@@ -21,21 +21,22 @@ static void reset_setup(feasctrl_t *c, feasctrl_real t, feasctrl_real target) {
     feasctrl_work_t *w = &c->work;
     feasctrl_sqp_work_t *q = &w->sqp;
     feasctrl_real *p = q->p, w0 = 0, mu0[NY], lp_w = 0;
-    int i, k = 0, first = 1, lp_it = 0, n = NR;
+    int i, first = 1, lp_it = 0, n = NR;
     const feasctrl_real *A = w->A, *b = w->b;
-    p[k++] = t;
-    for (i = 0; i < FEASCTRL_NALPHA; ++i) p[k++] = c->alpha[i];
-    for (i = 0; i < FEASCTRL_NETA; ++i) p[k++] = w->eta[i];
-    for (i = 0; i < NIN * NY; ++i) p[k++] = w->Rin[i];
-    for (i = 0; i < NIN; ++i) p[k++] = w->rin[i];
+    p[FEASCTRL_QCQP_P_T] = t;
+    for (i = 0; i < FEASCTRL_QCQP_P_ALPHA_N; ++i) p[FEASCTRL_QCQP_P_ALPHA + i] = c->alpha[i];
+    for (i = 0; i < FEASCTRL_QCQP_P_ETA_N; ++i) p[FEASCTRL_QCQP_P_ETA + i] = w->eta[i];
+    for (i = 0; i < FEASCTRL_QCQP_P_RIN_N; ++i) p[FEASCTRL_QCQP_P_RIN + i] = w->Rin[i];
+    for (i = 0; i < FEASCTRL_QCQP_P_RIN0_N; ++i) p[FEASCTRL_QCQP_P_RIN0 + i] = w->rin[i];
     /* w's scales: 1 on every row for the paper's width; for the normalised
      * one the width LP's (width_scale.h) on the input rows and, on the CLF
      * row, its V-rate margin (c3/eps) ((V(e) + V_f) w - V_f) at alpha* (sv = 1):
      * the QCQP's rows are the width LP's at alpha*, so its w bounds the
      * guard's width there from below. */
-    for (i = 0; i < NR; ++i) p[k++] = !FEASCTRL_WIDTH_NORMALIZED ? 1 : (i == 0 ? 0 : w->width_scale[i]);
-    p[k++] = FEASCTRL_WIDTH_NORMALIZED ? 1 : 0;
-    p[k++] = target;
+    for (i = 0; i < FEASCTRL_QCQP_P_S_N; ++i)
+        p[FEASCTRL_QCQP_P_S + i] = !FEASCTRL_WIDTH_NORMALIZED ? 1 : (i == 0 ? 0 : w->width_scale[i]);
+    p[FEASCTRL_QCQP_P_SV] = FEASCTRL_WIDTH_NORMALIZED ? 1 : 0;
+    p[FEASCTRL_QCQP_P_OMEGA] = target;
     if (FEASCTRL_QCQP_FREE_INPUT && FEASCTRL_WIDTH_NORMALIZED) {
         n = feasctrl_width_rows(w);
         A = w->width_A;
@@ -61,8 +62,8 @@ static void reset_setup(feasctrl_t *c, feasctrl_real t, feasctrl_real target) {
     }
     for (i = 0; i < NR; ++i) {
         /* the CLF row's margin scale at alpha: s_0 + sv (c3/eps) (V + V_f) */
-        feasctrl_real s =
-            q->p[k - 2 - NR + i] + (i == 0 ? q->p[k - 2] * FEASCTRL_C3_OVER_EPS * (w->V + FEASCTRL_V_FLOOR) : 0);
+        feasctrl_real s = q->p[FEASCTRL_QCQP_P_S + i] +
+                          (i == 0 ? q->p[FEASCTRL_QCQP_P_SV] * FEASCTRL_C3_OVER_EPS * (w->V + FEASCTRL_V_FLOOR) : 0);
         if (s > 0) {
             feasctrl_real wi = -q->g[i] / s;
             if (first || wi < w0) { w0 = wi; first = 0; }

@@ -171,9 +171,9 @@ int feasctrl_step(feasctrl_t *c, feasctrl_real t, const feasctrl_real *x, feasct
     rate_relaxed = stage >= STAGE_RATE && feasctrl_i_rate_rows_on(c);
     if (ref_st != FEASCTRL_REFINE_OK && qp_st != OSQP_SOLVED) flags |= 1 << FEASCTRL_WARN_QP_INACCURATE;
     if (relaxed) flags |= 1 << FEASCTRL_WARN_QP_INFEASIBLE;
-    delta = w->qp_z[NY];
-#if FEASCTRL_NZMP > 0
-    zeta = w->qp_z[NY + 1];
+    delta = w->qp_z[COL_DELTA];
+#if FEASCTRL_QP_TICK_HAS_ZETA
+    zeta = w->qp_z[COL_ZETA];
     if (stage == STAGE_CONTACT && zeta > CLAMP_TOL * (1 + bmax)) flags |= 1 << FEASCTRL_WARN_CONTACT_RELAXED;
 #endif
     PROF_MARK(c, 4);
@@ -202,13 +202,14 @@ int feasctrl_step(feasctrl_t *c, feasctrl_real t, const feasctrl_real *x, feasct
 
     /* Multipliers in the paper's rows: OSQP's y_i > 0 is the upper torque row,
      * y_i < 0 the lower one. */
-    w->lambda[0] = w->qp_y[0] > 0 ? w->qp_y[0] : 0;
+    w->lambda[0] = w->qp_y[ROW_CLF] > 0 ? w->qp_y[ROW_CLF] : 0;
     for (i = 0; i < NU; ++i) {
-        feasctrl_real yi = w->qp_y[1 + i];
+        feasctrl_real yi = w->qp_y[ROW_TORQUE + i];
         w->lambda[1 + i] = yi > 0 ? yi : 0;
         w->lambda[1 + NU + i] = yi < 0 ? -yi : 0;
     }
-    for (i = 0; i < FEASCTRL_NZMP; ++i) w->lambda[1 + 2 * NU + i] = w->qp_y[1 + NU + i] > 0 ? w->qp_y[1 + NU + i] : 0;
+    for (i = 0; i < FEASCTRL_NZMP; ++i)
+        w->lambda[1 + 2 * NU + i] = w->qp_y[ROW_ZMP + i] > 0 ? w->qp_y[ROW_ZMP + i] : 0;
     memcpy(w->A_last, w->A, sizeof(w->A));
     memcpy(w->b_last, w->b, sizeof(w->b));
     w->have_last = 1;

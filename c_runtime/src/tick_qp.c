@@ -35,20 +35,23 @@ int feasctrl_i_rate_rows_on(const feasctrl_t *c) {
  * box and u_prev +- r u_max (never empty: u_prev is within the box). */
 static void build_qp(feasctrl_t *c, int stage) {
     feasctrl_work_t *w = &c->work;
-    int i, j, k = 0, rate = stage < STAGE_RATE && feasctrl_i_rate_rows_on(c);
+    int i, j, rate = stage < STAGE_RATE && feasctrl_i_rate_rows_on(c);
+    /* OSQP's A values, column by column (FEASCTRL_QP_TICK_*: a mu column holds every row
+     * from the CLF row to the last ZMP row, so a row's index is its place in the column). */
     for (j = 0; j < NY; ++j) {
-        w->qp_Ax[k++] = w->a_clf[j];
-        for (i = 0; i < NU; ++i) w->qp_Ax[k++] = w->N[i + j * NU];
-        for (i = 0; i < FEASCTRL_NZMP; ++i) w->qp_Ax[k++] = w->Rin[2 * NU + i + j * NIN];
+        feasctrl_real *col = w->qp_Ax + (FEASCTRL_QP_TICK_COL_MU + j) * FEASCTRL_QP_TICK_MU_NNZ;
+        col[ROW_CLF] = w->a_clf[j];
+        for (i = 0; i < NU; ++i) col[ROW_TORQUE + i] = w->N[i + j * NU];
+        for (i = 0; i < FEASCTRL_NZMP; ++i) col[ROW_ZMP + i] = w->Rin[2 * NU + i + j * NIN];
     }
-    w->qp_Ax[k++] = -1;
-    w->qp_Ax[k++] = 1;
-#if FEASCTRL_NZMP > 0
-    for (i = 0; i < FEASCTRL_NZMP; ++i) w->qp_Ax[k++] = -1;
-    w->qp_Ax[k++] = 1;
+    w->qp_Ax[FEASCTRL_QP_TICK_AX_DELTA] = -1;    /* delta's column: the CLF row, then delta's own */
+    w->qp_Ax[FEASCTRL_QP_TICK_AX_DELTA + 1] = 1;
+#if FEASCTRL_QP_TICK_HAS_ZETA
+    for (i = 0; i < FEASCTRL_NZMP; ++i) w->qp_Ax[FEASCTRL_QP_TICK_AX_ZETA + i] = -1; /* the ZMP rows, then zeta's */
+    w->qp_Ax[FEASCTRL_QP_TICK_AX_ZETA + FEASCTRL_NZMP] = 1;
 #endif
-    w->qp_l[0] = -OSQP_INFTY;
-    w->qp_u[0] = w->b_clf;
+    w->qp_l[ROW_CLF] = -OSQP_INFTY;
+    w->qp_u[ROW_CLF] = w->b_clf;
     for (i = 0; i < NU; ++i) {
         feasctrl_real lo = -c->u_max[i], hi = c->u_max[i];
         if (rate) {
@@ -56,32 +59,35 @@ static void build_qp(feasctrl_t *c, int stage) {
             if (c->u_last[i] - d > lo) lo = c->u_last[i] - d;
             if (c->u_last[i] + d < hi) hi = c->u_last[i] + d;
         }
-        w->qp_l[1 + i] = lo - w->u0[i];
-        w->qp_u[1 + i] = hi - w->u0[i];
+        w->qp_l[ROW_TORQUE + i] = lo - w->u0[i];
+        w->qp_u[ROW_TORQUE + i] = hi - w->u0[i];
     }
     for (i = 0; i < FEASCTRL_NZMP; ++i) {
-        w->qp_l[1 + NU + i] = -OSQP_INFTY;
-        w->qp_u[1 + NU + i] = w->b[1 + 2 * NU + i];
+        w->qp_l[ROW_ZMP + i] = -OSQP_INFTY;
+        w->qp_u[ROW_ZMP + i] = w->b[1 + 2 * NU + i];
     }
     w->qp_l[ROW_DELTA] = 0;
     w->qp_u[ROW_DELTA] = stage >= STAGE_CLF ? OSQP_INFTY : 0;
-#if FEASCTRL_NZMP > 0
-    w->qp_l[ROW_DELTA + 1] = 0;
-    w->qp_u[ROW_DELTA + 1] = stage >= STAGE_CONTACT ? OSQP_INFTY : 0;
+#if FEASCTRL_QP_TICK_HAS_ZETA
+    w->qp_l[ROW_ZETA] = 0;
+    w->qp_u[ROW_ZETA] = stage >= STAGE_CONTACT ? OSQP_INFTY : 0;
 #endif
     /* The same constraints, dense and row-major, for the refinement. */
     for (i = 0; i < NC * NZ; ++i) w->qp_C[i] = 0;
-    for (j = 0; j < NY; ++j) w->qp_C[j] = w->a_clf[j];
-    w->qp_C[NY] = -1;
+    for (j = 0; j < NY; ++j) w->qp_C[ROW_CLF * NZ + FEASCTRL_QP_TICK_COL_MU + j] = w->a_clf[j];
+    w->qp_C[ROW_CLF * NZ + COL_DELTA] = -1;
     for (i = 0; i < NU; ++i)
-        for (j = 0; j < NY; ++j) w->qp_C[(1 + i) * NZ + j] = w->N[i + j * NU];
+        for (j = 0; j < NY; ++j) w->qp_C[(ROW_TORQUE + i) * NZ + FEASCTRL_QP_TICK_COL_MU + j] = w->N[i + j * NU];
+#if FEASCTRL_QP_TICK_HAS_ZETA
     for (i = 0; i < FEASCTRL_NZMP; ++i) {
-        for (j = 0; j < NY; ++j) w->qp_C[(1 + NU + i) * NZ + j] = w->Rin[2 * NU + i + j * NIN];
-        w->qp_C[(1 + NU + i) * NZ + NY + 1] = -1;
+        for (j = 0; j < NY; ++j)
+            w->qp_C[(ROW_ZMP + i) * NZ + FEASCTRL_QP_TICK_COL_MU + j] = w->Rin[2 * NU + i + j * NIN];
+        w->qp_C[(ROW_ZMP + i) * NZ + COL_ZETA] = -1;
     }
-    w->qp_C[ROW_DELTA * NZ + NY] = 1;
-#if FEASCTRL_NZMP > 0
-    w->qp_C[(ROW_DELTA + 1) * NZ + NY + 1] = 1;
+#endif
+    w->qp_C[ROW_DELTA * NZ + COL_DELTA] = 1;
+#if FEASCTRL_QP_TICK_HAS_ZETA
+    w->qp_C[ROW_ZETA * NZ + COL_ZETA] = 1;
 #endif
 }
 
@@ -112,9 +118,9 @@ static void tick_cost(feasctrl_t *c, feasctrl_real width) {
     int i, j, k;
     for (i = 0; i < NZ * NZ; ++i) H[i] = 0;
     for (i = 0; i < NZ; ++i) { H[i + i * NZ] = 1; w->qp_q[i] = 0; }
-    H[NY + NY * NZ] = FEASCTRL_RELAX_WEIGHT;
-#if FEASCTRL_NZMP > 0
-    H[(NY + 1) + (NY + 1) * NZ] = FEASCTRL_CONTACT_RELAX_WEIGHT;
+    H[COL_DELTA + COL_DELTA * NZ] = FEASCTRL_RELAX_WEIGHT;
+#if FEASCTRL_QP_TICK_HAS_ZETA
+    H[COL_ZETA + COL_ZETA * NZ] = FEASCTRL_CONTACT_RELAX_WEIGHT;
 #endif
     if (width >= (feasctrl_real)FEASCTRL_RATE_ONSET || !(width == width)) lam = 0;
     else if (width > (feasctrl_real)FEASCTRL_RATE_FULL)
