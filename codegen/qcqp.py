@@ -196,7 +196,8 @@ def _lqr_functions(prefix: str, layout: QcqpLayout, clf: ResClf, lq: Lqr, T: flo
     Tz = ca.horzcat(Tm, ca.SX.zeros(Tm.shape[0], 1))
     # W + sv w (c3/eps) P_eps is the CLF row's curvature in e; W+ + max(sv w, 0) (c3/eps) P_eps
     # bounds its positive part from above (P_eps is positive definite); the (e, w) cross term is left out.
-    curv = ca.DM(lq.W_plus) + ca.fmax(p[layout.p_offset("sv")] * z[layout.nalpha], 0) * (clf.c3 / clf.epsilon) * ca.DM(clf.P_eps)
+    sv = p[layout.p_offset("sv")]
+    curv = ca.DM(lq.W_plus) + ca.fmax(sv * z[layout.nalpha], 0) * (clf.c3 / clf.epsilon) * ca.DM(clf.P_eps)
     H_cvx = H_f + 2 * ca.fmax(lam[0], 0) * ca.mtimes([Tz.T, curv, Tz])
     opts = {"cse": True}
     ev = ca.Function(f"{prefix}_qcqp_eval", [z, p], [f, grad_f, g, ca.densify(jac_g)],

@@ -46,7 +46,7 @@ OSQP_INF = 1e30
 
 
 def tick_qp_layout(robot: RobotModel) -> TickQpLayout:
-    """The tick QP's rows and columns for this robot (the one source of feasctrl_robot_layout.h's FEASCTRL_QP_TICK_*)."""
+    """The tick QP's rows and columns for this robot (the source of feasctrl_robot_layout.h's FEASCTRL_QP_TICK_*)."""
     return TickQpLayout(m=robot.spec.n_outputs, n=robot.n, nc=robot.spec.nzmp)
 
 
