@@ -17,6 +17,22 @@ stance foot) is the robot in configuration q seen from its swing foot:
 
 Joint velocities follow because R is linear: the positions agree as
 functions of q, so their derivatives agree too.
+
+When the check fails, :func:`check_relabel` says which is at fault:
+
+* the matrix: R R is not the identity (a leg swap done twice must give the
+  configuration back), a one-entry row is not +-1 or reads a joint that is
+  not the row's mirror by name (left/right, l/r, L/R, stance/swing), or a
+  coordinate is mapped wrongly: moving it alone away from q = 0 makes the
+  mismatch grow at the rate of a link's length (a robot fault does not grow
+  with q at that rate);
+* the robot: R is a valid leg swap but the robot is not symmetric. For a
+  signed-permutation R on a model re-rooted from its pelvis, the legs are
+  compared pair by pair in the pelvis frame at q = 0 (joint origins, axes,
+  masses, COMs, rotational inertias, the two sole frames); otherwise the
+  mismatch at q = 0 is reported. Mirroring then cannot serve the robot at
+  the check's tolerance: the URDF must be made symmetric, or the robot
+  needs one stance model per leg (issue 16, not built yet).
 """
 
 from __future__ import annotations
@@ -29,8 +45,13 @@ from .errors import SpecError
 _TOL = 1e-8
 
 
+_COLUMN_STEP = 0.2          # rad (or m): the one-coordinate move of the column test
+_COLUMN_FAULT = 1e-4        # m: a column whose move raises the mismatch past this (and 10 x q = 0's) is wrong
+_SIDES = {"left": "right", "l": "r", "stance": "swing"}
+
+
 def _bodies(model: pin.Model, data: pin.Data, q: np.ndarray):
-    """(mass, COM, rotational inertia about the COM in world axes) of every body with mass."""
+    """(joint index, mass, COM, rotational inertia about the COM in world axes) of every body with mass."""
     pin.forwardKinematics(model, data, q)
     out = []
     for i in range(model.njoints):
@@ -38,48 +59,239 @@ def _bodies(model: pin.Model, data: pin.Data, q: np.ndarray):
         if I.mass <= 0:
             continue
         M = data.oMi[i]
-        out.append((I.mass, M.act(I.lever), M.rotation @ I.inertia @ M.rotation.T))
+        out.append((i, I.mass, M.act(I.lever), M.rotation @ I.inertia @ M.rotation.T))
     return out
 
 
-def relabel_error(model: pin.Model, swing_frame: str, R: np.ndarray, mirror: bool, flat_foot: bool,
-                  q: np.ndarray) -> float:
-    """Max mismatch (m, and kg m^2) between the robot in R q and the robot in q seen from its swing frame."""
+def _relabel_mismatch(model: pin.Model, swing_frame: str, R: np.ndarray, mirror: bool, flat_foot: bool,
+                      q: np.ndarray) -> tuple[float, int | None, int | None]:
+    """(max mismatch, joint of the worst body in q, joint of the body matched to it in R q)."""
     data = model.createData()
     before = _bodies(model, data, q)
     pin.updateFramePlacements(model, data)
     F = data.oMf[model.getFrameId(swing_frame)]
     Rf = F.rotation if flat_foot else np.eye(3)
     S = np.diag([1.0, -1.0, 1.0]) if mirror else np.eye(3)
-    seen = [(m, S @ Rf.T @ (c - F.translation), S @ Rf.T @ I @ Rf @ S) for m, c, I in before]
+    seen = [(i, m, S @ Rf.T @ (c - F.translation), S @ Rf.T @ I @ Rf @ S) for i, m, c, I in before]
     after = _bodies(model, data, R @ q)
     if len(after) != len(seen):
-        return np.inf
-    err, used = 0.0, set()
-    for m, c, I in seen:
-        cand = [k for k, (m2, _, _) in enumerate(after) if k not in used and abs(m2 - m) <= 1e-9 * (1 + m)]
+        return np.inf, None, None
+    err, worst, used = 0.0, (None, None), set()
+    for i, m, c, I in seen:
+        cand = [k for k, (_, m2, _, _) in enumerate(after) if k not in used and abs(m2 - m) <= 1e-9 * (1 + m)]
         if not cand:
-            return np.inf
-        k = min(cand, key=lambda k: np.linalg.norm(after[k][1] - c))
+            return np.inf, i, None
+        k = min(cand, key=lambda k: np.linalg.norm(after[k][2] - c))
         used.add(k)
-        err = max(err, float(np.max(np.abs(after[k][1] - c))), float(np.max(np.abs(after[k][2] - I))))
-    return err
+        e = max(float(np.max(np.abs(after[k][2] - c))), float(np.max(np.abs(after[k][3] - I))))
+        if e > err:
+            err, worst = e, (i, after[k][0])
+    return err, worst[0], worst[1]
 
 
-def check_relabel(spec, model: pin.Model, samples: int = 20, seed: int = 0) -> float:
-    """Raise SpecError naming [walking] unless R maps configurations correctly; returns the max error."""
+def relabel_error(model: pin.Model, swing_frame: str, R: np.ndarray, mirror: bool, flat_foot: bool,
+                  q: np.ndarray) -> float:
+    """Max mismatch (m, and kg m^2) between the robot in R q and the robot in q seen from its swing frame."""
+    return _relabel_mismatch(model, swing_frame, R, mirror, flat_foot, q)[0]
+
+
+# -- the matrix ----------------------------------------------------------------------------------------
+
+def mirror_name(name: str) -> str | None:
+    """``name`` with its side swapped (left/right, l/r, L/R, stance/swing as '_'-separated words, any
+    case), or None if no word names a side."""
+    pairs = {**_SIDES, **{v: k for k, v in _SIDES.items()}}
+    words = name.split("_")
+    out, hit = [], False
+    for w in words:
+        m = pairs.get(w.lower())
+        if m is None:
+            out.append(w)
+            continue
+        hit = True
+        out.append(m.upper() if w.isupper() else m.capitalize() if w[:1].isupper() else m)
+    return "_".join(out) if hit else None
+
+
+def _one_entry(row: np.ndarray) -> int | None:
+    nz = np.flatnonzero(np.abs(row) > 1e-12)
+    return int(nz[0]) if len(nz) == 1 else None
+
+
+def matrix_faults(R: np.ndarray, names: list[str]) -> list[str]:
+    """What is wrong with R as a leg swap, from R and the joint names alone (empty: nothing found)."""
+    n = len(names)
+    faults = []
+    E = R @ R - np.eye(n)
+    bad = [i for i in range(n) if np.max(np.abs(E[i])) > 1e-9]
+    if bad:
+        faults.append("R R is not the identity (a leg swap done twice must give the configuration back) in rows "
+                      + ", ".join(f"{i} ('{names[i]}')" for i in bad))
+    for i in range(n):
+        j = _one_entry(R[i])
+        if j is None:
+            continue
+        if abs(abs(R[i, j]) - 1.0) > 1e-12:
+            faults.append(f"row {i} ('{names[i]}') has the one entry {R[i, j]:g}, not +1 or -1")
+        m = mirror_name(names[i])
+        if m is not None and m in names and names[j] != m:
+            faults.append(f"row {i} ('{names[i]}') reads joint '{names[j]}', not its mirror '{m}'")
+        elif m is None and mirror_name(names[j]) is not None:
+            faults.append(f"row {i} ('{names[i]}', a joint of no side) reads the sided joint '{names[j]}'")
+    return faults
+
+
+def column_faults(model: pin.Model, swing_frame: str, R: np.ndarray, mirror: bool, flat_foot: bool,
+                  names: list[str]) -> tuple[float, list[str]]:
+    """(mismatch at q = 0, the coordinates R maps wrongly): moving coordinate j alone by
+    +-_COLUMN_STEP from q = 0 raises the mismatch past _COLUMN_FAULT and 10 x the mismatch at q = 0
+    when a row that reads q_j is wrong; an asymmetric robot's mismatch barely grows with q."""
+    n = len(names)
+    e0 = relabel_error(model, swing_frame, R, mirror, flat_foot, np.zeros(n))
+    out = []
+    for j in range(n):
+        e = 0.0
+        for s in (1.0, -1.0):
+            q = np.zeros(n)
+            q[j] = s * _COLUMN_STEP
+            e = max(e, relabel_error(model, swing_frame, R, mirror, flat_foot, q))
+        if e > max(_COLUMN_FAULT, 10 * e0):
+            rows = [f"{i} ('{names[i]}')" for i in range(n) if abs(R[i, j]) > 1e-12]
+            out.append(f"moving '{names[j]}' alone by {_COLUMN_STEP} from q = 0 gives a mismatch of {e:.3g} "
+                       f"(rows reading it: {', '.join(rows) or 'none'})")
+    return e0, out
+
+
+# -- the robot -----------------------------------------------------------------------------------------
+
+def _axis_local(jm) -> np.ndarray:
+    jd = jm.createData()
+    jm.calc(jd, np.zeros(jm.nq))
+    S = np.asarray(jd.S).reshape(6)
+    a = S[3:6] if np.linalg.norm(S[3:6]) > 0.5 else S[0:3]
+    return a / np.linalg.norm(a)
+
+
+def _link_name(model: pin.Model, joint: int) -> str:
+    for f in model.frames:
+        if f.parentJoint == joint and f.type == pin.FrameType.BODY:
+            return f.name
+    return model.names[joint]
+
+
+def symmetry_report(unrooted: pin.Model, R: np.ndarray, names: list[str], mirror: bool,
+                    frames: tuple[str, str] | None) -> list[dict]:
+    """The legs compared pair by pair at q = 0 in the pelvis-rooted model (R a signed permutation):
+    for each joint pair (i, j) of R and the root body, the mismatch of the joint origin (m), the joint
+    axis (rad, R's sign included), the mass (kg), the COM (m) and the rotational inertia (kg m^2)
+    between the one and the other's mirror image; plus the two sole frames' origins."""
+    S = np.diag([1.0, -1.0, 1.0]) if mirror else np.eye(3)
+    d = -1.0 if mirror else 1.0         # a reflection turns a rotation about a into one about -S a
+    data = unrooted.createData()
+    pin.framesForwardKinematics(unrooted, data, pin.neutral(unrooted))
+
+    def body(k):
+        I, M = unrooted.inertias[k], data.oMi[k]
+        return I.mass, M.act(I.lever), M.rotation @ I.inertia @ M.rotation.T
+
+    rows, done = [], set()
+    for i, name in enumerate(names):
+        j = _one_entry(R[i])
+        if j is None or i in done:
+            continue
+        done.update((i, j))
+        a, b = unrooted.getJointId(name), unrooted.getJointId(names[j])
+        Ma, Mb = data.oMi[a], data.oMi[b]
+        axis_a = Ma.rotation @ _axis_local(unrooted.joints[a])
+        axis_b = np.sign(R[i, j]) * d * (S @ Mb.rotation @ _axis_local(unrooted.joints[b]))
+        ma, ca, Ia = body(a)
+        mb, cb, Ib = body(b)
+        # Each joint's own origin (from its parent joint's) and each link's own COM (from its joint), in
+        # the pelvis frame's axes: the URDF's numbers, not what earlier mismatches accumulate into.
+        pa, pb = data.oMi[unrooted.parents[a]].translation, data.oMi[unrooted.parents[b]].translation
+        rows.append({
+            "pair": f"'{name}'/'{names[j]}'" if i != j else f"'{name}'",
+            "links": f"{_link_name(unrooted, a)}/{_link_name(unrooted, b)}",
+            "row": i,
+            "origin": float(np.linalg.norm((Ma.translation - pa) - S @ (Mb.translation - pb))),
+            "axis": float(np.arccos(np.clip(axis_a @ axis_b, -1.0, 1.0))),
+            "mass": abs(ma - mb),
+            "com": float(np.linalg.norm((ca - Ma.translation) - S @ (cb - Mb.translation))),
+            "inertia": float(np.max(np.abs(Ia - S @ Ib @ S))),
+        })
+    m0, c0, I0 = body(0)
+    rows.append({"pair": "the root body", "links": _link_name(unrooted, 0), "row": None, "origin": 0.0, "axis": 0.0,
+                 "mass": 0.0, "com": float(np.linalg.norm(c0 - S @ c0)), "inertia": float(np.max(np.abs(I0 - S @ I0 @ S)))})
+    if frames is not None and all(unrooted.existFrame(f) for f in frames):
+        Fa, Fb = (data.oMf[unrooted.getFrameId(f)] for f in frames)
+        rows.append({"pair": f"frames '{frames[0]}'/'{frames[1]}'", "links": "", "row": None,
+                     "origin": float(np.linalg.norm(Fa.translation - S @ Fb.translation)),
+                     "axis": float(np.arccos(np.clip((np.trace(Fa.rotation.T @ S @ Fb.rotation @ S) - 1) / 2, -1, 1))),
+                     "mass": 0.0, "com": 0.0, "inertia": 0.0})
+    return rows
+
+
+def _worst(rows: list[dict], key: str, unit: str) -> str:
+    r = max(rows, key=lambda r: r[key])
+    return f"{r[key]:.3g} {unit} at {r['pair']}" if r[key] > 0 else f"0 {unit}"
+
+
+def check_relabel(spec, model: pin.Model, samples: int = 20, seed: int = 0, unrooted=None) -> float:
+    """Raise SpecError naming [walking].relabel unless R maps configurations correctly; returns the max error.
+
+    The message says whether R or the robot is at fault (module docstring); ``unrooted``: the spec's
+    model locked but not re-rooted (rooted at the pelvis), or a function that builds it (called only
+    when the check fails), for the pair-by-pair comparison."""
     w = spec.walking
     if not model.existFrame(w.swing_frame):
         raise SpecError(spec.spec_path, "[walking].swing_frame", f"unknown frame {w.swing_frame!r}")
     R = np.array(w.relabel)
+    flat = spec.contact is not None
     rng = np.random.default_rng(seed)
-    worst = 0.0
+    worst, where = 0.0, (None, None)
     for _ in range(samples):
         q = rng.uniform(-0.6, 0.6, model.nq)
-        worst = max(worst, relabel_error(model, w.swing_frame, R, w.mirror, spec.contact is not None, q))
-    if not worst <= _TOL:
+        e, a, b = _relabel_mismatch(model, w.swing_frame, R, w.mirror, flat, q)
+        if not e <= worst:
+            worst, where = e, (a, b)
+    if worst <= _TOL:
+        return worst
+    names = [model.names[i] for i in range(1, model.njoints)]
+    seen = f"the robot seen from '{w.swing_frame}'{' mirrored' if w.mirror else ''}"
+    body = ""
+    if where[0] is not None:
+        body = f", worst at the body of joint '{model.names[where[0]]}'" if where[0] > 0 else ", worst at the root body"
+    check = (f"the check: R q is not {seen} (max mismatch {worst:.3g} m or kg m^2 over {samples} random "
+             f"configurations{body}; tolerance {_TOL:g})")
+    faults = matrix_faults(R, names)
+    e0 = None
+    if not faults:
+        e0, faults = column_faults(model, w.swing_frame, R, w.mirror, flat, names)
+    if faults:
         raise SpecError(spec.spec_path, "[walking].relabel",
-                        f"does not map a configuration to the same robot seen from '{w.swing_frame}'"
-                        f"{' mirrored' if w.mirror else ''} (mismatch {worst:.3g} m or kg m^2 over {samples} "
-                        "random configurations): see robot/relabel.py")
-    return worst
+                        "the matrix is at fault: " + "; ".join(faults) + f". {check}: see robot/relabel.py")
+    if unrooted is not None and spec.model.root_frame is not None and all(_one_entry(r) is not None for r in R):
+        if callable(unrooted):
+            unrooted = unrooted()
+        rows = symmetry_report(unrooted, R, names, w.mirror, (spec.model.root_frame, w.swing_frame))
+        flipped = [r for r in rows if r["row"] is not None and r["axis"] > np.pi / 2]
+        if flipped:
+            raise SpecError(spec.spec_path, "[walking].relabel",
+                            "the matrix is at fault: the sign of row(s) "
+                            + ", ".join(f"{r['row']} ({r['pair']})" for r in flipped)
+                            + f" turns the joint against its mirror's axis. {check}: see robot/relabel.py")
+        table = "\n".join(f"    {r['pair']} [{r['links']}]: origin {r['origin']:.2g} m, axis {r['axis']:.2g} rad, "
+                          f"mass {r['mass']:.2g} kg, COM {r['com']:.2g} m, inertia {r['inertia']:.2g} kg m^2"
+                          for r in rows)
+        measured = (f"largest mismatch of a joint origin {_worst(rows, 'origin', 'm')}, of an axis "
+                    f"{_worst(rows, 'axis', 'rad')}, of a mass {_worst(rows, 'mass', 'kg')}, of a COM "
+                    f"{_worst(rows, 'com', 'm')}, of a rotational inertia {_worst(rows, 'inertia', 'kg m^2')} "
+                    "(left against the mirrored right at q = 0, in the pelvis frame)")
+    else:
+        measured = f"mismatch {e0:.3g} m or kg m^2 already at q = 0, where R q = q"
+        table = ""
+    raise SpecError(spec.spec_path, "[walking].relabel",
+                    f"R is a valid leg swap{' (mirror)' if w.mirror else ''}, but the robot is not "
+                    f"{'mirror-' if w.mirror else ''}symmetric: {measured}. {check}. Mirroring serves a robot "
+                    f"symmetric to {_TOL:g}: make the URDF's legs symmetric to it, or this robot needs one stance "
+                    "model per leg (not built yet, issue 16)" + (f". Per pair:\n{table}" if table else ""))

@@ -113,8 +113,9 @@ def _joint_infos(spec: RobotSpec, model: pin.Model) -> list[JointInfo]:
     return infos
 
 
-def controller_model(spec: RobotSpec, model: pin.Model) -> pin.Model:
-    """Lock and re-root the URDF's model as the spec's [model] says (robot/reroot.py)."""
+def controller_model(spec: RobotSpec, model: pin.Model, rerooted: bool = True) -> pin.Model:
+    """Lock and re-root the URDF's model as the spec's [model] says (robot/reroot.py); ``rerooted=False``:
+    lock only (the URDF's own root, the pelvis of a published humanoid: robot/relabel.py compares its legs)."""
     ms = spec.model
     for k, fs in enumerate(ms.frames):
         if not model.existFrame(fs.parent):
@@ -139,7 +140,7 @@ def controller_model(spec: RobotSpec, model: pin.Model) -> pin.Model:
             model = lock_joints(model, lock)
         except Exception as e:
             raise SpecError(spec.spec_path, "[model.lock]", f"Pinocchio could not lock the joints: {e}") from None
-    if ms.root_frame is not None:
+    if ms.root_frame is not None and rerooted:
         if not model.existFrame(ms.root_frame):
             known = sorted({f.name for f in model.frames if f.name != "universe"})
             raise SpecError(spec.spec_path, "[model].root_frame", f"unknown frame {ms.root_frame!r} (frames: {', '.join(known)})")
@@ -200,7 +201,7 @@ def load_robot(spec: RobotSpec) -> RobotModel:
     if spec.contact is not None and spec.contact.planar:
         check_planar(spec, model, joints)
     if spec.walking is not None:
-        check_relabel(spec, model)
+        check_relabel(spec, model, unrooted=lambda: controller_model(spec, load_pin_model(spec), rerooted=False))
     I0 = model.inertias[0]
     base = BodyInertia(float(I0.mass), np.array(I0.lever), np.array(I0.inertia))
     return RobotModel(spec=spec, model=model, joints=joints, u_max=u_max, frame_ids=frame_ids, base=base)
