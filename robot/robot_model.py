@@ -167,6 +167,60 @@ def check_planar(spec: RobotSpec, model: pin.Model, joints: list[JointInfo], sam
                                 "in the root frame (a planar robot turns about y and slides in x-z)")
 
 
+def _subtree(model: pin.Model, joint: int) -> list[int]:
+    return [k for k in range(joint, model.njoints) if k == joint or joint in _ancestors(model, k)]
+
+
+def _ancestors(model: pin.Model, k: int) -> set[int]:
+    out = set()
+    while k > 0:
+        k = int(model.parents[k])
+        out.add(k)
+    return out
+
+
+def _links(spec: RobotSpec, model: pin.Model, joints: list[int]) -> list[str]:
+    """The URDF's links riding on the given joints (frames keep the links' names through re-rooting)."""
+    import xml.etree.ElementTree as ET
+
+    urdf_links = {el.get("name") for el in ET.parse(spec.urdf_path).getroot().iter("link")}
+    names = [f.name for f in model.frames if f.parentJoint in joints and f.name in urdf_links]
+    return names or [model.names[j] for j in joints]
+
+
+def check_inertia(spec: RobotSpec, model: pin.Model, samples: int = 3) -> None:
+    """The mass matrix D(q) of the controlled model must be positive definite (codegen inverts it).
+
+    A link of zero inertia is fine where it rides on the root or on a locked joint (its zero merges
+    into its parent's inertia) or where other inertia moves with it; a moving joint whose whole subtree
+    has zero inertia about its axis (a zero-inertia leaf link, say) makes D(q) singular: refused,
+    naming the link and the joint. The diagonal of D is the subtree's inertia about each joint's axis."""
+    data = model.createData()
+    rng = np.random.default_rng(3)
+    for s in range(samples + 1):
+        q = np.zeros(model.nq) if s == 0 else rng.uniform(-1.0, 1.0, model.nq)
+        D = np.array(pin.crba(model, data, q))
+        D = np.triu(D) + np.triu(D, 1).T
+        scale = max(float(np.max(np.abs(np.diag(D)))), 1e-300)
+        for i in range(model.nv):
+            if D[i, i] <= 1e-12 * scale:
+                j = i + 1
+                links = _links(spec, model, _subtree(model, j))
+                raise UrdfError(spec.urdf_path, f"link '{links[0]}' <inertial>",
+                                f"joint '{model.names[j]}' moves {'links ' + ', '.join(links) if len(links) > 1 else 'only this link'}, "
+                                f"of zero inertia about its axis (D[{i},{i}] = {D[i, i]:.3g} kg m^2 at q = {np.round(q, 3).tolist()}): "
+                                "the mass matrix D(q) is singular and the controller needs it positive definite. "
+                                "Give the link its inertia, or lock the joint ([model.lock]) so the link merges into its parent")
+        w, V = np.linalg.eigh(D)
+        if w[0] <= 1e-12 * scale:
+            i = int(np.argmax(np.abs(V[:, 0])))
+            raise UrdfError(spec.urdf_path, "(inertial)",
+                            f"the mass matrix D(q) is singular at q = {np.round(q, 3).tolist()} (smallest eigenvalue "
+                            f"{w[0]:.3g}, largest {w[-1]:.3g} kg m^2), mostly along joint '{model.names[i + 1]}': "
+                            f"the links it moves ({', '.join(_links(spec, model, _subtree(model, i + 1)))}) add no inertia that "
+                            "the other joints do not already move. Give them their inertia, or lock the joint ([model.lock])")
+
+
 def load_robot(spec: RobotSpec) -> RobotModel:
     """Load the URDF and check every spec field that refers to it."""
     model = controller_model(spec, load_pin_model(spec))
@@ -200,6 +254,7 @@ def load_robot(spec: RobotSpec) -> RobotModel:
         u_max = np.array(spec.u_max, dtype=float)
     if spec.contact is not None and spec.contact.planar:
         check_planar(spec, model, joints)
+    check_inertia(spec, model)
     if spec.walking is not None:
         check_relabel(spec, model, unrooted=lambda: controller_model(spec, load_pin_model(spec), rerooted=False))
     I0 = model.inertias[0]
