@@ -24,8 +24,8 @@ When the check fails, :func:`check_relabel` says which is at fault:
   configuration back), a one-entry row is not +-1 or reads a joint that is
   not the row's mirror by name (left/right, l/r, L/R, stance/swing), or a
   coordinate is mapped wrongly: moving it alone away from q = 0 makes the
-  mismatch grow at the rate of a link's length (a robot fault does not grow
-  with q at that rate);
+  mismatch grow with the move at the rate of a link's length (a robot
+  fault stays about its size);
 * the robot: R is a valid leg swap but the robot is not symmetric. For a
   signed-permutation R on a model re-rooted from its pelvis, the legs are
   compared pair by pair in the pelvis frame at q = 0 (joint origins, axes,
@@ -46,7 +46,7 @@ _TOL = 1e-8
 
 
 _COLUMN_STEP = 0.2          # rad (or m): the one-coordinate move of the column test
-_COLUMN_FAULT = 1e-4        # m: a column whose move raises the mismatch past this (and 10 x q = 0's) is wrong
+_COLUMN_FAULT = 1e-3        # m: a column whose move raises the mismatch past this, growing with it, is wrong
 _SIDES = {"left": "right", "l": "r", "stance": "swing"}
 
 
@@ -143,21 +143,26 @@ def matrix_faults(R: np.ndarray, names: list[str]) -> list[str]:
 
 def column_faults(model: pin.Model, swing_frame: str, R: np.ndarray, mirror: bool, flat_foot: bool,
                   names: list[str]) -> tuple[float, list[str]]:
-    """(mismatch at q = 0, the coordinates R maps wrongly): moving coordinate j alone by
-    +-_COLUMN_STEP from q = 0 raises the mismatch past _COLUMN_FAULT and 10 x the mismatch at q = 0
-    when a row that reads q_j is wrong; an asymmetric robot's mismatch barely grows with q."""
+    """(mismatch at q = 0, the coordinates R maps wrongly). A row that reads q_j wrongly makes the
+    mismatch of q = t e_j grow with t at the rate of a link's length: past _COLUMN_FAULT at
+    t = _COLUMN_STEP, and more than twice its value at t = _COLUMN_STEP / 4. A robot that is not
+    symmetric (R right) gives a mismatch that stays about its asymmetry as t grows."""
     n = len(names)
     e0 = relabel_error(model, swing_frame, R, mirror, flat_foot, np.zeros(n))
     out = []
     for j in range(n):
-        e = 0.0
-        for s in (1.0, -1.0):
+        e = {}
+        for t in (_COLUMN_STEP / 4, _COLUMN_STEP):
             q = np.zeros(n)
-            q[j] = s * _COLUMN_STEP
-            e = max(e, relabel_error(model, swing_frame, R, mirror, flat_foot, q))
-        if e > max(_COLUMN_FAULT, 10 * e0):
+            e[t] = 0.0
+            for sign in (1.0, -1.0):
+                q[j] = sign * t
+                e[t] = max(e[t], relabel_error(model, swing_frame, R, mirror, flat_foot, q))
+        big, small = e[_COLUMN_STEP], e[_COLUMN_STEP / 4]
+        if big > _COLUMN_FAULT and big > 2 * small:
             rows = [f"{i} ('{names[i]}')" for i in range(n) if abs(R[i, j]) > 1e-12]
-            out.append(f"moving '{names[j]}' alone by {_COLUMN_STEP} from q = 0 gives a mismatch of {e:.3g} "
+            out.append(f"moving '{names[j]}' alone from q = 0 by {_COLUMN_STEP / 4:g} and {_COLUMN_STEP:g} gives "
+                       f"mismatches {small:.3g} and {big:.3g}, growing with the move "
                        f"(rows reading it: {', '.join(rows) or 'none'})")
     return e0, out
 
@@ -286,7 +291,8 @@ def check_relabel(spec, model: pin.Model, samples: int = 20, seed: int = 0, unro
         measured = (f"largest mismatch of a joint origin {_worst(rows, 'origin', 'm')}, of an axis "
                     f"{_worst(rows, 'axis', 'rad')}, of a mass {_worst(rows, 'mass', 'kg')}, of a COM "
                     f"{_worst(rows, 'com', 'm')}, of a rotational inertia {_worst(rows, 'inertia', 'kg m^2')} "
-                    "(left against the mirrored right at q = 0, in the pelvis frame)")
+                    f"({'each pair against its mirror image' if w.mirror else 'each pair compared'} at q = 0, "
+                    "in the pelvis frame)")
     else:
         measured = f"mismatch {e0:.3g} m or kg m^2 already at q = 0, where R q = q"
         table = ""
