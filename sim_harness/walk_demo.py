@@ -14,7 +14,8 @@ Runs, each with the hybrid controller (enable_reset = 1) and the plain CLF-QP
   bounds ([controller].u_max, the Fig. 1 / Figs. 2-3 bounds);
 
 then the periodic orbit of the hybrid flat walk (the step-to-step map's
-fixed point and eigenvalues). Writes ``summary.json``, ``steps.json`` (a row
+fixed point and eigenvalues; a search that did not converge says so, with
+``converged: false`` and ``stable: null`` in summary.json). Writes ``summary.json``, ``steps.json`` (a row
 per step of every run), ``walk_width.png`` (and ``walk_width_<experiment>.png``),
 ``phase_portrait.png`` and ``walk.gif`` (stick figure of the flat hybrid walk).
 """
@@ -197,17 +198,7 @@ def run(robot: str, steps: int | None, out: Path, animation: bool = True) -> dic
                 "u_max": [float(v) for v in tight_walk_bounds(s.robot, s.scenario.u_max)]},
         },
         "runs": {name: {label: walk_summary(w, steps) for label, w in pair.items()} for name, pair in runs.items()},
-        "periodic_orbit": None if orbit is None else {
-            "fixed_point_residual": orbit.residual,
-            "spectral_radius": orbit.spectral_radius,
-            "eigenvalue_magnitudes": [float(v) for v in np.abs(orbit.eigenvalues)],
-            "stable": orbit.spectral_radius < 1.0,
-            "step_time": orbit.step_time,
-            "step_length": orbit.step_length,
-            "x_star": [float(v) for v in orbit.x_star],
-            "method": "P: post-impact state -> next post-impact state (fresh controller, begin_step, one step, "
-                      "impact, leg swap); fixed point by iterating P; Jacobian by central differences",
-        },
+        "periodic_orbit": None if orbit is None else orbit_summary(orbit),
         "animation_frames": frames,
         "wall_time_s": time.time() - t_start,
     }
@@ -215,6 +206,33 @@ def run(robot: str, steps: int | None, out: Path, animation: bool = True) -> dic
     (out / "steps.json").write_text(json.dumps({f"{n}/{lab}": step_rows(w) for n, p in runs.items()
                                                 for lab, w in p.items()}, indent=1) + "\n")
     return summary
+
+
+def orbit_summary(orbit) -> dict:
+    """summary.json's periodic_orbit: ``stable`` is None (no verdict) when the search did not converge."""
+    return {
+        "converged": orbit.converged,
+        "iterations": orbit.iterations,
+        "tolerance": orbit.tol,
+        "fixed_point_residual": orbit.residual,
+        "spectral_radius": orbit.spectral_radius,
+        "eigenvalue_magnitudes": [float(v) for v in np.abs(orbit.eigenvalues)],
+        "stable": orbit.stable,
+        "verdict": orbit.verdict(),
+        "step_time": orbit.step_time,
+        "step_length": orbit.step_length,
+        "x_star": [float(v) for v in orbit.x_star],
+        "method": "P: post-impact state -> next post-impact state (fresh controller, begin_step, one step, "
+                  "impact, leg swap); fixed point by iterating P; Jacobian by central differences "
+                  "(at the last iterate, and no stability verdict, when the iteration did not converge)",
+    }
+
+
+def orbit_line(o: dict | None) -> str:
+    """The closing line of the orbit (``o``: summary.json's periodic_orbit)."""
+    if o is None:
+        return "  periodic orbit: not computed (the flat hybrid walk did not complete)"
+    return "  periodic orbit: " + o["verdict"]
 
 
 def closing_lines(s: dict, out: Path) -> str:
@@ -229,11 +247,7 @@ def closing_lines(s: dict, out: Path) -> str:
             txt += f", {r['average_speed']:.3f} m/s, max |u|/u_max {r['max_u_ratio']:.2f}"
             parts.append(txt)
         lines.append(f"  {name:7s} " + "; ".join(parts))
-    o = s["periodic_orbit"]
-    lines.append("  periodic orbit: " + ("not computed (the flat hybrid walk did not complete)" if o is None else
-                                         f"spectral radius {o['spectral_radius']:.4f} "
-                                         f"({'stable' if o['stable'] else 'unstable'}), "
-                                         f"fixed-point residual {o['fixed_point_residual']:.1e}"))
+    lines.append(orbit_line(s["periodic_orbit"]))
     files = ["summary.json", "steps.json", "walk_width.png"]
     files += [f"walk_width_{n}.png" for n in ("push", "ground", "tight") if n in s["runs"]]
     files += ["phase_portrait.png"] + (["walk.gif"] if s["animation_frames"] else [])

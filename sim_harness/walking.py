@@ -15,7 +15,9 @@ the parity of the mirror); world points are p + Rz(yaw) diag(1, parity, 1) r.
 
 The step-to-step map P (post-impact state of step k -> that of step k + 1)
 gives the gait's periodic orbit: its fixed point, and the eigenvalues of its
-Jacobian by central differences (|lambda| < 1: the orbit is stable).
+Jacobian by central differences (|lambda| < 1: the orbit is stable). A search
+that does not reach its tolerance says so (``Orbit.converged``), and its
+spectral radius is then no verdict.
 """
 
 from __future__ import annotations
@@ -229,16 +231,37 @@ def contact_history(pn: PinNumerics, tr: Trace) -> np.ndarray:
 
 @dataclass
 class Orbit:
-    x_star: np.ndarray          # post-impact state on the orbit (fixed point of P)
-    residual: float             # max |P(x*) - x*|
+    """The search's result. ``converged``: the last iteration moved x by less than ``tol``; if not,
+    x_star is only the last iterate, the Jacobian is P's there, and its spectral radius says
+    nothing about the gait's stability (``stable`` is None)."""
+
+    x_star: np.ndarray          # post-impact state on the orbit (fixed point of P), or the last iterate
+    residual: float             # max |P(x) - x| of the last iteration
     jacobian: np.ndarray
     eigenvalues: np.ndarray     # sorted by magnitude, largest first
     step_time: float
     step_length: float
+    converged: bool = True
+    iterations: int = 0         # iterations of P done
+    tol: float = 0.0            # the residual asked for
 
     @property
     def spectral_radius(self) -> float:
+        """Of the Jacobian at x_star: a stability verdict only if ``converged``."""
         return float(np.max(np.abs(self.eigenvalues)))
+
+    @property
+    def stable(self) -> bool | None:
+        """spectral radius < 1 on a converged orbit; None when the search did not converge."""
+        return bool(self.spectral_radius < 1.0) if self.converged else None
+
+    def verdict(self) -> str:
+        """One line: the stability verdict, or that the search did not converge (and no verdict)."""
+        if not self.converged:
+            return (f"NOT CONVERGED: fixed-point residual {self.residual:.1e} > {self.tol:.0e} after {self.iterations} "
+                    f"iterations; spectral radius {self.spectral_radius:.4g} at the last iterate (no stability verdict)")
+        return (f"spectral radius {self.spectral_radius:.4f} ({'stable' if self.stable else 'unstable'}), "
+                f"fixed-point residual {self.residual:.1e} after {self.iterations} iterations")
 
 
 def step_map(walker: Walker, make_controller: Callable[[], object], x_post: np.ndarray):
@@ -269,12 +292,14 @@ def _periodic_orbit(walker, P, x_guess, iterations, tol, h) -> Orbit:
     """periodic_orbit's work, P(x_post) -> (next x_post, trace) the step map."""
     x = np.array(x_guess, float)
     res = np.inf
+    done = 0
     for _ in range(iterations):
         xn, _ = P(x)
         if xn is None:
             raise RuntimeError("the step-to-step map left the gait (a step did not end in touchdown)")
         res = float(np.max(np.abs(xn - x)))
         x = xn
+        done += 1
         if res < tol:
             break
     _, tr = P(x)
@@ -292,4 +317,5 @@ def _periodic_orbit(walker, P, x_guess, iterations, tol, h) -> Orbit:
     ev = ev[np.argsort(-np.abs(ev))]
     q = tr.x_end[: walker.n]
     length = float(np.linalg.norm(walker.pin.frame_position(q, walker.frame)[:2]))
-    return Orbit(x_star=x, residual=res, jacobian=Jm, eigenvalues=ev, step_time=tr.t_end, step_length=length)
+    return Orbit(x_star=x, residual=res, jacobian=Jm, eigenvalues=ev, step_time=tr.t_end, step_length=length,
+                 converged=bool(res < tol), iterations=done, tol=tol)
