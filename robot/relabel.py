@@ -236,6 +236,35 @@ def symmetry_report(unrooted: pin.Model, R: np.ndarray, names: list[str], mirror
     return rows
 
 
+def locked_report(full: pin.Model, q: np.ndarray, kept: list[str], mirror: bool) -> list[dict]:
+    """The locked links (merged into the root body) pair by pair: each locked joint's body against its
+    mirror-named joint's mirror image (a joint of no side against its own), in the pelvis frame at the
+    lock positions: mass (kg), COM (m), rotational inertia (kg m^2)."""
+    S = np.diag([1.0, -1.0, 1.0]) if mirror else np.eye(3)
+    data = full.createData()
+    pin.forwardKinematics(full, data, q)
+    rows, done = [], set()
+    for a in range(1, full.njoints):
+        name = full.names[a]
+        if name in kept or name in done:
+            continue
+        other = mirror_name(name) or name
+        if not full.existJointName(other) or other in kept:
+            continue
+        b = full.getJointId(other)
+        done.update((name, other))
+        Ia, Ib, Ma, Mb = full.inertias[a], full.inertias[b], data.oMi[a], data.oMi[b]
+        rows.append({
+            "pair": f"locked '{name}'/'{other}'" if a != b else f"locked '{name}'",
+            "links": f"{_link_name(full, a)}/{_link_name(full, b)}", "row": None, "origin": 0.0, "axis": 0.0,
+            "mass": abs(Ia.mass - Ib.mass),
+            "com": float(np.linalg.norm(Ma.act(Ia.lever) - S @ Mb.act(Ib.lever))),
+            "inertia": float(np.max(np.abs(Ma.rotation @ Ia.inertia @ Ma.rotation.T
+                                           - S @ Mb.rotation @ Ib.inertia @ Mb.rotation.T @ S))),
+        })
+    return sorted(rows, key=lambda r: -max(r["com"], r["inertia"], r["mass"]))
+
+
 def _worst(rows: list[dict], key: str, unit: str) -> str:
     r = max(rows, key=lambda r: r[key])
     return f"{r[key]:.3g} {unit} at {r['pair']}" if r[key] > 0 else f"0 {unit}"
@@ -245,8 +274,9 @@ def check_relabel(spec, model: pin.Model, samples: int = 20, seed: int = 0, unro
     """Raise SpecError naming [walking].relabel unless R maps configurations correctly; returns the max error.
 
     The message says whether R or the robot is at fault (module docstring); ``unrooted``: the spec's
-    model locked but not re-rooted (rooted at the pelvis), or a function that builds it (called only
-    when the check fails), for the pair-by-pair comparison."""
+    model locked but not re-rooted (rooted at the pelvis), or (that model, the URDF's unlocked model,
+    its configuration at the lock positions) for the locked links' pairs too, or a function that
+    builds either (called only when the check fails), for the pair-by-pair comparison."""
     w = spec.walking
     if not model.existFrame(w.swing_frame):
         raise SpecError(spec.spec_path, "[walking].swing_frame", f"unknown frame {w.swing_frame!r}")
@@ -278,7 +308,14 @@ def check_relabel(spec, model: pin.Model, samples: int = 20, seed: int = 0, unro
     if unrooted is not None and spec.model.root_frame is not None and all(_one_entry(r) is not None for r in R):
         if callable(unrooted):
             unrooted = unrooted()
+        full = None
+        if isinstance(unrooted, tuple):
+            unrooted, full, q_full = unrooted
         rows = symmetry_report(unrooted, R, names, w.mirror, (spec.model.root_frame, w.swing_frame))
+        if full is not None:
+            locked = [r for r in locked_report(full, q_full, names, w.mirror)
+                      if max(r["mass"], r["com"], r["inertia"]) > _TOL]
+            rows += locked[:8]
         flipped = [r for r in rows if r["row"] is not None and r["axis"] > np.pi / 2]
         if flipped:
             raise SpecError(spec.spec_path, "[walking].relabel",

@@ -113,6 +113,31 @@ def _joint_infos(spec: RobotSpec, model: pin.Model) -> list[JointInfo]:
     return infos
 
 
+def locked_positions(spec: RobotSpec, model: pin.Model) -> dict[str, float]:
+    """The joints [model] locks and their positions ([model.lock], and 0 for the others with lock_others)."""
+    names = [model.names[i] for i in range(1, model.njoints)]
+    lock = dict(spec.model.lock)
+    for name in lock:
+        if name not in names:
+            raise SpecError(spec.spec_path, f"[model.lock].{name}", f"no such joint in the URDF (joints: {', '.join(names)})")
+    if spec.model.lock_others:
+        for name in names:
+            if name not in spec.joints and name not in lock:
+                lock[name] = 0.0
+    return lock
+
+
+def _unrooted(spec: RobotSpec):
+    """For robot/relabel.py's pair-by-pair report: (the locked, pelvis-rooted model, the URDF's full model
+    with the spec's frames, its configuration with the locked joints at their positions)."""
+    full = load_pin_model(spec)
+    locked = controller_model(spec, full, rerooted=False)
+    q = pin.neutral(full)
+    for name, value in locked_positions(spec, full).items():
+        q[full.joints[full.getJointId(name)].idx_q] = value
+    return locked, full, q
+
+
 def controller_model(spec: RobotSpec, model: pin.Model, rerooted: bool = True) -> pin.Model:
     """Lock and re-root the URDF's model as the spec's [model] says (robot/reroot.py); ``rerooted=False``:
     lock only (the URDF's own root, the pelvis of a published humanoid: robot/relabel.py compares its legs)."""
@@ -126,15 +151,7 @@ def controller_model(spec: RobotSpec, model: pin.Model, rerooted: bool = True) -
         M = pin.SE3(pin.rpy.rpyToMatrix(np.array(fs.rpy)), np.array(fs.xyz))
         model.addFrame(pin.Frame(fs.name, parent.parentJoint, model.getFrameId(fs.parent), parent.placement * M,
                                  pin.FrameType.OP_FRAME))
-    names = [model.names[i] for i in range(1, model.njoints)]
-    lock = dict(ms.lock)
-    for name in lock:
-        if name not in names:
-            raise SpecError(spec.spec_path, f"[model.lock].{name}", f"no such joint in the URDF (joints: {', '.join(names)})")
-    if ms.lock_others:
-        for name in names:
-            if name not in spec.joints and name not in lock:
-                lock[name] = 0.0
+    lock = locked_positions(spec, model)
     if lock:
         try:
             model = lock_joints(model, lock)
@@ -256,7 +273,7 @@ def load_robot(spec: RobotSpec) -> RobotModel:
         check_planar(spec, model, joints)
     check_inertia(spec, model)
     if spec.walking is not None:
-        check_relabel(spec, model, unrooted=lambda: controller_model(spec, load_pin_model(spec), rerooted=False))
+        check_relabel(spec, model, unrooted=lambda: _unrooted(spec))
     I0 = model.inertias[0]
     base = BodyInertia(float(I0.mass), np.array(I0.lever), np.array(I0.inertia))
     return RobotModel(spec=spec, model=model, joints=joints, u_max=u_max, frame_ids=frame_ids, base=base)

@@ -173,8 +173,11 @@ def test_published_g1_is_reported_as_not_mirror_symmetric(tmp_path):
     msg = refusal(folder)
     assert "R is a valid leg swap (mirror), but the robot is not mirror-symmetric" in msg
     assert "of a joint origin 0 m" in msg
-    m = re.search(r"of a COM ([0-9.e+-]+) m at the root body", msg)
+    # The merged upper body is off the mirror plane, and the locked waist links it is made of are named.
+    m = re.search(r"the root body \[pelvis\]: origin 0 m, axis 0 rad, mass 0 kg, COM ([0-9.e+-]+) m", msg)
     assert m and 1e-5 < float(m.group(1)) < 1e-2, msg
+    m = re.search(r"locked 'waist_pitch_joint' \[torso_link/torso_link\]: [^\n]* COM ([0-9.e+-]+) m", msg)
+    assert m and float(m.group(1)) > 1e-5, msg
 
 
 # -- zero-inertia links ------------------------------------------------------------------------------
