@@ -142,8 +142,7 @@ def _erd_urdf(rel: str) -> Path | None:
 def test_published_g1_is_reported_as_not_mirror_symmetric(tmp_path):
     """Unitree G1 (example-robot-data 6.0.0): its legs mirror exactly, its locked upper body does not."""
     urdf = _erd_urdf("g1_description/urdf/g1_29dof_rev_1_0.urdf")
-    if urdf is None:
-        pytest.skip("example-robot-data is not installed (pip install example-robot-data==6.0.0)")
+    assert urdf is not None, "example-robot-data (a dev dependency, pyproject.toml) is not installed"
     from codegen.scaffold import scaffold
     from robot.robot_model import controller_model, load_pin_model
 
