@@ -174,6 +174,7 @@ extern const feasctrl_real {pre}_p_eps[FEASCTRL_NETA * FEASCTRL_NETA];
 #define FEASCTRL_LP_MAX_ITER {spec.solver.lp_max_iter}
 #define FEASCTRL_RESET_TARGET_RATIO {c_real(ratio)}  /* omega_target / omega* of the QCQP (24) */
 #define FEASCTRL_SQP_ITER_CAP {spec.solver.sqp_max_iter}
+#define FEASCTRL_RESET_BUDGET {spec.solver.reset_budget}
 #define FEASCTRL_QCQP_FREE_INPUT {1 if spec.reset_input == "free" else 0}  /* [feasibility].reset_input: z = (alpha*, v, w) */
 #define FEASCTRL_SQP_TOL {c_real(spec.solver.sqp_tol)}
 #define FEASCTRL_RESET_STEP_END_MAX {c_real(spec.reset_step_end_max)}  /* [feasibility].reset_step_end_max (0: no test) */

@@ -189,6 +189,7 @@ class SolverSpec:
     qp_warm_active_set: bool = True
     lp_max_iter: int = 100
     sqp_max_iter: int = 15
+    reset_budget: int = 0  # SQP phases per tick (0: the whole reset on the guard tick)
     sqp_qp_max_iter: int = 100
     sqp_tol: float = 1e-9
     t_max: float | None = None  # None: 1.5 T
@@ -517,6 +518,7 @@ def load_spec(robot_or_path: str | Path) -> RobotSpec:
         qp_warm_active_set=_boolean(sol, "qp_warm_active_set", d.qp_warm_active_set),
         lp_max_iter=sol.integer("lp_max_iter", d.lp_max_iter, lo=1, hi=100000),
         sqp_max_iter=sol.integer("sqp_max_iter", d.sqp_max_iter, lo=1, hi=1000),
+        reset_budget=sol.integer("reset_budget", d.reset_budget, lo=0, hi=1000),
         sqp_qp_max_iter=sol.integer("sqp_qp_max_iter", d.sqp_qp_max_iter, lo=1, hi=100000),
         sqp_tol=sol.number("sqp_tol", d.sqp_tol, lo=0.0, lo_open=True),
         t_max=sol.number("t_max", lo=duration) if "t_max" in sol.table else None,
