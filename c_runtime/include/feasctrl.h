@@ -68,7 +68,27 @@ typedef struct {
     int enable_reset;            /* 1: hybrid feasibility controller; 0: plain CLF-QP                    */
     const feasctrl_real *u_max;  /* FEASCTRL_NU torque bounds (> 0); NULL: the robot's (the URDF's)       */
     int infeasible_policy;       /* what a tick does when (19) is empty (width < 0): FEASCTRL_POLICY_*    */
+    int reset_budget;            /* the reset's work per tick, in SQP phases (0 <= b <= FEASCTRL_RESET_BUDGET_MAX):
+                                    0: immediate (the whole SQP on the guard tick); b > 0: anytime (below).
+                                    Default: the spec's [solver].reset_budget                             */
 } feasctrl_config_t;
+
+/* The anytime reset (feasctrl_config_t.reset_budget = b > 0). When the guard
+ * fires, that tick sets the QCQP (24) up from its own state and t (one phase)
+ * and the SQP then runs at most b phases per tick (the set-up counts as one on
+ * the guard tick); a phase is the Hessian (evaluation, choice of a definite one
+ * and its Cholesky factor), the QP subproblem with the convergence test, or one
+ * line-search trial (one QCQP evaluation). Meanwhile every tick runs its QP on
+ * the current alpha as usual (the relaxed QP where the width is low) and
+ * reports info.sqp_status FEASCTRL_RESET_PENDING, info.sqp_iter the iterations
+ * done so far; the guard starts no new SQP while one is in flight. The tick
+ * whose phases finish the SQP applies its answer exactly as an immediate reset
+ * would (the same tests: usable, reset_step_end_max, the width after the
+ * reset on that tick's rows) and reports its status and iterations. The
+ * iterates are those of the immediate SQP from the same guard tick, bit for bit.
+ * feasctrl_begin_step, feasctrl_reset_solve and feasctrl_init cancel an SQP
+ * in flight; feasctrl_forget_torque does not (the QCQP reads no torque). */
+#define FEASCTRL_RESET_BUDGET_MAX 1000
 
 /* feasctrl_config_t.infeasible_policy. RELAXED (the default): the CLF-relaxed
  * QP with the input rows hard (status 1). NAIVE: the paper's unmodified
@@ -103,6 +123,8 @@ typedef struct {
     feasctrl_real mu[FEASCTRL_NY];  /* the virtual input mu of (15)                                  */
     int rate_relaxed;          /* 1: the slew-rate rows |u - u_prev| <= r u_max gave way (the torque box
                                   and contact rows could not be met within them); 0 otherwise       */
+    int sqp_phases;            /* SQP phases this tick ran (the anytime reset's unit of work, set-up included;
+                                  0: none; the immediate reset counts its phases too)               */
 } feasctrl_info_t;
 
 /* How a reset's SQP ended (info.sqp_status). A reset is applied when the SQP
@@ -113,7 +135,9 @@ enum feasctrl_reset_status {
     FEASCTRL_RESET_MAX_ITER = 1,     /* iteration cap */
     FEASCTRL_RESET_LINESEARCH = 2,   /* the line search found no decrease */
     FEASCTRL_RESET_QP_FAILED = 3,    /* a subproblem was infeasible or unsolved */
-    FEASCTRL_RESET_NUMERICAL = 4     /* a non-finite value, or no definite Hessian */
+    FEASCTRL_RESET_NUMERICAL = 4,    /* a non-finite value, or no definite Hessian */
+    FEASCTRL_RESET_PENDING = 5       /* anytime reset (reset_budget > 0): its SQP is in flight on this tick;
+                                        alpha unchanged, the answer comes on a later tick */
 };
 
 /* One solve of the QCQP (24), from feasctrl_reset_solve(). */
@@ -140,6 +164,7 @@ typedef struct {
     feasctrl_real omega_star;
     int enable_reset;
     int infeasible_policy;       /* FEASCTRL_POLICY_* (fills the padding before u_max on LP64) */
+    int reset_budget;            /* feasctrl_config_t.reset_budget */
     feasctrl_real u_max[FEASCTRL_NU];
     unsigned long param_check;   /* checksum of the fields above */
     unsigned long qp_digest;     /* the solvers' invariant parts, as bound (checked before OSQP runs) */

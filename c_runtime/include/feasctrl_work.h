@@ -59,7 +59,18 @@ typedef struct {
 #define FEASCTRL_SQP_NZ FEASCTRL_QCQP_NZ
 #define FEASCTRL_SQP_NG FEASCTRL_QCQP_NG
 
+/* Where the SQP is between its phases (sqp.h): what the plain loop kept in
+ * locals, so that an anytime reset can stop after any phase and go on at a
+ * later tick. active: an anytime reset is in flight (its SQP set up at a
+ * guard tick, its answer not yet applied). */
 typedef struct {
+    feasctrl_real nu, step, phi0, D; /* the merit's penalty; the line search's step, merit and slope */
+    int it, phase, ls, status;      /* iterations done, next phase, line-search trial, status (RUNNING) */
+    int active;
+} feasctrl_sqp_run_t;
+
+typedef struct {
+    feasctrl_sqp_run_t run;
     feasctrl_real p[FEASCTRL_QCQP_NP];                          /* the QCQP's parameters */
     feasctrl_real z[FEASCTRL_SQP_NZ], z_try[FEASCTRL_SQP_NZ], d[FEASCTRL_SQP_NZ];
     feasctrl_real f, f_try;

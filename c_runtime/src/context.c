@@ -58,6 +58,7 @@ unsigned long feasctrl_i_param_checksum(const feasctrl_t *c) {
     h = fnv_words(h, &c->omega_star, sizeof(c->omega_star));
     h = fnv_words(h, &c->enable_reset, sizeof(c->enable_reset));
     h = fnv_words(h, &c->infeasible_policy, sizeof(c->infeasible_policy));
+    h = fnv_words(h, &c->reset_budget, sizeof(c->reset_budget));
     return fnv_words(h, c->u_max, sizeof(c->u_max));
 }
 
@@ -98,6 +99,7 @@ void feasctrl_default_config(feasctrl_config_t *cfg) {
     cfg->enable_reset = 1;
     cfg->u_max = NULL;
     cfg->infeasible_policy = FEASCTRL_POLICY_RELAXED;
+    cfg->reset_budget = FEASCTRL_RESET_BUDGET_DEFAULT;
 }
 
 int feasctrl_init(feasctrl_t *c, const feasctrl_config_t *cfg) {
@@ -117,6 +119,7 @@ int feasctrl_init(feasctrl_t *c, const feasctrl_config_t *cfg) {
     if (cfg->enable_reset != 0 && cfg->enable_reset != 1) return FEASCTRL_ERR_BAD_CONFIG;
     if (cfg->infeasible_policy != FEASCTRL_POLICY_RELAXED && cfg->infeasible_policy != FEASCTRL_POLICY_NAIVE)
         return FEASCTRL_ERR_BAD_CONFIG;
+    if (cfg->reset_budget < 0 || cfg->reset_budget > FEASCTRL_RESET_BUDGET_MAX) return FEASCTRL_ERR_BAD_CONFIG;
     if (cfg->u_max) {
         int i;
         if (!feasctrl_all_finite(NU, cfg->u_max)) return FEASCTRL_ERR_BAD_CONFIG;
@@ -131,6 +134,7 @@ int feasctrl_init(feasctrl_t *c, const feasctrl_config_t *cfg) {
     c->omega_star = omega;
     c->enable_reset = cfg->enable_reset;
     c->infeasible_policy = cfg->infeasible_policy;
+    c->reset_budget = cfg->reset_budget;
     FEASCTRL_QP_TICK_BIND(&c->qp);
     FEASCTRL_QP_SQP_BIND(&c->qp_sqp);
 #ifdef FEASCTRL_USE_FLOAT
@@ -151,6 +155,9 @@ int feasctrl_init(feasctrl_t *c, const feasctrl_config_t *cfg) {
 int feasctrl_forget_torque(feasctrl_t *c) {
     int st = feasctrl_i_check_context(c);
     if (st != FEASCTRL_OK) return st;
+    /* An anytime reset in flight goes on: its QCQP was set up at the guard
+     * tick and reads no torque; the tick that applies it tests it on its own
+     * rows, which have no rate rows after this call. */
     c->have_u_last = 0;
     c->u_last_check = feasctrl_i_u_last_checksum(c);
     return FEASCTRL_OK;

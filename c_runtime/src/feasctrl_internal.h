@@ -19,6 +19,14 @@
  * describe no gait: refused at init rather than met as overflowing rows. */
 #define FEASCTRL_ALPHA_ABS_MAX ((feasctrl_real)1e6)
 
+/* The spec's [solver].reset_budget (codegen/emit_robot.py), the default of
+ * feasctrl_config_t.reset_budget; a robot generated before the field: 0. */
+#ifdef FEASCTRL_RESET_BUDGET
+#define FEASCTRL_RESET_BUDGET_DEFAULT FEASCTRL_RESET_BUDGET
+#else
+#define FEASCTRL_RESET_BUDGET_DEFAULT 0
+#endif
+
 #define NQ FEASCTRL_NQ
 #define NU FEASCTRL_NU
 #define NY FEASCTRL_NY
@@ -111,6 +119,15 @@ feasctrl_real feasctrl_i_step_end_change(feasctrl_t *c, feasctrl_real t, const f
 /* The SQP on the QCQP (24); the answer in c->work.sqp.z; *usable: it may be applied. */
 int feasctrl_i_reset_solve(feasctrl_t *c, feasctrl_real t, feasctrl_real target, int *iters, feasctrl_real *viol,
                            int *usable);
+/* The anytime reset: set the QCQP up at this tick's rows and start its SQP
+ * (c->work.sqp.run.active = 1); then at most max_phases (> 0) phases per call.
+ * feasctrl_i_reset_advance returns FEASCTRL_RESET_PENDING while the SQP is
+ * not done, else its status with *viol and *usable as feasctrl_i_reset_solve's
+ * (and the reset no longer active); *iters the iterations so far, *phases the
+ * phases run. */
+void feasctrl_i_reset_start(feasctrl_t *c, feasctrl_real t, feasctrl_real target);
+int feasctrl_i_reset_advance(feasctrl_t *c, int max_phases, int *phases, int *iters, feasctrl_real *viol,
+                             int *usable);
 
 /* ---- tick_qp.c: the tick QP --------------------------------------------------- */
 

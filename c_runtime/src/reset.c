@@ -107,18 +107,35 @@ feasctrl_real feasctrl_i_step_end_change(feasctrl_t *c, feasctrl_real t, const f
     return d;
 }
 
-/* Runs the SQP; the answer is in c->work.sqp.z. Returns the reset status and
- * whether the answer may be applied (converged, or feasible and on target). */
-int feasctrl_i_reset_solve(feasctrl_t *c, feasctrl_real t, feasctrl_real target, int *iters, feasctrl_real *viol,
-                           int *usable) {
+void feasctrl_i_reset_start(feasctrl_t *c, feasctrl_real t, feasctrl_real target) {
     feasctrl_work_t *w = &c->work;
-    int st;
     reset_setup(c, t, target);
-    st = feasctrl_sqp_solve(&w->sqp, &c->qp_sqp, &w->refine, w->iw, w->w, FEASCTRL_SQP_ITER_CAP, SQP_TOL,
-                            iters, viol);
+    feasctrl_sqp_begin(&w->sqp, w->iw, w->w);
+    w->sqp.run.active = 1;
+}
+
+int feasctrl_i_reset_advance(feasctrl_t *c, int max_phases, int *phases, int *iters, feasctrl_real *viol,
+                             int *usable) {
+    feasctrl_work_t *w = &c->work;
+    int st = feasctrl_sqp_advance(&w->sqp, &c->qp_sqp, &w->refine, w->iw, w->w, FEASCTRL_SQP_ITER_CAP, SQP_TOL,
+                                  max_phases, phases);
+    *iters = w->sqp.run.it;
+    *usable = 0;
+    if (st == FEASCTRL_RESET_PENDING) return st;
+    w->sqp.run.active = 0;
+    *viol = feasctrl_sqp_violation(&w->sqp);
     *usable = feasctrl_all_finite(FEASCTRL_SQP_NZ, w->sqp.z) &&
               (st == FEASCTRL_RESET_CONVERGED || *viol <= SQP_TOL);
     return st;
+}
+
+/* Runs the SQP to its end (the immediate reset); the answer is in
+ * c->work.sqp.z. Returns the reset status and whether the answer may be
+ * applied (converged, or feasible and on target). */
+int feasctrl_i_reset_solve(feasctrl_t *c, feasctrl_real t, feasctrl_real target, int *iters, feasctrl_real *viol,
+                           int *usable) {
+    feasctrl_i_reset_start(c, t, target);
+    return feasctrl_i_reset_advance(c, 0, NULL, iters, viol, usable);
 }
 
 int feasctrl_reset_solve(feasctrl_t *c, feasctrl_real t, const feasctrl_real *x, feasctrl_real *alpha_star,
@@ -139,6 +156,7 @@ int feasctrl_reset_solve(feasctrl_t *c, feasctrl_real t, const feasctrl_real *x,
     feasctrl_i_rows_for_alpha(c, t, x);
     if (FEASCTRL_WIDTH_NORMALIZED) (void)feasctrl_width_scales(w, c->u_max);
     if (!feasctrl_i_sqp_solver_intact(c)) return FEASCTRL_ERR_CORRUPTED;
+    /* the SQP's state is the anytime reset's: one in flight is cancelled */
     st = feasctrl_i_reset_solve(c, t, c->omega_star * FEASCTRL_RESET_TARGET_RATIO, &iters, &viol, &usable);
     for (i = 0; i < FEASCTRL_NALPHA; ++i) alpha_star[i] = w->sqp.z[i];
     if (r) {

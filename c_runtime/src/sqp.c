@@ -158,20 +158,42 @@ static int subproblem(feasctrl_sqp_work_t *w, feasctrl_qp_sqp_ws_t *qp, feasctrl
     return st == OSQP_SOLVED ? 0 : -1;
 }
 
-int feasctrl_sqp_solve(feasctrl_sqp_work_t *w, feasctrl_qp_sqp_ws_t *qp, feasctrl_refine_work_t *rw, int *iw,
-                       feasctrl_real *cw, int max_iter, feasctrl_real tol, int *iters, feasctrl_real *violation) {
-    feasctrl_real nu = 1;
-    int it, i, status = FEASCTRL_RESET_MAX_ITER;
+/* The SQP as a sequence of phases (sqp.h): each call of a phase does what one
+ * stretch of the plain loop did, in the same order on the same data, so the
+ * iterates do not depend on how the phases are spread over calls. */
+enum { PH_HESS = 0, PH_QP = 1, PH_LS = 2 };
 
+void feasctrl_sqp_begin(feasctrl_sqp_work_t *w, int *iw, feasctrl_real *cw) {
+    feasctrl_sqp_run_t *r = &w->run;
+    int i;
     for (i = 0; i < NG; ++i) w->lam[i] = 0;
     eval(w->z, w->p, &w->f, w->grad, w->g, w->Jg, iw, cw);
-    for (it = 0; it < max_iter; ++it) {
-        feasctrl_real dmax = 0, zmax = 0, ymax = 0, D, phi0, t = 1, pred;
-        int ls, accepted = 0;
-        if (!feasctrl_all_finite(NZ, w->grad) || !feasctrl_all_finite(NG, w->g)) { status = FEASCTRL_RESET_NUMERICAL; break; }
+    r->nu = 1;
+    r->it = 0;
+    r->phase = PH_HESS;
+    r->ls = 0;
+    r->step = 1;
+    r->phi0 = r->D = 0;
+    r->status = FEASCTRL_SQP_RUNNING;
+}
+
+/* One phase; returns FEASCTRL_SQP_RUNNING or the final status. */
+static int sqp_phase(feasctrl_sqp_work_t *w, feasctrl_qp_sqp_ws_t *qp, feasctrl_refine_work_t *rw, int *iw,
+                     feasctrl_real *cw, int max_iter, feasctrl_real tol) {
+    feasctrl_sqp_run_t *r = &w->run;
+    int i;
+    if (r->phase == PH_HESS) {
+        if (r->it < 0) return FEASCTRL_RESET_NUMERICAL; /* overwritten state */
+        if (r->it >= max_iter) return FEASCTRL_RESET_MAX_ITER;
+        if (!feasctrl_all_finite(NZ, w->grad) || !feasctrl_all_finite(NG, w->g)) return FEASCTRL_RESET_NUMERICAL;
         hessian(w->z, w->lam, w->p, w->H, w->Hc, iw, cw);
-        if (choose_hessian(w, w->Huse) != 0) { status = FEASCTRL_RESET_NUMERICAL; break; }
-        if (subproblem(w, qp, rw, w->Huse) != 0) { status = FEASCTRL_RESET_QP_FAILED; break; }
+        if (choose_hessian(w, w->Huse) != 0) return FEASCTRL_RESET_NUMERICAL;
+        r->phase = PH_QP;
+        return FEASCTRL_SQP_RUNNING;
+    }
+    if (r->phase == PH_QP) {
+        feasctrl_real dmax = 0, zmax = 0, ymax = 0, pred;
+        if (subproblem(w, qp, rw, w->Huse) != 0) return FEASCTRL_RESET_QP_FAILED;
         for (i = 0; i < NZ; ++i) {
             if (absval(w->d[i]) > dmax) dmax = absval(w->d[i]);
             if (absval(w->z[i]) > zmax) zmax = absval(w->z[i]);
@@ -189,35 +211,64 @@ int feasctrl_sqp_solve(feasctrl_sqp_work_t *w, feasctrl_qp_sqp_ws_t *qp, feasctr
         }
         if (violation_of(w->g) <= tol && (dmax <= tol * (1 + zmax) || pred <= tol * absval(w->f) + R_(1e-15))) {
             for (i = 0; i < NG; ++i) w->lam[i] = w->y[i] > 0 ? w->y[i] : 0;
-            status = FEASCTRL_RESET_CONVERGED;
-            break;
+            return FEASCTRL_RESET_CONVERGED;
         }
         /* l1 merit: the penalty must exceed the multipliers for d to descend. */
         for (i = 0; i < NG; ++i)
             if (w->y[i] > ymax) ymax = w->y[i];
-        if (nu < R_(1.5) * ymax) nu = R_(1.5) * ymax;
-        phi0 = merit(w->f, w->g, nu);
-        D = -nu * (merit(0, w->g, 1));
-        for (i = 0; i < NZ; ++i) D += w->grad[i] * w->d[i];
-        for (ls = 0; ls < LS_STEPS; ++ls) {
-            for (i = 0; i < NZ; ++i) w->z_try[i] = w->z[i] + t * w->d[i];
-            eval(w->z_try, w->p, &w->f_try, w->grad_try, w->g_try, w->Jg_try, iw, cw);
-            if (feasctrl_all_finite(1, &w->f_try) && feasctrl_all_finite(NG, w->g_try) &&
-                merit(w->f_try, w->g_try, nu) <= phi0 + ARMIJO * t * D) {
-                accepted = 1;
-                break;
-            }
-            t *= R_(0.5);
-        }
-        if (!accepted) { status = FEASCTRL_RESET_LINESEARCH; break; }
-        memcpy(w->z, w->z_try, sizeof(w->z));
-        w->f = w->f_try;
-        memcpy(w->grad, w->grad_try, sizeof(w->grad));
-        memcpy(w->g, w->g_try, sizeof(w->g));
-        memcpy(w->Jg, w->Jg_try, sizeof(w->Jg));
-        for (i = 0; i < NG; ++i) w->lam[i] = w->y[i] > 0 ? w->y[i] : 0;
+        if (r->nu < R_(1.5) * ymax) r->nu = R_(1.5) * ymax;
+        r->phi0 = merit(w->f, w->g, r->nu);
+        r->D = -r->nu * (merit(0, w->g, 1));
+        for (i = 0; i < NZ; ++i) r->D += w->grad[i] * w->d[i];
+        r->step = 1;
+        r->ls = 0;
+        r->phase = PH_LS;
+        return FEASCTRL_SQP_RUNNING;
     }
-    *iters = it;
+    if (r->phase == PH_LS && r->ls >= 0 && r->ls < LS_STEPS) {
+        /* One trial of the backtracking line search. */
+        feasctrl_real t = r->step;
+        for (i = 0; i < NZ; ++i) w->z_try[i] = w->z[i] + t * w->d[i];
+        eval(w->z_try, w->p, &w->f_try, w->grad_try, w->g_try, w->Jg_try, iw, cw);
+        if (feasctrl_all_finite(1, &w->f_try) && feasctrl_all_finite(NG, w->g_try) &&
+            merit(w->f_try, w->g_try, r->nu) <= r->phi0 + ARMIJO * t * r->D) {
+            memcpy(w->z, w->z_try, sizeof(w->z));
+            w->f = w->f_try;
+            memcpy(w->grad, w->grad_try, sizeof(w->grad));
+            memcpy(w->g, w->g_try, sizeof(w->g));
+            memcpy(w->Jg, w->Jg_try, sizeof(w->Jg));
+            for (i = 0; i < NG; ++i) w->lam[i] = w->y[i] > 0 ? w->y[i] : 0;
+            ++r->it;
+            r->phase = PH_HESS;
+            return FEASCTRL_SQP_RUNNING;
+        }
+        r->step = t * R_(0.5);
+        if (++r->ls >= LS_STEPS) return FEASCTRL_RESET_LINESEARCH;
+        return FEASCTRL_SQP_RUNNING;
+    }
+    return FEASCTRL_RESET_NUMERICAL; /* a phase out of range: the state was overwritten */
+}
+
+int feasctrl_sqp_advance(feasctrl_sqp_work_t *w, feasctrl_qp_sqp_ws_t *qp, feasctrl_refine_work_t *rw, int *iw,
+                         feasctrl_real *cw, int max_iter, feasctrl_real tol, int max_phases, int *phases) {
+    feasctrl_sqp_run_t *r = &w->run;
+    int n = 0;
+    while (r->status == FEASCTRL_SQP_RUNNING && (max_phases <= 0 || n < max_phases)) {
+        r->status = sqp_phase(w, qp, rw, iw, cw, max_iter, tol);
+        ++n;
+    }
+    if (phases) *phases = n;
+    return r->status;
+}
+
+int feasctrl_sqp_solve(feasctrl_sqp_work_t *w, feasctrl_qp_sqp_ws_t *qp, feasctrl_refine_work_t *rw, int *iw,
+                       feasctrl_real *cw, int max_iter, feasctrl_real tol, int *iters, feasctrl_real *violation) {
+    int status;
+    feasctrl_sqp_begin(w, iw, cw);
+    status = feasctrl_sqp_advance(w, qp, rw, iw, cw, max_iter, tol, 0, NULL);
+    *iters = w->run.it;
     *violation = violation_of(w->g);
     return status;
 }
+
+feasctrl_real feasctrl_sqp_violation(const feasctrl_sqp_work_t *w) { return violation_of(w->g); }

@@ -31,4 +31,22 @@
 int feasctrl_sqp_solve(feasctrl_sqp_work_t *w, feasctrl_qp_sqp_ws_t *qp, feasctrl_refine_work_t *rw, int *iw,
                        feasctrl_real *cw, int max_iter, feasctrl_real tol, int *iters, feasctrl_real *violation);
 
+/* The same SQP in phases, for the anytime reset (a bounded amount of work per
+ * call). A phase is one of: the Hessian (its evaluation and the choice of a
+ * definite one, with its Cholesky factor), the QP subproblem with the
+ * convergence test, one trial of the line search (one evaluation of the
+ * QCQP). feasctrl_sqp_begin starts from w->z with parameters w->p (the
+ * multipliers zeroed, the QCQP evaluated at w->z); feasctrl_sqp_advance runs
+ * at most max_phases phases (<= 0: to the end) and returns
+ * FEASCTRL_SQP_RUNNING while the SQP is not done, else the status
+ * feasctrl_sqp_solve would return; *phases (may be NULL) receives the phases
+ * run. feasctrl_sqp_solve is begin + advance to the end: the iterates are the
+ * same however the phases are spread over calls, bit for bit. */
+#define FEASCTRL_SQP_RUNNING FEASCTRL_RESET_PENDING
+void feasctrl_sqp_begin(feasctrl_sqp_work_t *w, int *iw, feasctrl_real *cw);
+int feasctrl_sqp_advance(feasctrl_sqp_work_t *w, feasctrl_qp_sqp_ws_t *qp, feasctrl_refine_work_t *rw, int *iw,
+                         feasctrl_real *cw, int max_iter, feasctrl_real tol, int max_phases, int *phases);
+/* max(0, max g_i) at w->z. */
+feasctrl_real feasctrl_sqp_violation(const feasctrl_sqp_work_t *w);
+
 #endif /* FEASCTRL_SQP_H */

@@ -58,7 +58,7 @@ int feasctrl_step(feasctrl_t *c, feasctrl_real t, const feasctrl_real *x, feasct
     feasctrl_work_t *w;
     feasctrl_real ratio, width, width_before, bmax = 1, delta, qcqp_w = 0, viol = 0;
     int st, i, j, lp_iter = 0, relaxed, stage, qp_st = 0, qp_iter = 0, ref_st = 0, ref_iter = 0, flags = 0, status;
-    int guard = 0, reset = 0, sqp_st = FEASCTRL_RESET_NONE, sqp_iter = 0, rate_relaxed = 0;
+    int guard = 0, reset = 0, sqp_st = FEASCTRL_RESET_NONE, sqp_iter = 0, rate_relaxed = 0, usable = 0, sqp_phases = 0;
     feasctrl_real zeta = 0;
 
     st = feasctrl_i_check_context(c);
@@ -86,8 +86,13 @@ int feasctrl_step(feasctrl_t *c, feasctrl_real t, const feasctrl_real *x, feasct
     /* The width (11) of the rows; the guard (29)-(30); the reset map (31). */
     width = width_before = feasctrl_i_width_now(c, &lp_iter, &flags);
     PROF_MARK(c, 2);
-    if (c->enable_reset && width <= c->omega_star) {
-        int usable = 0;
+    if (c->enable_reset && c->work.sqp.run.active) {
+        /* An anytime reset in flight: its next phases, within the budget. */
+        guard = width <= c->omega_star;
+        if (!feasctrl_i_sqp_solver_intact(c)) return fail(NULL, FEASCTRL_ERR_CORRUPTED, u, info);
+        sqp_st = feasctrl_i_reset_advance(c, c->reset_budget > 0 ? c->reset_budget : 1, &sqp_phases, &sqp_iter,
+                                          &viol, &usable);
+    } else if (c->enable_reset && width <= c->omega_star) {
         feasctrl_real w_in = feasctrl_i_input_margin(c, &flags), target = 0;
         guard = 1;
         if (!feasctrl_i_sqp_solver_intact(c)) return fail(NULL, FEASCTRL_ERR_CORRUPTED, u, info);
@@ -98,8 +103,20 @@ int feasctrl_step(feasctrl_t *c, feasctrl_real t, const feasctrl_real *x, feasct
              * alpha is kept and the tick warns. */
             flags |= 1 << FEASCTRL_WARN_RESET_FAILED;
         } else {
-            sqp_st = feasctrl_i_reset_solve(c, t, target, &sqp_iter, &viol, &usable);
+            /* The set-up is the first phase; immediate (budget 0): all the others too. */
+            feasctrl_i_reset_start(c, t, target);
+            if (c->reset_budget == 1) {
+                sqp_st = FEASCTRL_RESET_PENDING;
+                sqp_phases = 1;
+            } else {
+                sqp_st = feasctrl_i_reset_advance(c, c->reset_budget > 0 ? c->reset_budget - 1 : 0, &sqp_phases,
+                                                  &sqp_iter, &viol, &usable);
+                ++sqp_phases;
+            }
         }
+    }
+    if (sqp_st != FEASCTRL_RESET_NONE && sqp_st != FEASCTRL_RESET_PENDING) {
+        /* The reset's answer, on the tick whose phases finished the SQP. */
         /* The acceptance test: alpha* refused (kept alpha, status 6) where it
          * moves the step end beyond the bound. */
         if (sqp_st != FEASCTRL_RESET_NONE && usable && FEASCTRL_RESET_STEP_END_MAX > 0 &&
@@ -244,6 +261,7 @@ int feasctrl_step(feasctrl_t *c, feasctrl_real t, const feasctrl_real *x, feasct
         info->width_before = width_before;
         for (j = 0; j < NY; ++j) info->mu[j] = w->qp_z[j];
         info->rate_relaxed = rate_relaxed;
+        info->sqp_phases = sqp_phases;
     }
     PROF_MARK(c, 5);
     return status;

@@ -45,6 +45,8 @@ int feasctrl_begin_step(feasctrl_t *c, const feasctrl_real *x) {
     const feasctrl_real T = FEASCTRL_STEP_DURATION;
     int piv[3], i, j, r, st = feasctrl_i_check_context(c);
     if (st != FEASCTRL_OK) return st;
+    /* A new step: an anytime reset in flight was set up on the old step's clock and alpha. */
+    c->work.sqp.run.active = 0;
     if (!x) return FEASCTRL_ERR_NULL;
     if (FEASCTRL_DEGREE < 4) return FEASCTRL_ERR_BAD_CONFIG;
     if (!feasctrl_all_finite(FEASCTRL_NX, x)) return FEASCTRL_ERR_BAD_STATE;
