@@ -65,7 +65,9 @@ typedef struct {
  * guard tick, its answer not yet applied). */
 typedef struct {
     feasctrl_real nu, step, phi0, D; /* the merit's penalty; the line search's step, merit and slope */
+    feasctrl_real hshift, hdmax;     /* the Hessian's choice: the next shift, the diagonal's max (stage 2) */
     int it, phase, ls, status;      /* iterations done, next phase, line-search trial, status (RUNNING) */
+    int hstage, hk;                 /* the Hessian's choice: which candidate, which shift */
     int active;
 } feasctrl_sqp_run_t;
 

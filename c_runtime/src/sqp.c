@@ -63,31 +63,57 @@ static feasctrl_real merit(feasctrl_real f, const feasctrl_real *g, feasctrl_rea
  * the margin w, which the cost does not price and the CLF row couples to
  * alpha* bilinearly, so the exact Hessian's v block is 0), the least of
  * 1e-8 (1 + dmax) 10^k that makes it definite; else the convexified one,
- * shifted until it is. */
-static int choose_hessian(feasctrl_sqp_work_t *w, feasctrl_real *Huse) {
-    int i, k;
-    feasctrl_real shift = 0, dmax = 0;
-    memcpy(Huse, w->H, sizeof(w->H));
-    for (i = 0; i < NZ; ++i)
-        if (absval(w->H[i + i * NZ]) > dmax) dmax = absval(w->H[i + i * NZ]);
-    if (feasctrl_chol_factor(NZ, w->H) == 0) return 0;
-    for (k = 0, shift = R_(1e-8) * (1 + dmax); FEASCTRL_QCQP_FREE_INPUT && k < AUX_SHIFTS; ++k, shift *= 10) {
-        for (i = FEASCTRL_NALPHA; i < NZ; ++i) Huse[i + i * NZ] += k == 0 ? shift : shift - shift / 10;
+ * shifted until it is. One Cholesky factorisation per call (each a phase of
+ * the anytime reset: on biped3d a factorisation is ~80 % of a Hessian's
+ * cost): returns 0 when w->H holds the factor, 1 when the next call must try
+ * the next candidate, -1 when none is definite. Where the candidates stand
+ * is in w->run (hstage 0: the exact one, 1: shifted on the auxiliary block,
+ * 2: the convexified one; hk the shift's index). */
+static int choose_hessian_step(feasctrl_sqp_work_t *w, feasctrl_real *Huse) {
+    feasctrl_sqp_run_t *r = &w->run;
+    int i;
+    if (r->hstage == 0) {
+        feasctrl_real dmax = 0;
+        memcpy(Huse, w->H, sizeof(w->H));
+        for (i = 0; i < NZ; ++i)
+            if (absval(w->H[i + i * NZ]) > dmax) dmax = absval(w->H[i + i * NZ]);
+        if (feasctrl_chol_factor(NZ, w->H) == 0) return 0;
+        r->hk = 0;
+        r->hshift = R_(1e-8) * (1 + dmax);
+        r->hstage = FEASCTRL_QCQP_FREE_INPUT && AUX_SHIFTS > 0 ? 1 : 2;
+        r->hdmax = -1; /* stage 2 not entered yet */
+        return 1;
+    }
+    if (r->hstage == 1 && r->hk >= 0 && r->hk < AUX_SHIFTS) {
+        feasctrl_real shift = r->hshift;
+        for (i = FEASCTRL_NALPHA; i < NZ; ++i) Huse[i + i * NZ] += r->hk == 0 ? shift : shift - shift / 10;
         memcpy(w->H, Huse, sizeof(w->H));
         if (feasctrl_chol_factor(NZ, w->H) == 0) return 0;
+        ++r->hk;
+        r->hshift = shift * 10;
+        if (r->hk >= AUX_SHIFTS) r->hstage = 2;
+        return 1;
     }
-    dmax = 0;
-    shift = 0;
-    for (i = 0; i < NZ; ++i)
-        if (absval(w->Hc[i + i * NZ]) > dmax) dmax = absval(w->Hc[i + i * NZ]);
-    for (k = 0; k < 20; ++k) {
+    if (r->hstage == 2) {
+        feasctrl_real shift;
+        if (r->hdmax < 0) {
+            feasctrl_real dmax = 0;
+            for (i = 0; i < NZ; ++i)
+                if (absval(w->Hc[i + i * NZ]) > dmax) dmax = absval(w->Hc[i + i * NZ]);
+            r->hdmax = dmax;
+            r->hshift = 0;
+            r->hk = 0;
+        }
+        if (r->hk < 0 || r->hk >= 20) return -1;
+        shift = r->hshift;
         memcpy(Huse, w->Hc, sizeof(w->Hc));
         for (i = 0; i < NZ; ++i) Huse[i + i * NZ] += shift;
         memcpy(w->H, Huse, sizeof(w->H));
         if (feasctrl_chol_factor(NZ, w->H) == 0) return 0;
-        shift = shift == 0 ? R_(1e-8) * (1 + dmax) : 10 * shift;
+        r->hshift = shift == 0 ? R_(1e-8) * (1 + r->hdmax) : 10 * shift;
+        return ++r->hk >= 20 ? -1 : 1;
     }
-    return -1;
+    return -1; /* out of range: the state was overwritten */
 }
 
 /* d = L^-T (z' - v), from the unit form's answer in w->z_try. */
@@ -161,7 +187,7 @@ static int subproblem(feasctrl_sqp_work_t *w, feasctrl_qp_sqp_ws_t *qp, feasctrl
 /* The SQP as a sequence of phases (sqp.h): each call of a phase does what one
  * stretch of the plain loop did, in the same order on the same data, so the
  * iterates do not depend on how the phases are spread over calls. */
-enum { PH_HESS = 0, PH_QP = 1, PH_LS = 2 };
+enum { PH_HESS = 0, PH_QP = 1, PH_LS = 2, PH_HCHOOSE = 3 };
 
 void feasctrl_sqp_begin(feasctrl_sqp_work_t *w, int *iw, feasctrl_real *cw) {
     feasctrl_sqp_run_t *r = &w->run;
@@ -187,8 +213,14 @@ static int sqp_phase(feasctrl_sqp_work_t *w, feasctrl_qp_sqp_ws_t *qp, feasctrl_
         if (r->it >= max_iter) return FEASCTRL_RESET_MAX_ITER;
         if (!feasctrl_all_finite(NZ, w->grad) || !feasctrl_all_finite(NG, w->g)) return FEASCTRL_RESET_NUMERICAL;
         hessian(w->z, w->lam, w->p, w->H, w->Hc, iw, cw);
-        if (choose_hessian(w, w->Huse) != 0) return FEASCTRL_RESET_NUMERICAL;
-        r->phase = PH_QP;
+        r->hstage = 0;
+        r->phase = PH_HCHOOSE;
+    }
+    if (r->phase == PH_HCHOOSE) {
+        /* the Hessian's evaluation and its first factorisation are one phase, every other factorisation one */
+        int h = choose_hessian_step(w, w->Huse);
+        if (h < 0) return FEASCTRL_RESET_NUMERICAL;
+        if (h == 0) r->phase = PH_QP;
         return FEASCTRL_SQP_RUNNING;
     }
     if (r->phase == PH_QP) {
