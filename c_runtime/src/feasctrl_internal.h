@@ -123,8 +123,9 @@ int feasctrl_i_reset_solve(feasctrl_t *c, feasctrl_real t, feasctrl_real target,
  * (c->work.sqp.run.active = 1); then at most max_phases (> 0) phases per call.
  * feasctrl_i_reset_advance returns FEASCTRL_RESET_PENDING while the SQP is
  * not done, else its status with *viol and *usable as feasctrl_i_reset_solve's
- * (and the reset no longer active); *iters the iterations so far, *phases the
- * phases run. */
+ * (and the reset no longer active), or FEASCTRL_SQP_CORRUPTED (sqp.h) when
+ * the SQP's OSQP workspace was overwritten; *iters the iterations so far,
+ * *phases the phases run. */
 void feasctrl_i_reset_start(feasctrl_t *c, feasctrl_real t, feasctrl_real target);
 int feasctrl_i_reset_advance(feasctrl_t *c, int max_phases, int *phases, int *iters, feasctrl_real *viol,
                              int *usable);

@@ -117,12 +117,16 @@ void feasctrl_i_reset_start(feasctrl_t *c, feasctrl_real t, feasctrl_real target
 int feasctrl_i_reset_advance(feasctrl_t *c, int max_phases, int *phases, int *iters, feasctrl_real *viol,
                              int *usable) {
     feasctrl_work_t *w = &c->work;
+    /* The immediate reset (max_phases 0) runs on the workspace its tick just checked; an anytime one checks
+     * it before each OSQP call (the digest is ~2/3 of a tick on biped3d, and OSQP runs only where the
+     * active-set method does not finish). */
     int st = feasctrl_sqp_advance(&w->sqp, &c->qp_sqp, &w->refine, w->iw, w->w, FEASCTRL_SQP_ITER_CAP, SQP_TOL,
-                                  max_phases, phases);
+                                  max_phases, phases, max_phases > 0 ? &c->sqp_digest : NULL);
     *iters = w->sqp.run.it;
     *usable = 0;
     if (st == FEASCTRL_RESET_PENDING) return st;
     w->sqp.run.active = 0;
+    if (st == FEASCTRL_SQP_CORRUPTED) return st;
     *viol = feasctrl_sqp_violation(&w->sqp);
     *usable = feasctrl_all_finite(FEASCTRL_SQP_NZ, w->sqp.z) &&
               (st == FEASCTRL_RESET_CONVERGED || *viol <= SQP_TOL);

@@ -129,7 +129,7 @@ static void unit_to_step(feasctrl_sqp_work_t *w) {
 
 /* The QP subproblem at w->z: its step in w->d and multipliers in w->y. */
 static int subproblem(feasctrl_sqp_work_t *w, feasctrl_qp_sqp_ws_t *qp, feasctrl_refine_work_t *rw,
-                      const feasctrl_real *Huse) {
+                      const feasctrl_real *Huse, const unsigned long *digest) {
     OSQPSolver *s = &qp->ws_solver;
     int i, j, k, st, rit = 0, rst;
     /* P: upper triangle, column by column; A: every row but the last dense, the last in w only. */
@@ -157,6 +157,9 @@ static int subproblem(feasctrl_sqp_work_t *w, feasctrl_qp_sqp_ws_t *qp, feasctrl
         }
         if (rst == FEASCTRL_REFINE_INFEASIBLE) return -1;
     }
+    /* OSQP's workspace intact before OSQP runs on it (the anytime reset: it sat in the context since the
+     * guard tick's check; -2: overwritten) */
+    if (digest && !(FEASCTRL_QP_SQP_DIGEST(qp) == *digest && FEASCTRL_QP_SQP_SETTINGS_OK(qp))) return -2;
     if (osqp_update_data_mat(s, w->qp_Px, NULL, FEASCTRL_QP_SQP_NNZ_P, w->qp_Ax, NULL, FEASCTRL_QP_SQP_NNZ_A) != 0)
         return -1;
     if (osqp_update_data_vec(s, w->grad, w->qp_l, w->qp_u) != 0) return -1;
@@ -205,7 +208,7 @@ void feasctrl_sqp_begin(feasctrl_sqp_work_t *w, int *iw, feasctrl_real *cw) {
 
 /* One phase; returns FEASCTRL_SQP_RUNNING or the final status. */
 static int sqp_phase(feasctrl_sqp_work_t *w, feasctrl_qp_sqp_ws_t *qp, feasctrl_refine_work_t *rw, int *iw,
-                     feasctrl_real *cw, int max_iter, feasctrl_real tol) {
+                     feasctrl_real *cw, int max_iter, feasctrl_real tol, const unsigned long *digest) {
     feasctrl_sqp_run_t *r = &w->run;
     int i;
     if (r->phase == PH_HESS) {
@@ -225,7 +228,9 @@ static int sqp_phase(feasctrl_sqp_work_t *w, feasctrl_qp_sqp_ws_t *qp, feasctrl_
     }
     if (r->phase == PH_QP) {
         feasctrl_real dmax = 0, zmax = 0, ymax = 0, pred;
-        if (subproblem(w, qp, rw, w->Huse) != 0) return FEASCTRL_RESET_QP_FAILED;
+        int sp = subproblem(w, qp, rw, w->Huse, digest);
+        if (sp == -2) return FEASCTRL_SQP_CORRUPTED;
+        if (sp != 0) return FEASCTRL_RESET_QP_FAILED;
         for (i = 0; i < NZ; ++i) {
             if (absval(w->d[i]) > dmax) dmax = absval(w->d[i]);
             if (absval(w->z[i]) > zmax) zmax = absval(w->z[i]);
@@ -282,11 +287,12 @@ static int sqp_phase(feasctrl_sqp_work_t *w, feasctrl_qp_sqp_ws_t *qp, feasctrl_
 }
 
 int feasctrl_sqp_advance(feasctrl_sqp_work_t *w, feasctrl_qp_sqp_ws_t *qp, feasctrl_refine_work_t *rw, int *iw,
-                         feasctrl_real *cw, int max_iter, feasctrl_real tol, int max_phases, int *phases) {
+                         feasctrl_real *cw, int max_iter, feasctrl_real tol, int max_phases, int *phases,
+                         const unsigned long *digest) {
     feasctrl_sqp_run_t *r = &w->run;
     int n = 0;
     while (r->status == FEASCTRL_SQP_RUNNING && (max_phases <= 0 || n < max_phases)) {
-        r->status = sqp_phase(w, qp, rw, iw, cw, max_iter, tol);
+        r->status = sqp_phase(w, qp, rw, iw, cw, max_iter, tol, digest);
         ++n;
     }
     if (phases) *phases = n;
@@ -297,7 +303,7 @@ int feasctrl_sqp_solve(feasctrl_sqp_work_t *w, feasctrl_qp_sqp_ws_t *qp, feasctr
                        feasctrl_real *cw, int max_iter, feasctrl_real tol, int *iters, feasctrl_real *violation) {
     int status;
     feasctrl_sqp_begin(w, iw, cw);
-    status = feasctrl_sqp_advance(w, qp, rw, iw, cw, max_iter, tol, 0, NULL);
+    status = feasctrl_sqp_advance(w, qp, rw, iw, cw, max_iter, tol, 0, NULL, NULL);
     *iters = w->run.it;
     *violation = violation_of(w->g);
     return status;

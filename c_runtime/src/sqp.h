@@ -43,9 +43,14 @@ int feasctrl_sqp_solve(feasctrl_sqp_work_t *w, feasctrl_qp_sqp_ws_t *qp, feasctr
  * run. feasctrl_sqp_solve is begin + advance to the end: the iterates are the
  * same however the phases are spread over calls, bit for bit. */
 #define FEASCTRL_SQP_RUNNING FEASCTRL_RESET_PENDING
+/* digest (may be NULL: no check): OSQP's workspace must digest to *digest
+ * (and its bounding settings hold) before OSQP runs on it, else the SQP
+ * stops with FEASCTRL_SQP_CORRUPTED. */
+#define FEASCTRL_SQP_CORRUPTED (-100)
 void feasctrl_sqp_begin(feasctrl_sqp_work_t *w, int *iw, feasctrl_real *cw);
 int feasctrl_sqp_advance(feasctrl_sqp_work_t *w, feasctrl_qp_sqp_ws_t *qp, feasctrl_refine_work_t *rw, int *iw,
-                         feasctrl_real *cw, int max_iter, feasctrl_real tol, int max_phases, int *phases);
+                         feasctrl_real *cw, int max_iter, feasctrl_real tol, int max_phases, int *phases,
+                         const unsigned long *digest);
 /* max(0, max g_i) at w->z. */
 feasctrl_real feasctrl_sqp_violation(const feasctrl_sqp_work_t *w);
 

@@ -11,6 +11,7 @@
 
 #include "linalg.h"
 #include "qp_refine.h"
+#include "sqp.h"
 #include "width_lp.h"
 
 /* ---- the tick ------------------------------------------------------------- */
@@ -89,9 +90,9 @@ int feasctrl_step(feasctrl_t *c, feasctrl_real t, const feasctrl_real *x, feasct
     if (c->enable_reset && c->work.sqp.run.active) {
         /* An anytime reset in flight: its next phases, within the budget. */
         guard = width <= c->omega_star;
-        if (!feasctrl_i_sqp_solver_intact(c)) return fail(NULL, FEASCTRL_ERR_CORRUPTED, u, info);
         sqp_st = feasctrl_i_reset_advance(c, c->reset_budget > 0 ? c->reset_budget : 1, &sqp_phases, &sqp_iter,
                                           &viol, &usable);
+        if (sqp_st == FEASCTRL_SQP_CORRUPTED) return fail(NULL, FEASCTRL_ERR_CORRUPTED, u, info);
     } else if (c->enable_reset && width <= c->omega_star) {
         feasctrl_real w_in = feasctrl_i_input_margin(c, &flags), target = 0;
         guard = 1;
@@ -112,6 +113,7 @@ int feasctrl_step(feasctrl_t *c, feasctrl_real t, const feasctrl_real *x, feasct
                 sqp_st = feasctrl_i_reset_advance(c, c->reset_budget > 0 ? c->reset_budget - 1 : 0, &sqp_phases,
                                                   &sqp_iter, &viol, &usable);
                 ++sqp_phases;
+                if (sqp_st == FEASCTRL_SQP_CORRUPTED) return fail(NULL, FEASCTRL_ERR_CORRUPTED, u, info);
             }
         }
     }
