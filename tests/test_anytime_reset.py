@@ -11,6 +11,8 @@ asserted holds in every run or as a count, never one run's tick numbers.
 
 from __future__ import annotations
 
+import re
+
 import numpy as np
 import pytest
 
@@ -179,8 +181,8 @@ def test_spec_rejects_a_bad_reset_budget(tmp_path):
     dst = tmp_path / "biped2d"
     shutil.copytree(src, dst)
     toml = dst / "robot.toml"
-    text = toml.read_text()
-    assert "[solver]" in text
+    text = re.sub(r"(?m)^reset_budget = .*\n", "", toml.read_text())
+    assert "[solver]" in text and not re.search(r"(?m)^reset_budget", text)
     for bad, why in (("-1", ">= 0"), ("2.5", "integer"), ("true", "integer")):
         toml.write_text(text.replace("[solver]", f"[solver]\nreset_budget = {bad}", 1))
         with pytest.raises(SpecError) as e:
