@@ -68,6 +68,7 @@ typedef struct {
     feasctrl_real hshift, hdmax;     /* the Hessian's choice: the next shift, the diagonal's max (stage 2) */
     int it, phase, ls, status;      /* iterations done, next phase, line-search trial, status (RUNNING) */
     int hstage, hk;                 /* the Hessian's choice: which candidate, which shift */
+    int phases;                     /* phases run since the set-up */
     int active;
 } feasctrl_sqp_run_t;
 

@@ -138,8 +138,15 @@ int feasctrl_i_reset_advance(feasctrl_t *c, int max_phases, int *phases, int *it
  * applied (converged, or feasible and on target). */
 int feasctrl_i_reset_solve(feasctrl_t *c, feasctrl_real t, feasctrl_real target, int *iters, feasctrl_real *viol,
                            int *usable) {
-    feasctrl_i_reset_start(c, t, target);
-    return feasctrl_i_reset_advance(c, 0, NULL, iters, viol, usable);
+    feasctrl_work_t *w = &c->work;
+    int st;
+    reset_setup(c, t, target);
+    st = feasctrl_sqp_solve(&w->sqp, &c->qp_sqp, &w->refine, w->iw, w->w, FEASCTRL_SQP_ITER_CAP, SQP_TOL,
+                            iters, viol);
+    w->sqp.run.active = 0;
+    *usable = feasctrl_all_finite(FEASCTRL_SQP_NZ, w->sqp.z) &&
+              (st == FEASCTRL_RESET_CONVERGED || *viol <= SQP_TOL);
+    return st;
 }
 
 int feasctrl_reset_solve(feasctrl_t *c, feasctrl_real t, const feasctrl_real *x, feasctrl_real *alpha_star,

@@ -204,6 +204,7 @@ void feasctrl_sqp_begin(feasctrl_sqp_work_t *w, int *iw, feasctrl_real *cw) {
     r->step = 1;
     r->phi0 = r->D = 0;
     r->status = FEASCTRL_SQP_RUNNING;
+    r->phases = 0;
 }
 
 /* One phase; returns FEASCTRL_SQP_RUNNING or the final status. */
@@ -294,6 +295,7 @@ int feasctrl_sqp_advance(feasctrl_sqp_work_t *w, feasctrl_qp_sqp_ws_t *qp, feasc
     while (r->status == FEASCTRL_SQP_RUNNING && (max_phases <= 0 || n < max_phases)) {
         r->status = sqp_phase(w, qp, rw, iw, cw, max_iter, tol, digest);
         ++n;
+        ++r->phases;
     }
     if (phases) *phases = n;
     return r->status;

@@ -87,7 +87,11 @@ int feasctrl_step(feasctrl_t *c, feasctrl_real t, const feasctrl_real *x, feasct
     /* The width (11) of the rows; the guard (29)-(30); the reset map (31). */
     width = width_before = feasctrl_i_width_now(c, &lp_iter, &flags);
     PROF_MARK(c, 2);
-    if (c->enable_reset && c->work.sqp.run.active) {
+    /* An SQP in flight has status RUNNING and exists only with a budget: anything else is overwritten
+     * scratch, and no SQP is in flight (never an answer applied from it). */
+    if (w->sqp.run.active && (c->reset_budget <= 0 || w->sqp.run.status != FEASCTRL_SQP_RUNNING))
+        w->sqp.run.active = 0;
+    if (c->enable_reset && w->sqp.run.active) {
         /* An anytime reset in flight: its next phases, within the budget. */
         guard = width <= c->omega_star;
         sqp_st = feasctrl_i_reset_advance(c, c->reset_budget > 0 ? c->reset_budget : 1, &sqp_phases, &sqp_iter,
@@ -105,13 +109,16 @@ int feasctrl_step(feasctrl_t *c, feasctrl_real t, const feasctrl_real *x, feasct
             flags |= 1 << FEASCTRL_WARN_RESET_FAILED;
         } else {
             /* The set-up is the first phase; immediate (budget 0): all the others too. */
-            feasctrl_i_reset_start(c, t, target);
-            if (c->reset_budget == 1) {
-                sqp_st = FEASCTRL_RESET_PENDING;
-                sqp_phases = 1;
+            if (c->reset_budget == 0) {
+                sqp_st = feasctrl_i_reset_solve(c, t, target, &sqp_iter, &viol, &usable);
+                sqp_phases = 1 + w->sqp.run.phases;
             } else {
-                sqp_st = feasctrl_i_reset_advance(c, c->reset_budget > 0 ? c->reset_budget - 1 : 0, &sqp_phases,
-                                                  &sqp_iter, &viol, &usable);
+                /* anytime: the set-up, then up to budget - 1 phases on this tick */
+                feasctrl_i_reset_start(c, t, target);
+                sqp_st = FEASCTRL_RESET_PENDING;
+                if (c->reset_budget > 1)
+                    sqp_st = feasctrl_i_reset_advance(c, c->reset_budget - 1, &sqp_phases, &sqp_iter, &viol,
+                                                      &usable);
                 ++sqp_phases;
                 if (sqp_st == FEASCTRL_SQP_CORRUPTED) return fail(NULL, FEASCTRL_ERR_CORRUPTED, u, info);
             }
