@@ -287,6 +287,12 @@ static int sqp_phase(feasctrl_sqp_work_t *w, feasctrl_qp_sqp_ws_t *qp, feasctrl_
     return FEASCTRL_RESET_NUMERICAL; /* a phase out of range: the state was overwritten */
 }
 
+/* Not inlined into feasctrl_sqp_solve: the immediate reset's stack path (step -> reset_solve ->
+ * sqp_solve -> sqp_advance -> ...) stays the deepest, and the one the static bound names, above the
+ * anytime reset's (step -> reset_advance -> sqp_advance -> ...). */
+#if defined(__GNUC__)
+__attribute__((noinline))
+#endif
 int feasctrl_sqp_advance(feasctrl_sqp_work_t *w, feasctrl_qp_sqp_ws_t *qp, feasctrl_refine_work_t *rw, int *iw,
                          feasctrl_real *cw, int max_iter, feasctrl_real tol, int max_phases, int *phases,
                          const unsigned long *digest) {
