@@ -49,5 +49,5 @@ def robot_constants(robot: RobotModel, clf: ResClf, alpha_nominal: np.ndarray,
         torque_rate_full=sol.torque_rate_full, torque_rate_max=sol.torque_rate_max,
         qp_warm_active_set=bool(sol.qp_warm_active_set), lp_max_iter=sol.lp_max_iter,
         reset_target_ratio=spec.reset_target / spec.omega_star if spec.omega_star > 0 else 1.0,
-        sqp_iter_cap=sol.sqp_max_iter, free_input=spec.reset_input == "free", sqp_tol=sol.sqp_tol,
+        sqp_iter_cap=sol.sqp_max_iter, reset_budget=sol.reset_budget, free_input=spec.reset_input == "free", sqp_tol=sol.sqp_tol,
         reset_step_end_max=spec.reset_step_end_max)

@@ -100,6 +100,7 @@ def emit_robot_files(rc: RobotConstants, banner: str, work_sizes: dict, qps: dic
         torque_rate_full=c_real(rc.torque_rate_full), torque_rate_max=c_real(rc.torque_rate_max),
         qp_warm_active_set=int(rc.qp_warm_active_set), lp_max_iter=rc.lp_max_iter,
         reset_target_ratio=c_real(rc.reset_target_ratio), sqp_iter_cap=rc.sqp_iter_cap,
+        reset_budget=rc.reset_budget,
         free_input=int(rc.free_input), sqp_tol=c_real(rc.sqp_tol), reset_step_end_max=c_real(rc.reset_step_end_max))
 
     data = render(

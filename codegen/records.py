@@ -226,6 +226,7 @@ class RobotConstants:
     lp_max_iter: int
     reset_target_ratio: float         # omega_target / omega*
     sqp_iter_cap: int
+    reset_budget: int               # [solver].reset_budget: SQP phases per tick, 0 = the whole SQP at once
     free_input: bool
     sqp_tol: float
     reset_step_end_max: float

@@ -63,31 +63,57 @@ static feasctrl_real merit(feasctrl_real f, const feasctrl_real *g, feasctrl_rea
  * the margin w, which the cost does not price and the CLF row couples to
  * alpha* bilinearly, so the exact Hessian's v block is 0), the least of
  * 1e-8 (1 + dmax) 10^k that makes it definite; else the convexified one,
- * shifted until it is. */
-static int choose_hessian(feasctrl_sqp_work_t *w, feasctrl_real *Huse) {
-    int i, k;
-    feasctrl_real shift = 0, dmax = 0;
-    memcpy(Huse, w->H, sizeof(w->H));
-    for (i = 0; i < NZ; ++i)
-        if (absval(w->H[i + i * NZ]) > dmax) dmax = absval(w->H[i + i * NZ]);
-    if (feasctrl_chol_factor(NZ, w->H) == 0) return 0;
-    for (k = 0, shift = R_(1e-8) * (1 + dmax); FEASCTRL_QCQP_FREE_INPUT && k < AUX_SHIFTS; ++k, shift *= 10) {
-        for (i = FEASCTRL_NALPHA; i < NZ; ++i) Huse[i + i * NZ] += k == 0 ? shift : shift - shift / 10;
+ * shifted until it is. One Cholesky factorisation per call (each a phase of
+ * the anytime reset: on biped3d a factorisation is ~80 % of a Hessian's
+ * cost): returns 0 when w->H holds the factor, 1 when the next call must try
+ * the next candidate, -1 when none is definite. Where the candidates stand
+ * is in w->run (hstage 0: the exact one, 1: shifted on the auxiliary block,
+ * 2: the convexified one; hk the shift's index). */
+static int choose_hessian_step(feasctrl_sqp_work_t *w, feasctrl_real *Huse) {
+    feasctrl_sqp_run_t *r = &w->run;
+    int i;
+    if (r->hstage == 0) {
+        feasctrl_real dmax = 0;
+        memcpy(Huse, w->H, sizeof(w->H));
+        for (i = 0; i < NZ; ++i)
+            if (absval(w->H[i + i * NZ]) > dmax) dmax = absval(w->H[i + i * NZ]);
+        if (feasctrl_chol_factor(NZ, w->H) == 0) return 0;
+        r->hk = 0;
+        r->hshift = R_(1e-8) * (1 + dmax);
+        r->hstage = FEASCTRL_QCQP_FREE_INPUT && AUX_SHIFTS > 0 ? 1 : 2;
+        r->hdmax = -1; /* stage 2 not entered yet */
+        return 1;
+    }
+    if (r->hstage == 1 && r->hk >= 0 && r->hk < AUX_SHIFTS) {
+        feasctrl_real shift = r->hshift;
+        for (i = FEASCTRL_NALPHA; i < NZ; ++i) Huse[i + i * NZ] += r->hk == 0 ? shift : shift - shift / 10;
         memcpy(w->H, Huse, sizeof(w->H));
         if (feasctrl_chol_factor(NZ, w->H) == 0) return 0;
+        ++r->hk;
+        r->hshift = shift * 10;
+        if (r->hk >= AUX_SHIFTS) r->hstage = 2;
+        return 1;
     }
-    dmax = 0;
-    shift = 0;
-    for (i = 0; i < NZ; ++i)
-        if (absval(w->Hc[i + i * NZ]) > dmax) dmax = absval(w->Hc[i + i * NZ]);
-    for (k = 0; k < 20; ++k) {
+    if (r->hstage == 2) {
+        feasctrl_real shift;
+        if (r->hdmax < 0) {
+            feasctrl_real dmax = 0;
+            for (i = 0; i < NZ; ++i)
+                if (absval(w->Hc[i + i * NZ]) > dmax) dmax = absval(w->Hc[i + i * NZ]);
+            r->hdmax = dmax;
+            r->hshift = 0;
+            r->hk = 0;
+        }
+        if (r->hk < 0 || r->hk >= 20) return -1;
+        shift = r->hshift;
         memcpy(Huse, w->Hc, sizeof(w->Hc));
         for (i = 0; i < NZ; ++i) Huse[i + i * NZ] += shift;
         memcpy(w->H, Huse, sizeof(w->H));
         if (feasctrl_chol_factor(NZ, w->H) == 0) return 0;
-        shift = shift == 0 ? R_(1e-8) * (1 + dmax) : 10 * shift;
+        r->hshift = shift == 0 ? R_(1e-8) * (1 + r->hdmax) : 10 * shift;
+        return ++r->hk >= 20 ? -1 : 1;
     }
-    return -1;
+    return -1; /* out of range: the state was overwritten */
 }
 
 /* d = L^-T (z' - v), from the unit form's answer in w->z_try. */
@@ -103,7 +129,7 @@ static void unit_to_step(feasctrl_sqp_work_t *w) {
 
 /* The QP subproblem at w->z: its step in w->d and multipliers in w->y. */
 static int subproblem(feasctrl_sqp_work_t *w, feasctrl_qp_sqp_ws_t *qp, feasctrl_refine_work_t *rw,
-                      const feasctrl_real *Huse) {
+                      const feasctrl_real *Huse, const unsigned long *digest) {
     OSQPSolver *s = &qp->ws_solver;
     int i, j, k, st, rit = 0, rst;
     /* P: upper triangle, column by column; A: every row but the last dense, the last in w only. */
@@ -131,6 +157,9 @@ static int subproblem(feasctrl_sqp_work_t *w, feasctrl_qp_sqp_ws_t *qp, feasctrl
         }
         if (rst == FEASCTRL_REFINE_INFEASIBLE) return -1;
     }
+    /* OSQP's workspace intact before OSQP runs on it (the anytime reset: it sat in the context since the
+     * guard tick's check; -2: overwritten) */
+    if (digest && !(FEASCTRL_QP_SQP_DIGEST(qp) == *digest && FEASCTRL_QP_SQP_SETTINGS_OK(qp))) return -2;
     if (osqp_update_data_mat(s, w->qp_Px, NULL, FEASCTRL_QP_SQP_NNZ_P, w->qp_Ax, NULL, FEASCTRL_QP_SQP_NNZ_A) != 0)
         return -1;
     if (osqp_update_data_vec(s, w->grad, w->qp_l, w->qp_u) != 0) return -1;
@@ -158,20 +187,51 @@ static int subproblem(feasctrl_sqp_work_t *w, feasctrl_qp_sqp_ws_t *qp, feasctrl
     return st == OSQP_SOLVED ? 0 : -1;
 }
 
-int feasctrl_sqp_solve(feasctrl_sqp_work_t *w, feasctrl_qp_sqp_ws_t *qp, feasctrl_refine_work_t *rw, int *iw,
-                       feasctrl_real *cw, int max_iter, feasctrl_real tol, int *iters, feasctrl_real *violation) {
-    feasctrl_real nu = 1;
-    int it, i, status = FEASCTRL_RESET_MAX_ITER;
+/* The SQP as a sequence of phases (sqp.h): each call of a phase does what one
+ * stretch of the plain loop did, in the same order on the same data, so the
+ * iterates do not depend on how the phases are spread over calls. */
+enum { PH_HESS = 0, PH_QP = 1, PH_LS = 2, PH_HCHOOSE = 3 };
 
+void feasctrl_sqp_begin(feasctrl_sqp_work_t *w, int *iw, feasctrl_real *cw) {
+    feasctrl_sqp_run_t *r = &w->run;
+    int i;
     for (i = 0; i < NG; ++i) w->lam[i] = 0;
     eval(w->z, w->p, &w->f, w->grad, w->g, w->Jg, iw, cw);
-    for (it = 0; it < max_iter; ++it) {
-        feasctrl_real dmax = 0, zmax = 0, ymax = 0, D, phi0, t = 1, pred;
-        int ls, accepted = 0;
-        if (!feasctrl_all_finite(NZ, w->grad) || !feasctrl_all_finite(NG, w->g)) { status = FEASCTRL_RESET_NUMERICAL; break; }
+    r->nu = 1;
+    r->it = 0;
+    r->phase = PH_HESS;
+    r->ls = 0;
+    r->step = 1;
+    r->phi0 = r->D = 0;
+    r->status = FEASCTRL_SQP_RUNNING;
+    r->phases = 0;
+}
+
+/* One phase; returns FEASCTRL_SQP_RUNNING or the final status. */
+static int sqp_phase(feasctrl_sqp_work_t *w, feasctrl_qp_sqp_ws_t *qp, feasctrl_refine_work_t *rw, int *iw,
+                     feasctrl_real *cw, int max_iter, feasctrl_real tol, const unsigned long *digest) {
+    feasctrl_sqp_run_t *r = &w->run;
+    int i;
+    if (r->phase == PH_HESS) {
+        if (r->it < 0) return FEASCTRL_RESET_NUMERICAL; /* overwritten state */
+        if (r->it >= max_iter) return FEASCTRL_RESET_MAX_ITER;
+        if (!feasctrl_all_finite(NZ, w->grad) || !feasctrl_all_finite(NG, w->g)) return FEASCTRL_RESET_NUMERICAL;
         hessian(w->z, w->lam, w->p, w->H, w->Hc, iw, cw);
-        if (choose_hessian(w, w->Huse) != 0) { status = FEASCTRL_RESET_NUMERICAL; break; }
-        if (subproblem(w, qp, rw, w->Huse) != 0) { status = FEASCTRL_RESET_QP_FAILED; break; }
+        r->hstage = 0;
+        r->phase = PH_HCHOOSE;
+    }
+    if (r->phase == PH_HCHOOSE) {
+        /* the Hessian's evaluation and its first factorisation are one phase, every other factorisation one */
+        int h = choose_hessian_step(w, w->Huse);
+        if (h < 0) return FEASCTRL_RESET_NUMERICAL;
+        if (h == 0) r->phase = PH_QP;
+        return FEASCTRL_SQP_RUNNING;
+    }
+    if (r->phase == PH_QP) {
+        feasctrl_real dmax = 0, zmax = 0, ymax = 0, pred;
+        int sp = subproblem(w, qp, rw, w->Huse, digest);
+        if (sp == -2) return FEASCTRL_SQP_CORRUPTED;
+        if (sp != 0) return FEASCTRL_RESET_QP_FAILED;
         for (i = 0; i < NZ; ++i) {
             if (absval(w->d[i]) > dmax) dmax = absval(w->d[i]);
             if (absval(w->z[i]) > zmax) zmax = absval(w->z[i]);
@@ -189,35 +249,72 @@ int feasctrl_sqp_solve(feasctrl_sqp_work_t *w, feasctrl_qp_sqp_ws_t *qp, feasctr
         }
         if (violation_of(w->g) <= tol && (dmax <= tol * (1 + zmax) || pred <= tol * absval(w->f) + R_(1e-15))) {
             for (i = 0; i < NG; ++i) w->lam[i] = w->y[i] > 0 ? w->y[i] : 0;
-            status = FEASCTRL_RESET_CONVERGED;
-            break;
+            return FEASCTRL_RESET_CONVERGED;
         }
         /* l1 merit: the penalty must exceed the multipliers for d to descend. */
         for (i = 0; i < NG; ++i)
             if (w->y[i] > ymax) ymax = w->y[i];
-        if (nu < R_(1.5) * ymax) nu = R_(1.5) * ymax;
-        phi0 = merit(w->f, w->g, nu);
-        D = -nu * (merit(0, w->g, 1));
-        for (i = 0; i < NZ; ++i) D += w->grad[i] * w->d[i];
-        for (ls = 0; ls < LS_STEPS; ++ls) {
-            for (i = 0; i < NZ; ++i) w->z_try[i] = w->z[i] + t * w->d[i];
-            eval(w->z_try, w->p, &w->f_try, w->grad_try, w->g_try, w->Jg_try, iw, cw);
-            if (feasctrl_all_finite(1, &w->f_try) && feasctrl_all_finite(NG, w->g_try) &&
-                merit(w->f_try, w->g_try, nu) <= phi0 + ARMIJO * t * D) {
-                accepted = 1;
-                break;
-            }
-            t *= R_(0.5);
-        }
-        if (!accepted) { status = FEASCTRL_RESET_LINESEARCH; break; }
-        memcpy(w->z, w->z_try, sizeof(w->z));
-        w->f = w->f_try;
-        memcpy(w->grad, w->grad_try, sizeof(w->grad));
-        memcpy(w->g, w->g_try, sizeof(w->g));
-        memcpy(w->Jg, w->Jg_try, sizeof(w->Jg));
-        for (i = 0; i < NG; ++i) w->lam[i] = w->y[i] > 0 ? w->y[i] : 0;
+        if (r->nu < R_(1.5) * ymax) r->nu = R_(1.5) * ymax;
+        r->phi0 = merit(w->f, w->g, r->nu);
+        r->D = -r->nu * (merit(0, w->g, 1));
+        for (i = 0; i < NZ; ++i) r->D += w->grad[i] * w->d[i];
+        r->step = 1;
+        r->ls = 0;
+        r->phase = PH_LS;
+        return FEASCTRL_SQP_RUNNING;
     }
-    *iters = it;
+    if (r->phase == PH_LS && r->ls >= 0 && r->ls < LS_STEPS) {
+        /* One trial of the backtracking line search. */
+        feasctrl_real t = r->step;
+        for (i = 0; i < NZ; ++i) w->z_try[i] = w->z[i] + t * w->d[i];
+        eval(w->z_try, w->p, &w->f_try, w->grad_try, w->g_try, w->Jg_try, iw, cw);
+        if (feasctrl_all_finite(1, &w->f_try) && feasctrl_all_finite(NG, w->g_try) &&
+            merit(w->f_try, w->g_try, r->nu) <= r->phi0 + ARMIJO * t * r->D) {
+            memcpy(w->z, w->z_try, sizeof(w->z));
+            w->f = w->f_try;
+            memcpy(w->grad, w->grad_try, sizeof(w->grad));
+            memcpy(w->g, w->g_try, sizeof(w->g));
+            memcpy(w->Jg, w->Jg_try, sizeof(w->Jg));
+            for (i = 0; i < NG; ++i) w->lam[i] = w->y[i] > 0 ? w->y[i] : 0;
+            ++r->it;
+            r->phase = PH_HESS;
+            return FEASCTRL_SQP_RUNNING;
+        }
+        r->step = t * R_(0.5);
+        if (++r->ls >= LS_STEPS) return FEASCTRL_RESET_LINESEARCH;
+        return FEASCTRL_SQP_RUNNING;
+    }
+    return FEASCTRL_RESET_NUMERICAL; /* a phase out of range: the state was overwritten */
+}
+
+/* Not inlined into feasctrl_sqp_solve: the immediate reset's stack path (step -> reset_solve ->
+ * sqp_solve -> sqp_advance -> ...) stays the deepest, and the one the static bound names, above the
+ * anytime reset's (step -> reset_advance -> sqp_advance -> ...). */
+#if defined(__GNUC__)
+__attribute__((noinline))
+#endif
+int feasctrl_sqp_advance(feasctrl_sqp_work_t *w, feasctrl_qp_sqp_ws_t *qp, feasctrl_refine_work_t *rw, int *iw,
+                         feasctrl_real *cw, int max_iter, feasctrl_real tol, int max_phases, int *phases,
+                         const unsigned long *digest) {
+    feasctrl_sqp_run_t *r = &w->run;
+    int n = 0;
+    while (r->status == FEASCTRL_SQP_RUNNING && (max_phases <= 0 || n < max_phases)) {
+        r->status = sqp_phase(w, qp, rw, iw, cw, max_iter, tol, digest);
+        ++n;
+        ++r->phases;
+    }
+    if (phases) *phases = n;
+    return r->status;
+}
+
+int feasctrl_sqp_solve(feasctrl_sqp_work_t *w, feasctrl_qp_sqp_ws_t *qp, feasctrl_refine_work_t *rw, int *iw,
+                       feasctrl_real *cw, int max_iter, feasctrl_real tol, int *iters, feasctrl_real *violation) {
+    int status;
+    feasctrl_sqp_begin(w, iw, cw);
+    status = feasctrl_sqp_advance(w, qp, rw, iw, cw, max_iter, tol, 0, NULL, NULL);
+    *iters = w->run.it;
     *violation = violation_of(w->g);
     return status;
 }
+
+feasctrl_real feasctrl_sqp_violation(const feasctrl_sqp_work_t *w) { return violation_of(w->g); }
