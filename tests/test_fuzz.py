@@ -29,6 +29,9 @@ ROBOT = "biped2d"
 FUZZ_BUILD = ROOT / "build" / f"{ROBOT}-fuzz"
 RUNS = 8000
 SEED = 1
+# The self-test stops at its first crash; the cap only bounds a run that never finds it. Measured
+# 2026-12-20: found after 7,159-7,761 inputs (seeds 1-4) on the anytime build, too near 8000 to share RUNS.
+SELFTEST_RUNS = 40000
 # The edges the fixed run reaches (measured: cov 1290 at 8000 runs, the harness alone has
 # about 150): far below this, the library's coverage no longer reaches libFuzzer.
 COV_FLOOR = 900
@@ -92,8 +95,8 @@ def test_the_fuzzer_breaks_a_false_invariant(built, tmp_path):
     corpus.mkdir()
     art.mkdir()
     env = {"FEASCTRL_FUZZ_DATA": str(built), "PATH": "/usr/bin:/bin"}
-    cmd = [str(FUZZ_BUILD / "bin" / "fuzz_step_selftest"), str(corpus), str(FUZZ_BUILD / "seeds"), f"-runs={RUNS}",
-           f"-seed={SEED}", "-max_len=256", f"-artifact_prefix={art}/"]
+    cmd = [str(FUZZ_BUILD / "bin" / "fuzz_step_selftest"), str(corpus), str(FUZZ_BUILD / "seeds"),
+           f"-runs={SELFTEST_RUNS}", f"-seed={SEED}", "-max_len=256", f"-artifact_prefix={art}/"]
     r = subprocess.run(cmd, capture_output=True, text=True, timeout=600, env=env)
     out = r.stdout + r.stderr
     assert r.returncode != 0, out[-3000:]
