@@ -126,7 +126,7 @@ def test_figs23_step_on_mujoco_the_reset_prevents_the_failure():
     naive (the paper's CLF-QP, u clipped) fails in every run, relaxed loses tracking in most, and hybrid (the
     reset) completes most. The loop is chaotic (1e-6 in x0 is 0.1 in ~38 ms), so one run's outcome is not a
     property: what is asserted is each controller's count over the 8 runs, and that hybrid without a reset is
-    relaxed tick for tick. Measured 2026-12-20 (seed 3): naive fails 8/8 (slipped 6, diverged 2, 0.15-0.38 s);
+    relaxed tick for tick. Measured 2026-12-20 (seed 3): naive fails 8/8 (slipped 6, diverged 2, 0.16-0.38 s);
     relaxed diverges 7/8 (0.46-0.52 s) and completes from x0 only; hybrid completes 7/8 with 1-2 resets each
     (max V 5.6-23.2), and its one failure is a run where no guard fired (= relaxed). On 2026-12-18's packages
     relaxed diverged from x0 too: which run completes moves with rounding, the counts do not."""
