@@ -66,6 +66,7 @@ class EmittedQp:
     nnz_P: int
     nnz_A: int
     A_pattern: tuple[np.ndarray, np.ndarray]
+    P_pattern: tuple[np.ndarray, np.ndarray]
 
 
 def _strip_comments(text: str) -> str:
@@ -280,7 +281,8 @@ def emit_qp(problem: QpProblem, type_name: str, banner: str) -> EmittedQp:
     source = render("osqp_solver.c.in", banner=banner, type=type_name, tables=tables, bind=bind, mixed=vec_fn,
                     digest=digest)
     return EmittedQp(header=header, source=source, type_name=type_name, n=A.shape[1], m=A.shape[0],
-                     nnz_P=P.nnz, nnz_A=A.nnz, A_pattern=(A.indptr.copy(), A.indices.copy()))
+                     nnz_P=P.nnz, nnz_A=A.nnz, A_pattern=(A.indptr.copy(), A.indices.copy()),
+                     P_pattern=(P.indptr.copy(), P.indices.copy()))
 
 
 def copy_osqp_sources(dest: Path, banner: str) -> list[Path]:

@@ -3,8 +3,9 @@
 Four files, each rendered from codegen/templates/ (render.py):
 
 * ``feasctrl_robot_dims.h``: dimensions only (also read by the cffi cdef);
-* ``feasctrl_robot_layout.h``: the QCQP's parameter vector and the tick QP's
-  rows and sparse columns, as offsets (records.QcqpLayout, TickQpLayout);
+* ``feasctrl_robot_layout.h``: the QCQP's parameter vector, the tick QP's
+  rows and sparse columns and both QPs' patterns, as offsets
+  (records.QcqpLayout, TickQpLayout, SqpQpLayout);
 * ``feasctrl_robot.h``: the generated functions and solver workspaces under
   the generic ``FEASCTRL_GEN_*`` names, scalar constants as macros;
 * ``feasctrl_<robot>_data.c``: the constant tables (torque bounds, nominal
@@ -21,7 +22,7 @@ import math
 import numpy as np
 
 from .emit_osqp import EmittedQp
-from .records import QCQP_P_C_NAMES, QcqpLayout, RobotConstants, TickQpLayout
+from .records import QCQP_P_C_NAMES, QcqpLayout, RobotConstants, TickQpLayout, upper_dense_columns
 from .render import render
 
 LAYOUT_HEADER = "feasctrl_robot_layout.h"
@@ -55,8 +56,17 @@ def emit_layout_header(banner: str, qcqp: QcqpLayout, tick: TickQpLayout) -> str
         lines += [f"#define FEASCTRL_QCQP_P_{c} {k}", f"#define FEASCTRL_QCQP_P_{c}_N {size}"]
     lines.append(f"#define FEASCTRL_QCQP_P_END {qcqp.np}  /* = FEASCTRL_QCQP_NP */")
     z = tick.has_zeta
+    sq = qcqp.sqp_qp()
+    if sq.A_column_rows() != [list(range(sq.a_dense_rows)) + ([sq.row_target] if j == sq.col_target else [])
+                              for j in range(sq.nz)] or sq.row_target < sq.a_dense_rows:
+        raise ValueError("the SQP subproblem's A is not dense rows then the target row in one column")
+    tick_dense = upper_dense_columns(tick.P_column_rows())
     return render(
         "feasctrl_robot_layout.h.in", banner=banner, qcqp_p="\n".join(lines) + "\n",
+        tick_p_dense_cols=tick_dense, tick_px_diag=tick.P_col_start(tick_dense),
+        sqp_p_dense_cols=upper_dense_columns(sq.P_column_rows()), sqp_a_dense_rows=sq.a_dense_rows,
+        sqp_row_target=sq.row_target, sqp_col_target=sq.col_target,
+        sqp_ax_target=sq.A_col_start(sq.col_target) + sq.a_dense_rows,
         row_clf=tick.row_clf, row_torque=tick.row_torque, row_zmp=tick.row_zmp, row_delta=tick.row_delta,
         has_zeta=int(z), zeta_rows=render("layout_zeta_rows.h.in", row_zeta=tick.row_zeta) if z else "",
         col_mu=0, mu_nnz=tick.nnz_mu_col, col_delta=tick.col_delta, ax_delta=tick.col_start(tick.col_delta),

@@ -46,7 +46,7 @@ from .nominal_state import SCENARIO_NAME, nominal_state, q_guess
 from .outputs import output_expressions
 from feasctrl_tools.progress import bar
 from .qcqp import Lqr, lqr, qcqp_functions, qcqp_layout, sqp_qp_problem
-from .records import QcqpLayout, TickQpLayout
+from .records import QcqpLayout, SqpQpLayout, TickQpLayout
 from robot.robot_model import RobotModel, load_robot
 from robot.spec import RobotSpec, load_spec
 from .tick_qp import tick_qp_layout, tick_qp_problem
@@ -170,12 +170,23 @@ def derive_all(robot: RobotModel) -> tuple[list[ca.Function], ResClf, Lqr, QcqpL
     return derive_functions(robot, clf, lq, layout), clf, lq, layout
 
 
+def _same_pattern(qp: EmittedQp, n: int, m: int, A_pattern, P_pattern) -> bool:
+    """The emitted solver's size and its A's and P's (indptr, indices) are these."""
+    def same(a, b) -> bool:
+        return np.array_equal(a[0], b[0]) and np.array_equal(a[1], b[1])
+    return (qp.n, qp.m) == (n, m) and same(qp.A_pattern, A_pattern) and same(qp.P_pattern, P_pattern)
+
+
 def check_tick_layout(tick: TickQpLayout, qp: EmittedQp) -> None:
     """The layout header's FEASCTRL_QP_TICK_* come from ``tick``; the solver OSQP set up must be that layout."""
-    indptr, indices = tick.pattern()
-    if (qp.n, qp.m, qp.nnz_A, qp.nnz_P) != (tick.nz, tick.nrows, tick.nnz_A, tick.nnz_P) or not (
-            np.array_equal(qp.A_pattern[0], indptr) and np.array_equal(qp.A_pattern[1], indices)):
+    if not _same_pattern(qp, tick.nz, tick.nrows, tick.pattern(), tick.P_pattern()):
         raise GenerationError("the tick QP's emitted solver does not have records.TickQpLayout's pattern")
+
+
+def check_sqp_layout(sq: SqpQpLayout, qp: EmittedQp) -> None:
+    """The layout header's FEASCTRL_QP_SQP_* come from ``sq``; the solver OSQP set up must be that layout."""
+    if not _same_pattern(qp, sq.nz, sq.ng, sq.A_pattern(), sq.P_pattern()):
+        raise GenerationError("the SQP subproblem's emitted solver does not have records.SqpQpLayout's pattern")
 
 
 def generate_into(spec: RobotSpec, folder: Path) -> tuple[str, dict[str, str]]:
@@ -213,6 +224,7 @@ def generate_into(spec: RobotSpec, folder: Path) -> tuple[str, dict[str, str]]:
             texts[f"{qp.type_name}.h"] = qp.header
             qps[key] = qp
         check_tick_layout(tick, qps["tick"])
+        check_sqp_layout(layout.sqp_qp(), qps["sqp"])
         pb.update()
 
         stage("the constants and the nominal state")

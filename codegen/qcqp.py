@@ -301,23 +301,18 @@ def qcqp_functions(prefix: str, layout: QcqpLayout, clf: ResClf, lq: Lqr, T: flo
 
 
 def sqp_qp_pattern(layout: QcqpLayout) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    """Sparsity of the SQP's QP subproblem over the step d = (d alpha*, d v, d w).
+    """Sparsity (Pp, Pi, Ap, Ai) of the SQP's QP subproblem over the step d = (d alpha*, d v, d w):
+    records.SqpQpLayout (layout.sqp_qp()), the one source of this pattern and of the
+    FEASCTRL_QP_SQP_* macros the C runtime (c_runtime/src/sqp.c) fills the values by.
 
     P: the Lagrangian's Hessian, dense upper triangle (column j holds rows 0..j).
     A: the constraints' Jacobian; every row but the last (omega_target - w <= 0)
-    dense (the input rows' alpha* columns are zeros, kept for one pattern), the last only in w. The C runtime (c_runtime/src/sqp.c) fills the
-    values in this order.
+    dense (the input rows' alpha* columns are zeros, kept for one pattern), the last only in w.
     """
-    nz, ng = layout.nz, layout.ng
-    Pp, Pi = [0], []
-    for j in range(nz):
-        Pi += list(range(j + 1))
-        Pp.append(len(Pi))
-    Ap, Ai = [0], []
-    for j in range(nz):
-        Ai += list(range(ng - 1)) + ([ng - 1] if j == nz - 1 else [])
-        Ap.append(len(Ai))
-    return np.array(Pp), np.array(Pi), np.array(Ap), np.array(Ai)
+    sq = layout.sqp_qp()
+    Pp, Pi = sq.P_pattern()
+    Ap, Ai = sq.A_pattern()
+    return Pp, Pi, Ap, Ai
 
 
 def sqp_qp_problem(layout: QcqpLayout, max_iter: int) -> QpProblem:
@@ -328,7 +323,8 @@ def sqp_qp_problem(layout: QcqpLayout, max_iter: int) -> QpProblem:
     Pp, Pi, Ap, Ai = sqp_qp_pattern(layout)
     rng = np.random.default_rng(2)
     # Representative, non-zero values (a diagonally dominant P, a random A): replaced every iteration.
-    Px = np.array([1.0 + nz if i == j else 0.01 for j in range(nz) for i in range(j + 1)])
+    Px = np.array([1.0 + nz if i == j else 0.01 for j, rows in enumerate(layout.sqp_qp().P_column_rows())
+                   for i in rows])
     Ax = rng.uniform(0.5, 1.5, len(Ai))
     P = sp.csc_matrix((Px, Pi, Pp), shape=(nz, nz))
     A = sp.csc_matrix((Ax, Ai, Ap), shape=(ng, nz))

@@ -4,10 +4,10 @@ The derivation modules (qcqp.py, tick_qp.py, constants.py) compute these;
 the emitters (emit_osqp.py, emit_robot.py) only render them; pipeline.py
 joins the two. This module imports neither side: numbers, arrays and names
 only, no CasADi and no text. A layout that Python and C share (the QCQP's
-parameter vector, the tick QP's rows and sparse columns) is defined here
-once: the derivation builds its functions and patterns from it, and the
-emitter writes the same object's offsets into feasctrl_robot_layout.h,
-which the C runtime's fills use.
+parameter vector, the tick QP's rows and sparse columns, both QPs' P and the
+SQP subproblem's A) is defined here once: the derivation builds its
+functions and patterns from it, and the emitter writes the same object's
+offsets into feasctrl_robot_layout.h, which the C runtime's fills use.
 """
 
 from __future__ import annotations
@@ -101,6 +101,78 @@ class QcqpLayout:
     def np(self) -> int:
         return sum(k for _, k in self.p_parts())
 
+    def sqp_qp(self) -> "SqpQpLayout":
+        """The SQP's QP subproblem's pattern over the step d (z's entries), rows g's."""
+        return SqpQpLayout(nz=self.nz, ng=self.ng)
+
+
+def csc_pattern(column_rows: list[list[int]]) -> tuple[np.ndarray, np.ndarray]:
+    """(indptr, indices) of a CSC pattern given each column's rows in storage order."""
+    indptr, indices = [0], []
+    for rows in column_rows:
+        indices += rows
+        indptr.append(len(indices))
+    return np.array(indptr), np.array(indices)
+
+
+def upper_dense_columns(column_rows: list[list[int]]) -> int:
+    """k for a P pattern whose first k columns hold the dense upper triangle (column j: rows 0..j) and
+    whose other columns only their diagonal: the one shape the C runtime's P fills know; else an error."""
+    k = 0
+    while k < len(column_rows) and column_rows[k] == list(range(k + 1)):
+        k += 1
+    if any(column_rows[j] != [j] for j in range(k, len(column_rows))):
+        raise ValueError(f"P's pattern is not a dense upper block then a diagonal: {column_rows}")
+    return k
+
+
+@dataclass
+class SqpQpLayout:
+    """The SQP's QP subproblem  min 1/2 d'H d + grad' d  s.t.  g + Jg d <= 0  (codegen/qcqp.py
+    sqp_qp_problem), as the embedded OSQP holds it. P: H's dense upper triangle (column j holds rows
+    0..j). A: Jg, every column holding the rows 0..ng-2 (dense; the input rows' alpha* entries are
+    zeros, kept for one pattern), and w's column (z's last) also the w target's row (omega_target - w
+    <= 0, g's last), which is in w only."""
+
+    nz: int
+    ng: int
+
+    @property
+    def row_target(self) -> int:
+        return self.ng - 1
+
+    @property
+    def col_target(self) -> int:   # w, z's last entry
+        return self.nz - 1
+
+    @property
+    def a_dense_rows(self) -> int:  # every column holds rows 0 .. a_dense_rows - 1
+        return self.ng - 1
+
+    def P_column_rows(self) -> list[list[int]]:
+        return [list(range(j + 1)) for j in range(self.nz)]
+
+    def A_column_rows(self) -> list[list[int]]:
+        dense = list(range(self.a_dense_rows))
+        return [dense + ([self.row_target] if j == self.col_target else []) for j in range(self.nz)]
+
+    def P_pattern(self) -> tuple[np.ndarray, np.ndarray]:
+        return csc_pattern(self.P_column_rows())
+
+    def A_pattern(self) -> tuple[np.ndarray, np.ndarray]:
+        return csc_pattern(self.A_column_rows())
+
+    def A_col_start(self, j: int) -> int:
+        return sum(len(c) for c in self.A_column_rows()[:j])
+
+    @property
+    def nnz_P(self) -> int:
+        return sum(len(c) for c in self.P_column_rows())
+
+    @property
+    def nnz_A(self) -> int:
+        return sum(len(c) for c in self.A_column_rows())
+
 
 @dataclass
 class TickQpLayout:
@@ -178,19 +250,27 @@ class TickQpLayout:
 
     def pattern(self) -> tuple[np.ndarray, np.ndarray]:
         """(indptr, indices) of A."""
-        indptr, indices = [0], []
-        for rows in self.column_rows():
-            indices += rows
-            indptr.append(len(indices))
-        return np.array(indptr), np.array(indices)
+        return csc_pattern(self.column_rows())
 
     @property
     def nnz_A(self) -> int:
         return sum(len(c) for c in self.column_rows())
 
+    def P_column_rows(self) -> list[list[int]]:
+        """The rows of each CSC column of P (upper triangle): the dense upper triangle of the mu block
+        (the torque-rate term couples every mu), then the relaxations' diagonal."""
+        return [list(range(j + 1)) if j < self.m else [j] for j in range(self.nz)]
+
+    def P_pattern(self) -> tuple[np.ndarray, np.ndarray]:
+        return csc_pattern(self.P_column_rows())
+
+    def P_col_start(self, j: int) -> int:
+        """Where column j's values begin in P's value array."""
+        return sum(len(c) for c in self.P_column_rows()[:j])
+
     @property
-    def nnz_P(self) -> int:      # the dense upper triangle of the mu block, then the relaxations' diagonal
-        return self.m * (self.m + 1) // 2 + (self.nz - self.m)
+    def nnz_P(self) -> int:
+        return sum(len(c) for c in self.P_column_rows())
 
 
 @dataclass

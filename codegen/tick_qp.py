@@ -26,9 +26,9 @@ amount (the foot would tip: a warning, never an infeasible QP). The torque
 box never relaxes.
 
 The sparsity pattern is the contract with the C runtime, and it has one
-source, records.TickQpLayout (tick_qp_layout below): the pattern OSQP is set
-up with and the FEASCTRL_QP_TICK_* macros of feasctrl_robot_layout.h, which
-the C runtime's fill of A's values uses, are both made from it.
+source, records.TickQpLayout (tick_qp_layout below): the patterns of A and P
+OSQP is set up with and the FEASCTRL_QP_TICK_* macros of feasctrl_robot_layout.h,
+which the C runtime's fills of A's and P's values use, are all made from it.
 CSC column j < m holds rows (0: a_clf[j], 1..n: N[:, j], n+1..n+nc: R_c[:, j]);
 column m holds rows (0: -1, n+nc+1: +1); with contact rows column m+1 holds
 rows (n+1..n+nc: -1, n+nc+2: +1).
@@ -81,8 +81,10 @@ def tick_qp_problem(robot: RobotModel) -> QpProblem:
     Pd = np.eye(nz)
     Pd[:m, :m] += 0.01 * (np.ones((m, m)) - np.eye(m))
     Pd[m:, m:] = np.diag(pw)
-    P = sp.csc_matrix(np.triu(Pd))
-    assert P.nnz == lay.nnz_P
+    # In the layout's pattern (records.TickQpLayout.P_column_rows), which the C fill reads too.
+    Pp, Pi = lay.P_pattern()
+    Px = np.array([Pd[i, j] for j, rows in enumerate(lay.P_column_rows()) for i in rows])
+    P = sp.csc_matrix((Px, Pi, Pp), shape=(nz, nz))
     l = np.r_[-OSQP_INF, -robot.u_max, np.full(nc, -OSQP_INF), 0.0, np.zeros(1 if nc else 0)]
     u = np.r_[1.0, robot.u_max, np.ones(nc), 0.0, np.zeros(1 if nc else 0)]
     return QpProblem(name="the tick QP (19)", P=P, q=np.zeros(nz), A=A, l=l, u=u, settings=osqp_settings(robot))
