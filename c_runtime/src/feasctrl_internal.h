@@ -58,6 +58,11 @@ FEASCTRL_LAYOUT_CHECK(has_zeta, FEASCTRL_QP_TICK_HAS_ZETA == (FEASCTRL_NZMP > 0)
 FEASCTRL_LAYOUT_CHECK(zeta_column, FEASCTRL_QP_TICK_ZETA_NNZ == FEASCTRL_NZMP + 1 &&
                                    FEASCTRL_QP_TICK_AX_ZETA == FEASCTRL_QP_TICK_AX_DELTA + FEASCTRL_QP_TICK_DELTA_NNZ);
 #endif
+/* P's dense upper triangle is the mu block (the torque-rate term couples every mu; tick_cost
+ * fills it), then the relaxations' diagonal. */
+FEASCTRL_LAYOUT_CHECK(tick_p, FEASCTRL_QP_TICK_P_DENSE_COLS == FEASCTRL_NY &&
+                              FEASCTRL_QP_TICK_PX_DIAG == FEASCTRL_NY * (FEASCTRL_NY + 1) / 2 &&
+                              FEASCTRL_QP_TICK_NNZ_P == FEASCTRL_QP_TICK_PX_DIAG + FEASCTRL_QP_TICK_NZ - FEASCTRL_NY);
 #define ROW_CLF FEASCTRL_QP_TICK_ROW_CLF
 #define ROW_TORQUE FEASCTRL_QP_TICK_ROW_TORQUE
 #define ROW_ZMP FEASCTRL_QP_TICK_ROW_ZMP

@@ -8,6 +8,21 @@
 #define NZ FEASCTRL_SQP_NZ
 #define NG FEASCTRL_SQP_NG
 
+/* The subproblem's pattern (feasctrl_robot_layout.h, generated from codegen/records.py
+ * SqpQpLayout, the pattern the embedded OSQP was set up with): what subproblem()'s fill
+ * assumes of it is checked here, at compile time. OSQP's sizes are the QCQP's; P's dense
+ * columns, then the diagonal; A's dense rows in every column, then the target row (the only
+ * other row, after them) in one column, so its value lands at FEASCTRL_QP_SQP_AX_TARGET. */
+#define SQP_LAYOUT_CHECK(name, cond) typedef char feasctrl_sqp_layout_check_##name[(cond) ? 1 : -1]
+#define SQP_PD FEASCTRL_QP_SQP_P_DENSE_COLS
+#define SQP_AD FEASCTRL_QP_SQP_A_DENSE_ROWS
+SQP_LAYOUT_CHECK(sizes, FEASCTRL_QP_SQP_NZ == NZ && FEASCTRL_QP_SQP_NC == NG);
+SQP_LAYOUT_CHECK(p_pattern, SQP_PD <= NZ && FEASCTRL_QP_SQP_NNZ_P == SQP_PD * (SQP_PD + 1) / 2 + (NZ - SQP_PD));
+SQP_LAYOUT_CHECK(a_rows, FEASCTRL_QP_SQP_ROW_TARGET == SQP_AD && SQP_AD + 1 == NG);
+SQP_LAYOUT_CHECK(a_pattern, FEASCTRL_QP_SQP_COL_TARGET >= 0 && FEASCTRL_QP_SQP_COL_TARGET < NZ &&
+                            FEASCTRL_QP_SQP_NNZ_A == NZ * SQP_AD + 1 &&
+                            FEASCTRL_QP_SQP_AX_TARGET == (FEASCTRL_QP_SQP_COL_TARGET + 1) * SQP_AD);
+
 /* Constants as feasctrl_real, so a float build does no double arithmetic. */
 #define R_(v) ((feasctrl_real)(v))
 #define ARMIJO R_(1e-4)
@@ -132,12 +147,14 @@ static int subproblem(feasctrl_sqp_work_t *w, feasctrl_qp_sqp_ws_t *qp, feasctrl
                       const feasctrl_real *Huse, const unsigned long *digest) {
     OSQPSolver *s = &qp->ws_solver;
     int i, j, k, st, rit = 0, rst;
-    /* P: upper triangle, column by column; A: every row but the last dense, the last in w only. */
+    /* OSQP's values in its pattern (FEASCTRL_QP_SQP_*), column by column. P: the upper triangle of
+     * the dense columns, the diagonal of the others; A: the dense rows, then the target row in its
+     * column. */
     for (k = 0, j = 0; j < NZ; ++j)
-        for (i = 0; i <= j; ++i) w->qp_Px[k++] = Huse[i + j * NZ];
+        for (i = (j < SQP_PD ? 0 : j); i <= j; ++i) w->qp_Px[k++] = Huse[i + j * NZ];
     for (k = 0, j = 0; j < NZ; ++j) {
-        for (i = 0; i < NG - 1; ++i) w->qp_Ax[k++] = w->Jg[i + j * NG];
-        if (j == NZ - 1) w->qp_Ax[k++] = w->Jg[(NG - 1) + j * NG];
+        for (i = 0; i < SQP_AD; ++i) w->qp_Ax[k++] = w->Jg[i + j * NG];
+        if (j == FEASCTRL_QP_SQP_COL_TARGET) w->qp_Ax[k++] = w->Jg[FEASCTRL_QP_SQP_ROW_TARGET + j * NG];
     }
     for (i = 0; i < NG; ++i) {
         w->qp_l[i] = -OSQP_INFTY;

@@ -98,8 +98,8 @@ static void build_qp(feasctrl_t *c, int stage) {
  * FEASCTRL_RATE_ONSET to 1 at FEASCTRL_RATE_FULL, so a roomy step keeps
  * the exact linearisation (a rate term there lags the feed-forward, and the
  * gait's step map loses its fixed point). None on a context's or a step's
- * first tick. P in qp_Px (the OSQP pattern: upper triangle of the mu block,
- * then the diagonal), its Cholesky factor in qp_L, q in qp_q. */
+ * first tick. P in qp_Px (the OSQP pattern, FEASCTRL_QP_TICK_P_*: upper triangle of
+ * the mu block, then the diagonal), its Cholesky factor in qp_L, q in qp_q. */
 #ifdef FEASCTRL_USE_FLOAT
 #define FEASCTRL_QP_SQRT sqrtf
 #else
@@ -148,7 +148,7 @@ static void tick_cost(feasctrl_t *c, feasctrl_real width) {
             for (k = 0; k < j; ++k) H[j + k * NZ] = H[k + j * NZ];
     }
     for (k = 0, j = 0; j < NZ; ++j)
-        for (i = (j < NY ? 0 : j); i <= j; ++i) w->qp_Px[k++] = H[i + j * NZ];
+        for (i = (j < FEASCTRL_QP_TICK_P_DENSE_COLS ? 0 : j); i <= j; ++i) w->qp_Px[k++] = H[i + j * NZ];
     /* I + PSD: positive definite; the factor overwrites H's lower triangle. Without the rate
      * term H is diagonal and q = 0: its factor is the square roots (what the Cholesky gives). */
     if (qp_cost_is_diagonal(c))
