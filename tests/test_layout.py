@@ -1,10 +1,11 @@
 """The layouts Python and C share: what the C runtime fills is what the Python layout objects say.
 
 The QCQP's parameter vector p (records.QcqpLayout.p_parts: the order the
-generated qcqp_eval/qcqp_hess read p in) and the tick QP's rows and sparse
-columns (records.TickQpLayout: the pattern the embedded OSQP is set up with)
-are filled in C (reset_setup, build_qp) through feasctrl_robot_layout.h's
-macros. tests/c/layout_probe.c runs one tick and one feasctrl_reset_solve on
+generated qcqp_eval/qcqp_hess read p in), the tick QP's rows and sparse
+columns and its cost's pattern (records.TickQpLayout: the patterns the
+embedded OSQP is set up with) and the SQP subproblem's P and A
+(records.SqpQpLayout) are filled in C (reset_setup, build_qp, tick_cost,
+sqp.c's subproblem) through feasctrl_robot_layout.h's macros. tests/c/layout_probe.c runs one tick and one feasctrl_reset_solve on
 a built library and prints the filled arrays with the pieces they are made of;
 here each piece is looked up where the Python layout says it is. A fill that
 disagrees with the Python side (a macro not generated from the layout, a
@@ -25,6 +26,7 @@ from codegen.emit_robot import emit_layout_header
 from codegen.qcqp import qcqp_layout
 from codegen.records import QCQP_P_C_NAMES
 from codegen.tick_qp import tick_qp_layout
+from feasctrl_tools.capi import public_header
 from robot.robot_model import load_robot
 from robot.spec import load_spec
 
@@ -32,7 +34,7 @@ ROOT = Path(__file__).resolve().parent.parent
 ROBOTS = ["biped2d", "biped3d", "jvrc1", "biped2d_flat"]
 
 
-def probe(robot: str, tmp: Path, t: float, dv: float) -> dict[str, np.ndarray]:
+def probe(robot: str, tmp: Path, t: float, dv: float, dv2: float) -> dict[str, np.ndarray]:
     build = ROOT / "build" / robot
     lib = build / "lib" / "libfeasctrl.a"
     assert lib.is_file(), f"run `make build ROBOT={robot}` first"
@@ -41,7 +43,7 @@ def probe(robot: str, tmp: Path, t: float, dv: float) -> dict[str, np.ndarray]:
                         str(ROOT / "tests" / "c" / "layout_probe.c"), str(lib), "-lm", "-o", str(exe)],
                        capture_output=True, text=True)
     assert r.returncode == 0, r.stderr[-3000:]
-    out = subprocess.run([str(exe), repr(t), repr(dv)], capture_output=True, text=True)
+    out = subprocess.run([str(exe), repr(t), repr(dv), repr(dv2)], capture_output=True, text=True)
     assert out.returncode == 0, (out.returncode, out.stdout[-2000:])
     return {ln.split()[0]: np.array([float(v) for v in ln.split()[1:]]) for ln in out.stdout.splitlines()}
 
@@ -49,7 +51,9 @@ def probe(robot: str, tmp: Path, t: float, dv: float) -> dict[str, np.ndarray]:
 @pytest.fixture(scope="module", params=ROBOTS)
 def case(request, tmp_path_factory):
     robot = load_robot(load_spec(request.param))
-    d = probe(request.param, tmp_path_factory.mktemp("layout"), 0.3 * robot.spec.duration, 0.05)
+    # dv2 = 2: a second tick far enough off the trajectory that the width is below the torque-rate
+    # term's onset (the cost's mu block then dense where the robot has the term)
+    d = probe(request.param, tmp_path_factory.mktemp("layout"), 0.3 * robot.spec.duration, 0.05, 2.0)
     return robot, d
 
 
@@ -109,6 +113,56 @@ def test_the_qcqp_parameters_the_c_fills_are_where_the_python_layout_reads_them(
     clf = res_clf(spec.n_outputs, spec.epsilon, spec.q_weights)
     assert part["eta"] @ clf.P_eps @ part["eta"] == pytest.approx(V, rel=1e-9)
     assert V > 0          # the probe's state is off the trajectory: eta is not all zeros
+
+
+def from_csc(values: np.ndarray, pattern: tuple[np.ndarray, np.ndarray], shape: tuple[int, int]) -> np.ndarray:
+    """The dense matrix OSQP holds: ``values`` placed where the Python layout's pattern says."""
+    indptr, indices = pattern
+    assert values.size == indptr[-1]
+    out = np.zeros(shape)
+    for j in range(shape[1]):
+        out[indices[indptr[j]:indptr[j + 1]], j] = values[indptr[j]:indptr[j + 1]]
+    return out
+
+
+def test_the_tick_qp_cost_the_c_fills_is_the_python_layouts(case):
+    """P's values (tick_cost) where records.TickQpLayout.P_column_rows puts them: the mu block's upper
+    triangle is the C's own dense P (qp_L's strict upper triangle, which the factor leaves), the
+    relaxations' diagonal their weights, the mu diagonal 1 + the torque-rate term."""
+    robot, d = case
+    lay = tick_qp_layout(robot)
+    m, n, nz = lay.m, lay.n, lay.nz
+    assert d["step2_status"][0] >= 0
+    P = from_csc(d["qp_Px"], lay.P_pattern(), (nz, nz))
+    np.testing.assert_array_equal(np.tril(P, -1), 0)
+    H = d["qp_L"].reshape(nz, nz).T                  # column-major NZ x NZ
+    np.testing.assert_array_equal(np.triu(P, 1), np.triu(H, 1))
+    np.testing.assert_array_equal(P[m:, :m], 0)
+    s = robot.spec.solver
+    want_relax = [s.relax_weight] + ([s.contact_relax_weight] if lay.has_zeta else [])
+    np.testing.assert_array_equal(np.diag(P)[m:], want_relax)
+    lam = d["rate_weight"][0]
+    N = d["N2"].reshape(m, n).T
+    S2 = 1 / d["u_max"] ** 2
+    want_mu = np.eye(m) + lam * N.T @ (S2[:, None] * N)
+    np.testing.assert_allclose(np.triu(P[:m, :m]), np.triu(want_mu), rtol=1e-12, atol=1e-12)
+    if s.torque_rate_weight > 0:     # the rate term on: the mu block's upper triangle is not the identity's
+        assert lam > 0 and np.count_nonzero(np.triu(P[:m, :m], 1)) > 0
+
+
+def test_the_sqp_subproblem_the_c_fills_is_the_python_layouts(case):
+    """The SQP's last subproblem (a converged SQP: the Hessian and Jacobian it used are the final ones):
+    OSQP's P and A values (sqp.c) placed by records.SqpQpLayout's patterns are the C's dense Hessian's
+    upper triangle and g's Jacobian."""
+    robot, d = case
+    sq = qcqp_layout(robot.spec, robot.n).sqp_qp()
+    nz, ng = sq.nz, sq.ng
+    assert d["sqp_status"][0] == public_header().reset_status["CONVERGED"]
+    H = d["sqp_Huse"].reshape(nz, nz).T
+    Jg = d["sqp_Jg"].reshape(nz, ng).T               # column-major NG x NZ
+    np.testing.assert_array_equal(from_csc(d["sqp_Px"], sq.P_pattern(), (nz, nz)), np.triu(H))
+    np.testing.assert_array_equal(from_csc(d["sqp_Ax"], sq.A_pattern(), (ng, nz)), Jg)
+    assert np.count_nonzero(Jg[sq.row_target]) == 1 and Jg[sq.row_target, sq.col_target] != 0
 
 
 @pytest.mark.parametrize("robot", ROBOTS)
