@@ -85,13 +85,14 @@ class Header:
                      and (scalar is None or (f.length is None) == scalar))
 
 
-def preprocess(include_dirs, cc: str = "cc", dump_macros: bool = False) -> str:
-    """``cc -E -P -DFEASCTRL_CDEF`` of feasctrl.h, found in the first of include_dirs (-dM: its macros)."""
+def preprocess(include_dirs, cc: str = "cc", dump_macros: bool = False, cdef: bool = True) -> str:
+    """``cc -E -P -DFEASCTRL_CDEF`` of feasctrl.h, found in the first of include_dirs (-dM: its macros;
+    cdef=False: without FEASCTRL_CDEF, so with feasctrl_t's private fields)."""
     include_dirs = [Path(d) for d in include_dirs]
     header = next((d / HEADER for d in include_dirs if (d / HEADER).is_file()), None)
     if header is None:
         raise FileNotFoundError(f"{HEADER} is in none of {[str(d) for d in include_dirs]}")
-    cmd = [cc, "-E", "-P", *(["-dM"] if dump_macros else []), "-DFEASCTRL_CDEF",
+    cmd = [cc, "-E", "-P", *(["-dM"] if dump_macros else []), *(["-DFEASCTRL_CDEF"] if cdef else []),
            *(f"-I{d}" for d in include_dirs), str(header)]
     r = subprocess.run(cmd, capture_output=True, text=True)
     if r.returncode != 0:
@@ -139,6 +140,24 @@ def read_header(include_dirs, cc: str = "cc") -> Header:
                   status={k: v for k, v in status.items() if k not in sentinels}, status_sentinels=sentinels,
                   reset_status=_enum(ffi, "enum feasctrl_reset_status", "FEASCTRL_RESET_"), policies=policies,
                   info_fields=_fields(ffi, "feasctrl_info_t"), reset_info_fields=_fields(ffi, "feasctrl_reset_info_t"))
+
+
+# The system headers the private types pull in (OSQP's glob_opts.h, qdldl_types.h): their
+# declarations are no part of any struct, and cffi cannot parse them.
+_SYSTEM_STAND_INS = ("math.h", "limits.h")
+
+
+def private_fields(include: Path, struct: str = "feasctrl_t", cc: str = "cc") -> tuple[str, ...]:
+    """The field names, in order, of ``struct`` as a built robot's header (its include/) defines it,
+    private fields included (feasctrl.h without FEASCTRL_CDEF: feasctrl_work.h and the solvers'
+    types). Names only: array lengths the cdef cannot evaluate are read as 1."""
+    with tempfile.TemporaryDirectory(prefix="feasctrl-capi-") as d:
+        for name in _SYSTEM_STAND_INS:
+            (Path(d) / name).write_text(f"/* stand-in for <{name}> (feasctrl_tools.capi) */\n")
+        text = preprocess([Path(include), d], cc, cdef=False)
+    ffi = cffi.FFI()
+    ffi.cdef(re.sub(r"\[[^\[\]]*[^\[\]\d\s][^\[\]]*\]", "[1]", text))
+    return tuple(name for name, _ in ffi.typeof(struct).fields)
 
 
 def read_runtime_header(runtime_include: Path = RUNTIME_INCLUDE, cc: str = "cc") -> Header:

@@ -5,7 +5,8 @@ built; sim_harness.library, sim_harness.reference and tests/c/pyhelpers take the
 from there. These tests fail where Python and C could disagree: the robot-free
 reading against each built library's header and its compiled module, the C
 library's status messages against the enum, a header with a status and a field
-added (read without an edit here), and a restated status number in the harness.
+added (read without an edit here), a private field added to feasctrl_t (the
+context's fields pyhelpers fingerprints), and a restated status number in the harness.
 """
 
 from __future__ import annotations
@@ -100,6 +101,26 @@ def test_a_status_and_a_field_added_to_the_header_appear_in_python(tmp_path):
     assert got.warnings == H.warnings | {last}
     assert got.fields("info", kind="int", scalar=True) == H.fields("info", kind="int", scalar=True) + ("test_only",)
     assert got.policies == {**H.policies, "test_only": 2}
+
+
+@pytest.mark.parametrize("robot", ROBOTS)
+def test_a_private_field_added_to_the_context_appears_in_python(robot, tmp_path):
+    """feasctrl_t's private fields (tests/c/pyhelpers.py fingerprints them) come from the built header,
+    feasctrl_work.h's and the solvers' types with it: a field added in C is read without an edit."""
+    build = ROOT / "build" / robot
+    if not (build / "include" / "feasctrl.h").is_file():
+        pytest.skip(f"run `make build ROBOT={robot}` first")
+    fields = capi.private_fields(build / "include")
+    assert fields[0] == "guard_head" and fields[-1] == "guard_tail"
+    assert {"alpha", "omega_star", "u_max", "param_check", "u_last", "qp", "qp_sqp", "work"} <= set(fields)
+    inc = tmp_path / "include"
+    shutil.copytree(build / "include", inc)
+    h = inc / "feasctrl.h"
+    text = h.read_text()
+    old = "    unsigned long guard_tail;\n} feasctrl_t;"
+    assert text.count(old) == 1
+    h.write_text(text.replace(old, "    int test_only;\n" + old))
+    assert capi.private_fields(inc) == fields[:-1] + ("test_only", "guard_tail")
 
 
 def test_a_new_generated_include_fails_the_robot_free_reading(tmp_path):

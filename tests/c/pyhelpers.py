@@ -17,7 +17,7 @@ from pathlib import Path
 
 import numpy as np
 
-from feasctrl_tools.capi import public_header
+from feasctrl_tools.capi import private_fields, public_header
 
 HERE = Path(__file__).resolve().parent
 
@@ -36,8 +36,10 @@ WARNINGS = set(HEADER.warnings)
 KNOWN = set(HEADER.status.values())
 
 
-LAYOUT_FIELDS = ("guard_head", "alpha", "alpha_gait", "omega_star", "enable_reset", "u_max", "param_check", "qp_digest", "sqp_digest",
-                 "have_u_last", "u_last", "u_last_check", "qp", "qp_sqp", "work", "guard_tail")
+def layout_fields(build: Path) -> tuple[str, ...]:
+    """feasctrl_t's fields, private ones included, from the built header itself (feasctrl_tools.capi
+    through cffi): a field added in C is here without an edit."""
+    return private_fields(Path(build) / "include")
 
 
 def layout(build: Path) -> dict[str, tuple[int, int]]:
@@ -45,14 +47,15 @@ def layout(build: Path) -> dict[str, tuple[int, int]]:
     build = Path(build)
     out = build / "tests" / "layout.txt"
     header = build / "include" / "feasctrl.h"
+    fields = layout_fields(build)
     stale = not out.is_file() or out.stat().st_mtime < header.stat().st_mtime or \
-        {line.split()[0] for line in out.read_text().splitlines()} != {"sizeof", *LAYOUT_FIELDS}
+        {line.split()[0] for line in out.read_text().splitlines()} != {"sizeof", *fields}
     if stale:
         import subprocess
         import tempfile
         lines = ['#include <stdio.h>', '#include <stddef.h>', '#include "feasctrl.h"', "int main(void) {",
                  '    printf("sizeof %lu %lu\\n", (unsigned long)sizeof(feasctrl_t), (unsigned long)sizeof(feasctrl_t));']
-        for f in LAYOUT_FIELDS:
+        for f in fields:
             lines.append(f'    printf("{f} %lu %lu\\n", (unsigned long)offsetof(feasctrl_t, {f}), '
                          f'(unsigned long)sizeof(((feasctrl_t *)0)->{f}));')
         lines += ["    return 0;", "}"]
