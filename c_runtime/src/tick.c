@@ -94,8 +94,7 @@ int feasctrl_step(feasctrl_t *c, feasctrl_real t, const feasctrl_real *x, feasct
     if (c->enable_reset && w->sqp.run.active) {
         /* An anytime reset in flight: its next phases, within the budget. */
         guard = width <= c->omega_star;
-        sqp_st = feasctrl_i_reset_advance(c, c->reset_budget > 0 ? c->reset_budget : 1, &sqp_phases, &sqp_iter,
-                                          &viol, &usable);
+        sqp_st = feasctrl_i_reset_advance(c, c->reset_budget, &sqp_phases, &sqp_iter, &viol, &usable);
         if (sqp_st == FEASCTRL_SQP_CORRUPTED) return fail(NULL, FEASCTRL_ERR_CORRUPTED, u, info);
     } else if (c->enable_reset && width <= c->omega_star) {
         feasctrl_real w_in = feasctrl_i_input_margin(c, &flags), target = 0;
@@ -128,10 +127,10 @@ int feasctrl_step(feasctrl_t *c, feasctrl_real t, const feasctrl_real *x, feasct
         /* The reset's answer, on the tick whose phases finished the SQP. */
         /* The acceptance test: alpha* refused (kept alpha, status 6) where it
          * moves the step end beyond the bound. */
-        if (sqp_st != FEASCTRL_RESET_NONE && usable && FEASCTRL_RESET_STEP_END_MAX > 0 &&
+        if (usable && FEASCTRL_RESET_STEP_END_MAX > 0 &&
             !(feasctrl_i_step_end_change(c, t, w->sqp.z) <= (feasctrl_real)FEASCTRL_RESET_STEP_END_MAX))
             usable = 0;
-        if (sqp_st != FEASCTRL_RESET_NONE && usable) {
+        if (usable) {
             feasctrl_real alpha_old[FEASCTRL_NALPHA];
             memcpy(alpha_old, c->alpha, sizeof(alpha_old));
             for (i = 0; i < FEASCTRL_NALPHA; ++i) c->alpha[i] = w->sqp.z[i];
@@ -154,7 +153,7 @@ int feasctrl_step(feasctrl_t *c, feasctrl_real t, const feasctrl_real *x, feasct
                     width = feasctrl_i_width_now(c, &lp_iter, &flags);
                 }
             }
-        } else if (sqp_st != FEASCTRL_RESET_NONE) {
+        } else {
             flags |= 1 << FEASCTRL_WARN_RESET_FAILED;
         }
     }
