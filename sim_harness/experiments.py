@@ -17,7 +17,7 @@ from robot.robot_model import RobotModel, load_robot
 from robot.spec import load_spec
 
 from .closed_loop import Trace, run_step
-from .library import CController, Library, load_library
+from .library import HEADER, CController, Library, load_library
 from .reference import ReferenceController
 from robot.scenario import Scenario, load_scenario
 from .initial_state import nominal_initial_state
@@ -49,11 +49,14 @@ class Comparison:
     ref_status: np.ndarray  # per tick: the reference's status
     ref_reset: np.ndarray   # per tick: 1 where the reference reset
     reset_dtraj: list[float]  # at each tick both reset: max |y^d, ydot^d, yddot^d (C) - (ref)| over the rest of the step
+    sqp_status: np.ndarray  # per tick: the C's info.sqp_status (RESET_PENDING while an anytime reset is in flight)
+    ref_pending: np.ndarray  # per tick: 1 where the reference holds an anytime reset's answer back
 
 
 def compare_in_loop(s: Setup, enable_reset: int = 0, omega_star: float | None = None,
                     alpha0: np.ndarray | None = None, u_max: np.ndarray | None = None,
-                    sync_alpha: bool = False, progress: str | None = None) -> Comparison:
+                    sync_alpha: bool = False, progress: str | None = None,
+                    reset_budget: int | None = None, reset_delays: list[int] | None = None) -> Comparison:
     """The C controller in the loop, the reference evaluated at every tick's (t, x).
 
     With ``sync_alpha`` the reference starts every tick from the alpha the C
@@ -61,11 +64,15 @@ def compare_in_loop(s: Setup, enable_reset: int = 0, omega_star: float | None = 
     a reset's alpha* is determined only to the conditioning of the QCQP's cost
     (about 1e-7 in some coefficients on biped3d), and a closed loop amplifies
     that; the resets themselves are compared at the ticks where both reset.
+
+    ``reset_budget`` sets the C context's anytime reset (None: the spec's); ``reset_delays`` the reference's
+    landing delays for it (:func:`anytime_delays` measures them on the same loop).
     """
-    ctrl = CController(s.lib, alpha0=alpha0, omega_star=omega_star, enable_reset=enable_reset, u_max=u_max)
+    ctrl = CController(s.lib, alpha0=alpha0, omega_star=omega_star, enable_reset=enable_reset, u_max=u_max,
+                       reset_budget=reset_budget)
     ref = ReferenceController(s.robot, alpha0=alpha0, omega_star=omega_star, enable_reset=bool(enable_reset),
-                              u_max=u_max)
-    du, dw, rs, rr, dtraj = [], [], [], [], []
+                              u_max=u_max, reset_delays=reset_delays)
+    du, dw, rs, rr, dtraj, sq, rp = [], [], [], [], [], [], []
     T = s.robot.spec.duration
 
     def check(t, x, u, info):
@@ -76,6 +83,8 @@ def compare_in_loop(s: Setup, enable_reset: int = 0, omega_star: float | None = 
         dw.append(abs(info.width - i_ref.width) if np.isfinite(info.width) else 0.0)
         rs.append(i_ref.status)
         rr.append(i_ref.reset)
+        sq.append(int(info.sqp_status))
+        rp.append(i_ref.reset_pending)
         a_c = ctrl.alpha
         if info.reset and i_ref.reset:
             ts = np.linspace(t, max(T, t + 0.25 * T), 25)
@@ -86,7 +95,40 @@ def compare_in_loop(s: Setup, enable_reset: int = 0, omega_star: float | None = 
     alpha_before = [ctrl.alpha]
     trace = run_step(ctrl, s.robot, s.scenario, s.x0, on_tick=check, progress=progress)
     return Comparison(trace=trace, du=np.array(du), dwidth=np.array(dw), ref_status=np.array(rs),
-                      ref_reset=np.array(rr), reset_dtraj=dtraj)
+                      ref_reset=np.array(rr), reset_dtraj=dtraj, sqp_status=np.array(sq), ref_pending=np.array(rp))
+
+
+# feasctrl_reset_status, from the header: no SQP on the tick; an SQP in flight
+RESET_NONE, RESET_PENDING = HEADER.reset_status["NONE"], HEADER.reset_status["PENDING"]
+
+
+def landing_delays(sqp_status) -> list[int]:
+    """Per SQP, in order, the ticks from its start to the tick its answer lands on (0: on the guard tick), from
+    the C's per-tick ``info.sqp_status``: PENDING while in flight, a final status on the landing tick. An SQP
+    still in flight at the end gets one tick past the end: it does not land within the run."""
+    out, start = [], None
+    for k, st in enumerate(sqp_status):
+        if st == RESET_NONE:
+            start = None
+            continue
+        if start is None:
+            start = k
+        if st != RESET_PENDING:
+            out.append(k - start)
+            start = None
+    if start is not None:
+        out.append(len(sqp_status) - start)
+    return out
+
+
+def anytime_delays(s: Setup, reset_budget: int, enable_reset: int = 1, omega_star: float | None = None,
+                   u_max: np.ndarray | None = None) -> list[int]:
+    """The landing delays of the C's anytime resets on s's closed-loop step (the loop compare_in_loop runs)."""
+    ctrl = CController(s.lib, omega_star=omega_star, enable_reset=enable_reset, u_max=u_max,
+                       reset_budget=reset_budget)
+    st: list[int] = []
+    run_step(ctrl, s.robot, s.scenario, s.x0, on_tick=lambda t, x, u, info: st.append(int(info.sqp_status)))
+    return landing_delays(st)
 
 
 def run_reference(s: Setup, enable_reset: bool = False, omega_star: float | None = None,
@@ -114,4 +156,5 @@ def load(robot_name: str) -> Setup:
     return setup(robot_name)
 
 
-__all__ = ["Setup", "Comparison", "setup", "compare_in_loop", "run_reference", "run_c", "perturbed", "load_library"]
+__all__ = ["Setup", "Comparison", "setup", "compare_in_loop", "run_reference", "run_c", "perturbed", "load_library",
+           "landing_delays", "anytime_delays"]

@@ -159,7 +159,7 @@ class CController:
     raw integer (to test the library's validation)."""
 
     def __init__(self, lib: Library, alpha0=None, omega_star: float | None = None, enable_reset: int = 1,
-                 u_max=None, infeasible_policy: str | int = "relaxed"):
+                 u_max=None, infeasible_policy: str | int = "relaxed", reset_budget: int | None = None):
         self.L = lib
         ffi, c = lib.ffi, lib.lib
         self.ctx = ffi.new("feasctrl_t *")
@@ -179,6 +179,8 @@ class CController:
         cfg.enable_reset = enable_reset
         cfg.infeasible_policy = (POLICIES[infeasible_policy] if isinstance(infeasible_policy, str)
                                  else int(infeasible_policy))
+        if reset_budget is not None:     # else the spec's [solver].reset_budget (feasctrl_default_config)
+            cfg.reset_budget = int(reset_budget)
         st = c.feasctrl_init(self.ctx, cfg)
         if st != 0:
             raise ValueError(f"feasctrl_init: {lib.status_message(st)} ({st})")

@@ -45,6 +45,7 @@ class ReferenceInfo:
     zeta: float = 0.0
     reset: int = 0
     reset_result: dict | None = None
+    reset_pending: int = 0   # an anytime reset's answer held back on this tick (the C's sqp_status PENDING)
     rows_A: np.ndarray = field(default_factory=lambda: np.zeros((0, 0)))
     rows_b: np.ndarray = field(default_factory=lambda: np.zeros(0))
 
@@ -148,7 +149,15 @@ class ReferenceController:
     """CLF-QP (19) with the width (11) every tick, from the paper's equations."""
 
     def __init__(self, robot: RobotModel, alpha0: np.ndarray | None = None,
-                 omega_star: float | None = None, enable_reset: bool = False, u_max: np.ndarray | None = None):
+                 omega_star: float | None = None, enable_reset: bool = False, u_max: np.ndarray | None = None,
+                 reset_delays=None):
+        """reset_delays: the anytime reset ([solver].reset_budget > 0 in C), one entry per reset that runs an SQP,
+        in order: the number of ticks after its guard tick on which its answer lands. The QCQP is the guard
+        tick's (its parameters frozen there, as the C's set-up phase freezes them); the answer is applied on the
+        landing tick with that tick's acceptance tests and rows, and no new guard acts while one is held. None:
+        every reset immediate (the paper's reset map, the C with budget 0). How many ticks an SQP takes is the
+        device's (its phases per tick and its iterates), not the mathematics': a test takes them from the C run.
+        """
         spec = robot.spec
         self.robot, self.spec = robot, spec
         self.pin = PinNumerics(robot)
@@ -179,6 +188,8 @@ class ReferenceController:
         self.u_last: np.ndarray | None = None   # the last tick's torque (the torque-rate term)
         self.first_tick = False  # a step's first tick (after begin_step): no torque-rate cost
         self.rate_relaxed = 0   # 1: the last tick's slew-rate rows gave way (info.rate_relaxed)
+        self.reset_delays = None if reset_delays is None else [int(k) for k in reset_delays]
+        self._pending: dict | None = None       # an anytime reset in flight: its answer and the ticks left
 
     def torque_rate_cost(self, d: dict, width: float) -> tuple[np.ndarray | None, np.ndarray | None]:
         """The torque-rate term lambda s(width) |(u - u_prev)/u_max|^2 of the tick QP (codegen/tick_qp.py),
@@ -207,6 +218,7 @@ class ReferenceController:
         self.u_last = (None if self.u_last is None or w is None
                        else np.clip(np.asarray(w.relabel, float) @ self.u_last, -self.u_max, self.u_max))
         self.first_tick = True
+        self._pending = None    # feasctrl_begin_step cancels an SQP in flight
         return OK
 
     def forget_torque(self) -> int:
@@ -302,8 +314,15 @@ class ReferenceController:
     def step(self, t: float, x: np.ndarray) -> tuple[np.ndarray, ReferenceInfo]:
         A, b, d = self.constraint_rows(t, x)
         width = width_before = self.width(A, b, d)
-        reset, result, status = 0, None, OK
-        if self.enable_reset and width <= self.omega_star:
+        reset, result, status, pending = 0, None, OK, 0
+        if self.enable_reset and self._pending is not None:
+            # An anytime reset in flight: its answer lands when its ticks are up (a new guard waits for it).
+            self._pending["left"] -= 1
+            if self._pending["left"] > 0:
+                pending = 1
+            else:
+                result, self._pending = self._pending["result"], None
+        elif self.enable_reset and width <= self.omega_star:
             # The guard (29)-(30) is met: the reset map (31) re-solves alpha by the QCQP (24), unless the
             # input rows alone (their margin is the state's: alpha moves only the CLF row) cap the width
             # at or below omega*; the target is lowered below that cap where needed (the C reset_target).
@@ -313,8 +332,12 @@ class ReferenceController:
             if target is not None:
                 result = self.qcqp.solve_ipopt(self.reset_qcqp(t, x, target))
                 result["target"] = target
+                delay = self._next_delay()
+                if delay > 0:
+                    self._pending, result, pending = {"result": result, "left": delay}, None, 1
             else:
                 result = {"success": False, "violation": np.inf, "input_margin": w_in}
+        if result is not None:
             if result["success"] and result["violation"] <= 1e-8:
                 # The acceptance test on the step end (the C step_end_change): alpha* refused where it moves
                 # some y^d_i(T) by more than [feasibility].reset_step_end_max (0: no test).
@@ -363,7 +386,15 @@ class ReferenceController:
         if stage == 3 and zeta > 1e-6 * (1 + np.max(np.abs(b))):
             status = WARN_CONTACT_RELAXED
         return u, ReferenceInfo(status=status, width=width, V=float(d["V"]), mu=mu, delta=delta, zeta=zeta,
-                                reset=reset, reset_result=result, rows_A=A, rows_b=b)
+                                reset=reset, reset_result=result, reset_pending=pending, rows_A=A, rows_b=b)
+
+    def _next_delay(self) -> int:
+        """The landing delay of the reset starting now (0: immediate)."""
+        if self.reset_delays is None:
+            return 0
+        if not self.reset_delays:
+            raise ValueError("reset_delays: more resets than delays given")
+        return self.reset_delays.pop(0)
 
     def rate_rows_b(self, b: np.ndarray, d: dict) -> np.ndarray | None:
         """The slew-rate rows |u_i - u_prev,i| <= r u_max,i ([solver].torque_rate_max = r) as the torque rows

@@ -267,3 +267,64 @@ def test_figs23_on_mujoco_the_anytime_reset_prevents_the_failure(figs23):
             done += 1
             assert np.max(r.ticks["V"]) < 30.0
     assert done >= 5, out
+
+
+# ---- the anytime reset against the reference ----------------------------------------------------------
+
+def test_landing_delays_reads_the_sqp_status_sequence():
+    from sim_harness.experiments import landing_delays
+
+    CONVERGED = 0
+    # immediate (lands on its guard tick), spread over 3 ticks, one still in flight at the end
+    seq = [NONE, CONVERGED, NONE, PENDING, PENDING, 1, NONE, PENDING, PENDING]
+    assert landing_delays(seq) == [0, 2, 2]
+    # a new SQP set up on the tick after one landed
+    assert landing_delays([PENDING, 3, PENDING, 0]) == [1, 1]
+    assert landing_delays([NONE, NONE]) == []
+
+
+def _anytime_comparison(s, budget, **kw):
+    from sim_harness.experiments import anytime_delays, compare_in_loop
+
+    delays = anytime_delays(s, budget, u_max=s.scenario.u_max)
+    cmp = compare_in_loop(s, enable_reset=1, u_max=s.scenario.u_max, reset_budget=budget, reset_delays=delays, **kw)
+    return delays, cmp
+
+
+def _check_agreement(cmp, u_tol, dtraj_first):
+    tr = cmp.trace
+    assert np.array_equal(tr.reset, cmp.ref_reset)
+    assert np.array_equal(tr.status, cmp.ref_status)
+    # the reference holds its answer back exactly on the ticks the C reports an SQP in flight
+    assert np.array_equal(cmp.sqp_status == PENDING, cmp.ref_pending == 1)
+    assert np.max(cmp.du) <= u_tol, np.max(cmp.du)
+    assert cmp.reset_dtraj and cmp.reset_dtraj[0] < dtraj_first, cmp.reset_dtraj
+
+
+@pytest.mark.parametrize("budget", [1, 4])
+def test_fig1_c_and_reference_agree_through_the_anytime_reset(fig1, budget):
+    """Fig. 1 (welded) with the SQP spread over ticks, against the reference's anytime mode (its QCQP frozen at
+    the guard tick, the answer applied on the tick the C's lands on, with that tick's acceptance tests): the
+    same statuses, resets and in-flight ticks on every tick, the torques within 1e-6 of the smallest bound, the
+    re-planned trajectory within 1e-6. Measured 2026-12-20: budget 1 lands 19 ticks after the guard, 4 after 4;
+    du 5.1e-7 / 5.2e-7 N m, y^d apart by 1.5e-8."""
+    delays, cmp = _anytime_comparison(fig1, budget)
+    assert delays and delays[0] > 0
+    assert np.any(cmp.sqp_status == PENDING)
+    _check_agreement(cmp, 1e-6 * np.min(fig1.scenario.u_max), 1e-6)
+
+
+def test_figs23_welded_c_and_reference_agree_through_the_anytime_reset(figs23):
+    """biped3d's Figs. 2-3 on the welded plant, two SQP phases per tick, from x0 and two states 1e-9 away (as
+    tests/test_biped3d.py, the reference started from the C's alpha on every tick): the same statuses, resets
+    and in-flight ticks, torques within 1e-6 of the 90 N m range. Measured 2026-12-20: 1-2 resets per run, each
+    in flight 15-22 ticks; du <= 2.7e-7 N m; the first reset's y^d within 2e-10."""
+    from sim_harness.experiments import perturbed
+
+    landed = 0
+    for si in perturbed(figs23, 3, 1e-9, seed=3):
+        delays, cmp = _anytime_comparison(si, 2, sync_alpha=True)
+        assert delays and min(delays) > 0
+        _check_agreement(cmp, 1e-6 * np.max(figs23.scenario.u_max), 1e-6)
+        landed += int(np.sum(cmp.trace.reset))
+    assert landed >= 3
