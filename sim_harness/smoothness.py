@@ -1,6 +1,7 @@
 """Smoothness of the closed loop (README: "The width near eta = 0", "No chatter"), the C library on the welded plant.
 
     python -m sim_harness.smoothness ROBOT [fig] [walk] [tight] [probe] [mujoco] [repro] [parts] [divergence] [mujoco_walk]
+                                           [runs]
 
 fig: the scenario's step (Fig. 1 / Figs. 2-3) with and without the reset; walk / tight: 3 steps of the
 walk with the walk's / the scenario's torque bounds, with and without the reset. Per run: the width's
@@ -11,7 +12,10 @@ C width's and the candidate w_K's (lqr_margin) largest change per tick; repro: t
 first crossing of 0 from x0 and from three x0 + 1e-6 N(0, I), on both plants; parts: the width beside
 the input rows' cap and the CLF + torque rows' width (width_parts); divergence: how fast the relaxed
 welded loop amplifies a 1e-6 perturbation of x0; mujoco_walk: 3 flat steps on MuJoCo, the width's
-largest change per tick within each step.
+largest change per tick within each step; runs: the scenario's step from x0 and 7 states x0 + 1e-6 N(0, I)
+(seed 3, tests/test_physical.py's) on both plants (welded only for a point foot) with naive, relaxed and
+hybrid: outcomes, the first guard and reset, V, the width's largest change per tick and the reset's COM drift
+(counts over runs: the loops are chaotic, one run's ticks are not a property).
 """
 import json
 import sys
@@ -129,6 +133,61 @@ def run_fig(s, plant: str, enable_reset: int, x0=None, policy: str = "relaxed", 
     return p, out
 
 
+def com_drift(s, alpha_after: np.ndarray, t0: float) -> dict[str, float]:
+    """The largest |y^d_i(t, alpha_after) - y^d_i(t, alpha0)| over [t0, T] for the COM outputs (m)."""
+    from .reference import ReferenceController
+    ref = ReferenceController(s.robot)
+    names = [o.name for o in s.robot.spec.outputs]
+    ts = np.linspace(t0, max(t0, s.robot.spec.duration), 50)
+    d = np.max([np.abs(ref.desired(t, alpha_after)[0] - ref.desired(t, s.lib.nominal_alpha())[0]) for t in ts], axis=0)
+    return {k: float(d[names.index(k)]) for k in ("com_x", "com_y", "com_z") if k in names}
+
+
+def scenario_runs(s, runs: int = 8, eps: float = 1e-6, seed: int = 3) -> dict:
+    """The scenario's step over perturbed initial states, per plant and controller (see the module's "runs")."""
+    from .experiments import perturbed
+    from .library import CController
+    from .mujoco_loop import run_mujoco
+    from .closed_loop import run_step
+    sc = s.scenario
+    out = {}
+    omega = s.robot.spec.omega_star
+    for plant in ("welded", "mujoco") if s.robot.spec.contact is not None else ("welded",):
+        for label, policy, er in (("naive", "naive", 0), ("relaxed", "relaxed", 0), ("hybrid", "relaxed", 1)):
+            rows = []
+            for si in perturbed(s, runs, eps, seed):
+                ctrl = CController(si.lib, enable_reset=er, u_max=sc.u_max, infeasible_policy=policy)
+                if plant == "welded":
+                    tr = run_step(ctrl, si.robot, sc, si.x0)
+                    t, w, V, reset = tr.t, tr.width, tr.V, tr.reset
+                    fail = None if tr.step_completed else tr.end_reason
+                else:
+                    r = run_mujoco(ctrl, si.robot, si.x0, 1, u_max=sc.u_max, control_dt=sc.control_dt,
+                                   touchdown_after=sc.touchdown_after)
+                    tk = r.ticks
+                    t, w, V, reset = tk["t"], tk["width"], tk["V"], tk["reset"]
+                    fail = r.failure
+                rs = np.flatnonzero(reset)
+                # the guard: the width (after a reset on its tick, as info.width reports it) at or below omega*, or a reset
+                g = [v for v in (first_crossing(t, w, omega), float(t[rs[0]]) if len(rs) else None) if v is not None]
+                row = dict(failure=fail, t_end=float(t[-1]), first_guard=min(g) if g else None,
+                           resets=[round(float(t[i]), 3) for i in rs], Vmax=float(np.max(V)),
+                           width_jump=max_jump(w, reset)[0])
+                if len(rs):
+                    row["com_drift"] = com_drift(si, ctrl.alpha, float(t[rs[0]]))
+                rows.append(row)
+            g = [r["first_guard"] for r in rows if r["first_guard"] is not None]
+            drift = [r["com_drift"] for r in rows if "com_drift" in r]
+            out[f"{plant}_{label}"] = dict(
+                Vmax_min_max=[min(r["Vmax"] for r in rows), max(r["Vmax"] for r in rows)],
+                width_jump_max=max(r["width_jump"] for r in rows),
+                com_drift_max={k: max(d[k] for d in drift) for k in drift[0]} if drift else None,
+                completed=sum(r["failure"] is None for r in rows), runs=len(rows),
+                failures=sorted({str(r["failure"]) for r in rows if r["failure"] is not None}),
+                first_guard_min_max=[min(g), max(g)] if g else None, guard_runs=len(g), runs_detail=rows)
+    return out
+
+
 def width_parts(ref, A: np.ndarray, b: np.ndarray, d: dict) -> tuple[float, float]:
     """(the input rows' cap, the CLF and torque rows' width): the width LP (HiGHS, the reference's scaled
     rows) without the CLF row, and without the contact rows. alpha moves only the CLF row, so the first is
@@ -244,6 +303,8 @@ if __name__ == "__main__":
             out[f"mujoco_walk_reset{er}"] = dict(steps=r.steps_completed, failure=r.failure,
                                                  max_jump_rel_per_step=[round(j, 4) for j in jumps],
                                                  resets=int(np.sum(tk["reset"])))
+    if "runs" in what:
+        out.update(scenario_runs(s))
     if "divergence" in what:
         out["divergence_welded"] = divergence(s)
     for k, v in out.items():
