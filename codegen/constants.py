@@ -13,6 +13,7 @@ from .clf import ResClf
 from .records import RobotConstants
 from robot.contact import contact_rows
 from robot.robot_model import RobotModel
+from robot.trajectory import step_end_basis
 
 
 def state_abs_max(robot: RobotModel) -> np.ndarray:
@@ -50,4 +51,5 @@ def robot_constants(robot: RobotModel, clf: ResClf, alpha_nominal: np.ndarray,
         qp_warm_active_set=bool(sol.qp_warm_active_set), lp_max_iter=sol.lp_max_iter,
         reset_target_ratio=spec.reset_target / spec.omega_star if spec.omega_star > 0 else 1.0,
         sqp_iter_cap=sol.sqp_max_iter, reset_budget=sol.reset_budget, free_input=spec.reset_input == "free", sqp_tol=sol.sqp_tol,
-        reset_step_end_max=spec.reset_step_end_max)
+        reset_step_end_max=spec.reset_step_end_max,
+        reset_keep_basis=step_end_basis(spec.duration, spec.degree) if spec.reset_keep == "step_end" else None)

@@ -89,6 +89,12 @@ def emit_robot_files(rc: RobotConstants, banner: str, work_sizes: dict, qps: dic
         relabel_table = _block("robot_relabel.c.in", R=c_table(f"{pre}_relabel", rc.relabel))
         relabel_decl = render("robot_relabel.h.in", pre=pre)
 
+    keep_table, keep_decl = "", ""
+    if rc.reset_keep_basis is not None:
+        Zb = np.asarray(rc.reset_keep_basis)
+        keep_table = _block("robot_keep.c.in", Z=c_table(f"{pre}_reset_Z", Zb))
+        keep_decl = render("robot_keep.h.in", pre=pre, nrows=Zb.shape[0], ncols=Zb.shape[1])
+
     dims = render("feasctrl_robot_dims.h.in", banner=banner, name=rc.name, n=rc.n, nx=2 * rc.n, m=rc.m,
                   neta=2 * rc.m, degree=rc.degree, nalpha=rc.nalpha, nzmp=rc.nzmp)
 
@@ -102,7 +108,7 @@ def emit_robot_files(rc: RobotConstants, banner: str, work_sizes: dict, qps: dic
         qcqp_nz=qcqp.nz, qcqp_ng=qcqp.ng, qcqp_np=qcqp.np,
         sqp_n=sq.n, sqp_m=sq.m, sqp_nnz_A=sq.nnz_A, sqp_nnz_P=sq.nnz_P,
         tick_n=qp.n, tick_m=qp.m, tick_nnz_A=qp.nnz_A, tick_nnz_P=qp.nnz_P,
-        contact_decl=contact_decl, relabel_decl=relabel_decl,
+        contact_decl=contact_decl, relabel_decl=relabel_decl + keep_decl,
         c3_over_eps=c_real(rc.c3_over_eps), omega_star=c_real(rc.omega_star), duration=c_real(rc.duration),
         t_max=c_real(rc.t_max), width_normalized=int(rc.width_normalized), v_floor=c_real(rc.v_floor),
         relax_weight=c_real(rc.relax_weight), contact_relax_weight=c_real(rc.contact_relax_weight),
@@ -117,6 +123,6 @@ def emit_robot_files(rc: RobotConstants, banner: str, work_sizes: dict, qps: dic
         "robot_data.c.in", banner=banner, u_max=c_table(f"{pre}_u_max", rc.u_max),
         alpha_nominal=c_table(f"{pre}_alpha_nominal", rc.alpha_nominal),
         x_nominal=c_table(f"{pre}_x_nominal", rc.x_nominal), x_abs_max=c_table(f"{pre}_x_abs_max", rc.x_abs_max),
-        contact_tables=contact_tables, relabel_table=relabel_table)
+        contact_tables=contact_tables, relabel_table=relabel_table + keep_table)
     return {"feasctrl_robot_dims.h": dims, LAYOUT_HEADER: emit_layout_header(banner, qcqp, tick),
             "feasctrl_robot.h": header, f"{pre}_data.c": data}

@@ -50,6 +50,17 @@ later). Evidence, on the Fig. 1 scenario (README): regularising the change
 of y^d itself, or of ydot^d, makes the reference hybrid controller reset on
 about 120 of the step's ticks; of yddot^d, once. v does not enter the cost.
 
+Keeping the step end ([feasibility].reset_keep = "step_end"). On a walking robot y^d(T) is the
+footfall and the state at touchdown, and the least change above moves it by cm. With "step_end" the
+reset keeps y^d, ydot^d and yddot^d at T of every output exactly, as a hard constraint by
+parametrisation: alpha* = alpha + Z delta, Z = kron(I_m, Z_b) with Z_b an orthonormal basis of the null
+space of the 3 x (deg + 1) end-condition matrix at T (robot/trajectory.py step_end_basis: the
+polynomials with a triple root at T). z's trajectory variables are then delta (m (deg - 2): 2m for
+degree 4) in place of alpha*; the rows are the same functions of alpha*, the cost is
+(Z delta)' (T'T + rho Gamma) (Z delta), and T Z (2 x 2 blocks [p(t); p'(t)] of p = (t - T)^3, (t - T)^4,
+determinant (t - T)^6 before orthonormalisation) is invertible for t != T and vanishes at t = T: the
+re-plan loses its authority over eta at the step's end, where rho Gamma keeps the cost definite.
+
 Sign note. The paper writes eta* = tau (alpha* - alpha) with tau = d eta / d alpha
 and the shifted CLF V* = (eta - eta*)' P_eps (eta - eta*). Its H, k, d, A, b
 follow from e = eta - tau (alpha* - alpha), which is the new output error only
@@ -68,7 +79,7 @@ import scipy.linalg
 
 from .clf import ResClf
 from .records import QcqpLayout, QpProblem, osqp_settings
-from robot.trajectory import desired_outputs
+from robot.trajectory import desired_outputs, step_end_basis_full
 
 
 @dataclass
@@ -97,7 +108,7 @@ def qcqp_layout(spec, n: int) -> QcqpLayout:
     """The QCQP's sizes and p's layout for a robot spec with n joints (the one source of
     feasctrl_robot_layout.h's FEASCTRL_QCQP_P_* and of the generated qcqp functions' p)."""
     return QcqpLayout(n=n, m=spec.n_outputs, nalpha=spec.n_outputs * (spec.degree + 1), nzmp=spec.nzmp,
-                      free_input=spec.reset_input == "free")
+                      free_input=spec.reset_input == "free", keep_step_end=spec.reset_keep == "step_end")
 
 
 def gram_remaining(t, T: float, degree: int):
@@ -126,32 +137,43 @@ def clf_curvature(clf: ResClf) -> tuple[np.ndarray, np.ndarray]:
     return C0, 0.5 * (Cp + Cp.T)
 
 
-def _parameters(layout: QcqpLayout, z, degree: int):
+def _parameters(layout: QcqpLayout, z, degree: int, T: float):
     """p (QcqpLayout.p_parts) unpacked, and the shifted error e = eta(alpha*) with yddot^d(alpha*).
 
-    Both QCQP forms share it; alpha* = z[:nalpha]. The measured part of eta does not move, the
-    desired part does."""
+    Both QCQP forms share it. alpha* = z[:nalpha] (reset_keep "none"), or alpha* = alpha + Z delta with
+    delta = z[:ntraj] and Z = kron(I_m, Z_b) the step-end basis (reset_keep "step_end": y^d, ydot^d,
+    yddot^d at T unchanged). The measured part of eta does not move, the desired part does. Returns
+    (p, parts, R, e, yddot^d(alpha*), x, da): x = z's trajectory variables, da = alpha* - alpha."""
     m, na = layout.m, layout.nalpha
     p = ca.SX.sym("p", layout.np)
     parts = {name: p[k:k + size] for name, (k, size) in layout.p_offsets().items()}
     t, alpha, eta = parts["t"], parts["alpha"], parts["eta"]
     R = ca.reshape(parts["R"], layout.nin, m)
-    yd, ydd, yddd = desired_outputs(t, z[:na], m, degree)
+    if layout.keep_step_end:
+        x = z[:layout.ntraj]
+        da = ca.mtimes(ca.DM(step_end_basis_full(m, T, degree)), x)
+        a_star = alpha + da
+    else:
+        x = a_star = z[:na]
+        da = None
+    yd, ydd, yddd = desired_outputs(t, a_star, m, degree)
     yd0, ydd0, _ = desired_outputs(t, alpha, m, degree)
     e = eta - ca.vertcat(yd - yd0, ydd - ydd0)
-    return p, parts, R, e, yddd
+    if da is None:
+        da = a_star - alpha
+    return p, parts, R, e, yddd, x, da
 
 
 def _lqr_expressions(layout: QcqpLayout, clf: ResClf, lq: Lqr, T: float, degree: int, rho: float,
                      v_floor: float = 0.0):
     """reset_input = "lqr": the QCQP under mu = -K e (22) as SX expressions in z = (alpha*, w) and p."""
-    m, na = layout.m, layout.nalpha
+    m, nt = layout.m, layout.ntraj
     z = ca.SX.sym("z", layout.nz)
-    p, parts, R, e, yddd = _parameters(layout, z, degree)
-    t, alpha = parts["t"], parts["alpha"]
+    p, parts, R, e, yddd, a_star, da = _parameters(layout, z, degree, T)
+    t = parts["t"]
     r, s, sv, omega = parts["r"], parts["s"], parts["sv"], parts["omega"]
-    a_star, w = z[:na], z[na]
-    Tm = ca.jacobian(e, a_star)                       # T = d eta / d alpha (constant in alpha*)
+    w = z[nt]
+    Tm = ca.jacobian(e, a_star)                       # T = d eta / d alpha (or T Z: d eta / d delta)
     mu = -ca.mtimes(ca.DM(lq.K), e)                   # (22)
     W = ca.DM(lq.W)
     # The CLF row's margin: s_0 w (the paper's width), plus, for the normalised
@@ -163,14 +185,13 @@ def _lqr_expressions(layout: QcqpLayout, clf: ResClf, lq: Lqr, T: float, degree:
     g_clf = ca.mtimes([e.T, W, e]) + (s[0] + sv * kappa_v) * w - sv * kappa * v_floor
     g_in = ca.mtimes(R, mu + yddd) + r + s[1:] * w    # (18) at alpha*, through (15)
     g = ca.vertcat(g_clf, g_in, omega - w)
-    da = a_star - alpha
     Gam = gram_remaining(t, T, degree)
     reg = ca.SX(0)
     kk = degree + 1
     for i in range(m):
         di = da[i * kk:(i + 1) * kk]
         reg += ca.mtimes([di.T, Gam, di])
-    Td = ca.mtimes(Tm, da)
+    Td = ca.mtimes(Tm, a_star if layout.keep_step_end else da)   # T (alpha* - alpha) = (T Z) delta
     f = ca.dot(Td, Td) + rho * reg
     return z, p, f, g, e, Tm, mu
 
@@ -197,7 +218,7 @@ def _lqr_functions(prefix: str, layout: QcqpLayout, clf: ResClf, lq: Lqr, T: flo
     # W + sv w (c3/eps) P_eps is the CLF row's curvature in e; W+ + max(sv w, 0) (c3/eps) P_eps
     # bounds its positive part from above (P_eps is positive definite); the (e, w) cross term is left out.
     sv = p[layout.p_offset("sv")]
-    curv = ca.DM(lq.W_plus) + ca.fmax(sv * z[layout.nalpha], 0) * (clf.c3 / clf.epsilon) * ca.DM(clf.P_eps)
+    curv = ca.DM(lq.W_plus) + ca.fmax(sv * z[layout.ntraj], 0) * (clf.c3 / clf.epsilon) * ca.DM(clf.P_eps)
     H_cvx = H_f + 2 * ca.fmax(lam[0], 0) * ca.mtimes([Tz.T, curv, Tz])
     opts = {"cse": True}
     ev = ca.Function(f"{prefix}_qcqp_eval", [z, p], [f, grad_f, g, ca.densify(jac_g)],
@@ -213,13 +234,13 @@ def _free_expressions(layout: QcqpLayout, clf: ResClf, lq: Lqr | None, T: float,
 
     Returns (z, p, f, g, e, Tm, mu): e and mu = v - yddot^d(alpha*) the CLF row's arguments, Tm = d e / d alpha*.
     lq is unused (the QCQP leaves mu free; kept for the pipeline's signature)."""
-    m, na = layout.m, layout.nalpha
+    m, nt = layout.m, layout.ntraj
     z = ca.SX.sym("z", layout.nz)
-    p, parts, R, e, yddd = _parameters(layout, z, degree)
-    t, alpha, eta = parts["t"], parts["alpha"], parts["eta"]
+    p, parts, R, e, yddd, a_star, da = _parameters(layout, z, degree, T)
+    t, eta = parts["t"], parts["eta"]
     r, s, sv, omega = parts["r"], parts["s"], parts["sv"], parts["omega"]
-    a_star, v, w = z[:na], z[na:na + m], z[na + m]
-    Tm = ca.jacobian(e, a_star)                       # T = d eta / d alpha (constant in alpha*)
+    v, w = z[nt:nt + m], z[nt + m]
+    Tm = ca.jacobian(e, a_star)                       # T = d eta / d alpha (or T Z: d eta / d delta)
     mu = v - yddd                                     # (15): v = mu + yddot^d(alpha*)
     P, M, G = ca.DM(clf.P_eps), ca.DM(clf.M), ca.DM(clf.G)
     # The CLF row (21) with mu free: e'Me + 2 e'P G mu (A_CLF mu - b_CLF at alpha*), plus its margin:
@@ -235,14 +256,13 @@ def _free_expressions(layout: QcqpLayout, clf: ResClf, lq: Lqr | None, T: float,
     # CLF row's margin (Fig. 1: V rose at every one of 54 resets and grew on average after 44 of them).
     g_v = ca.mtimes([e.T, P, e]) - ca.mtimes([eta.T, P, eta])
     g = ca.vertcat(g_clf, g_in, g_v, omega - w)
-    da = a_star - alpha
     Gam = gram_remaining(t, T, degree)
     reg = ca.SX(0)
     kk = degree + 1
     for i in range(m):
         di = da[i * kk:(i + 1) * kk]
         reg += ca.mtimes([di.T, Gam, di])
-    Td = ca.mtimes(Tm, da)
+    Td = ca.mtimes(Tm, a_star if layout.keep_step_end else da)   # T (alpha* - alpha) = (T Z) delta
     f = ca.dot(Td, Td) + rho * reg
     return z, p, f, g, e, Tm, mu
 

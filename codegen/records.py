@@ -62,10 +62,15 @@ class QcqpLayout:
     nalpha: int
     nzmp: int
     free_input: bool = False     # [feasibility].reset_input = "free": v in z
+    keep_step_end: bool = False  # [feasibility].reset_keep = "step_end": delta in z, alpha* = alpha + Z delta
 
     @property
-    def nz(self) -> int:         # (alpha*, w), or (alpha*, v, w) with the input free
-        return self.nalpha + (self.m if self.free_input else 0) + 1
+    def ntraj(self) -> int:      # z's trajectory variables: alpha* (nalpha), or delta (m (deg - 2)) keeping the step end
+        return self.m * (self.nalpha // self.m - 3) if self.keep_step_end else self.nalpha
+
+    @property
+    def nz(self) -> int:         # (alpha* | delta, w), or (alpha* | delta, v, w) with the input free
+        return self.ntraj + (self.m if self.free_input else 0) + 1
 
     @property
     def ng(self) -> int:         # CLF, 2n torque rows, ZMP rows, (input free: V(e*) <= V(e)), the w target
@@ -310,3 +315,4 @@ class RobotConstants:
     free_input: bool
     sqp_tol: float
     reset_step_end_max: float
+    reset_keep_basis: np.ndarray | None = None   # Z_b of [feasibility].reset_keep = "step_end", or None

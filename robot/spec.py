@@ -32,6 +32,7 @@ POSITION_AXES = ("x", "y", "z")
 RPY_AXES = ("roll", "pitch", "yaw")
 TRAJECTORY_SHAPES = ("constant", "linear", "parabola", "smooth", "pendulum", "poly")
 RESET_INPUTS = ("lqr", "free")
+RESET_KEEPS = ("none", "step_end")
 WIDTH_MODES = ("paper", "normalized")
 _IDENT = re.compile(r"^[a-z][a-z0-9_]*$")
 # The sections of robot.toml.
@@ -226,6 +227,9 @@ class RobotSpec:
     # the reset's acceptance test on the step end: an alpha* that moves some y^d_i(T) (the footfall, the
     # COM at touchdown; m or rad) by more than this is refused (status 6, alpha kept); 0: no test (the paper)
     reset_step_end_max: float = 0.0
+    # what the reset keeps of the step: "none" (the paper: alpha* free); "step_end": y^d, ydot^d, yddot^d at T
+    # of every output (the footfall and the touchdown state), alpha* = alpha + Z delta (codegen/qcqp.py)
+    reset_keep: str = "none"
     model: ModelSpec = field(default_factory=ModelSpec)
     contact: ContactSpec | None = None
     walking: WalkingSpec | None = None
@@ -499,6 +503,11 @@ def load_spec(robot_or_path: str | Path) -> RobotSpec:
     v_floor = feas.number("v_floor", 1e-6, lo=0.0, lo_open=True)
     reset_input = feas.string("reset_input", "lqr", choices=RESET_INPUTS)
     reset_step_end_max = feas.number("reset_step_end_max", 0.0, lo=0.0)
+    reset_keep = feas.string("reset_keep", "none", choices=RESET_KEEPS)
+    if reset_keep == "step_end" and degree < 4:
+        raise SpecError(spec_path, "[feasibility].reset_keep",
+                        "'step_end' needs [trajectory].degree >= 4 (2 free coefficients per output once "
+                        "y^d, ydot^d, yddot^d at T are kept)")
     feas.reject_unknown()
 
     sol = TomlReader(spec_path, top.table_of("solver", {}), "solver")
@@ -592,7 +601,7 @@ def load_spec(robot_or_path: str | Path) -> RobotSpec:
         duration=duration, degree=degree, nominal=tuple(nominal), u_max=u_max,
         omega_star=omega_star, width_mode=width_mode, reset_target=reset_target, v_floor=v_floor,
         reset_input=reset_input, reset_step_end_max=reset_step_end_max,
-        reset_regularization=reset_regularization, solver=solver, model=model, contact=contact, walking=walking,
+        reset_keep=reset_keep, reset_regularization=reset_regularization, solver=solver, model=model, contact=contact, walking=walking,
     )
 
 

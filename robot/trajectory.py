@@ -97,3 +97,34 @@ def refit_alpha(alpha_ref: np.ndarray, y0: np.ndarray, yd0: np.ndarray, T: float
     target = a_ref @ rows.T - a @ rows.T        # what the top three must add at T
     a[:, top] = np.linalg.solve(rows[:, top], target.T).T
     return a.reshape(-1)
+
+
+def end_condition_rows(T: float, degree: int) -> np.ndarray:
+    """E (3 x (deg + 1)): one output's y^d, ydot^d, yddot^d at T are E alpha_i (the rows refit_alpha solves)."""
+    j = np.arange(degree + 1, dtype=float)
+    return np.array([T**j, j * T ** np.maximum(j - 1, 0), j * (j - 1) * T ** np.maximum(j - 2, 0)])
+
+
+def step_end_basis(T: float, degree: int) -> np.ndarray:
+    """Z_b ((deg + 1) x (deg - 2)): an orthonormal basis of the null space of end_condition_rows(T, degree).
+
+    The reset with [feasibility].reset_keep = "step_end" moves one output's coefficients only by Z_b d,
+    which keeps y^d, ydot^d, yddot^d at T (the footfall and the touchdown state). The null space is
+    spanned by the polynomials (t - T)^3 t^k, k = 0 .. deg - 3 (a triple root at T); their coefficients are
+    orthonormalised by a QR with R's diagonal made positive, so the basis is one deterministic function of
+    (T, degree). The same block serves every output (block-diagonal Z = kron(I_m, Z_b))."""
+    if degree < 3:
+        raise ValueError("keeping the step end needs polynomials of degree >= 3")
+    k = degree + 1
+    cubic = np.array([-T**3, 3 * T**2, -3 * T, 1.0])          # (t - T)^3, ascending powers
+    N = np.zeros((k, degree - 2))
+    for c in range(degree - 2):
+        N[c:c + 4, c] = cubic
+    Q, R = np.linalg.qr(N)
+    Q = Q * np.where(np.diag(R) < 0, -1.0, 1.0)[None, :]
+    return Q
+
+
+def step_end_basis_full(m: int, T: float, degree: int) -> np.ndarray:
+    """Z = kron(I_m, Z_b) (nalpha x m (deg - 2)): alpha* = alpha + Z delta, output-major as alpha."""
+    return np.kron(np.eye(m), step_end_basis(T, degree))

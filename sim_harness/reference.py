@@ -297,7 +297,7 @@ class ReferenceController:
         return self.qcqp.build(t, self.alpha, d["eta"], d["A_mu"], d["b_mu"], self.qcqp_scales(A, d["A_u"]),
                                self.omega_target if target is None else target,
                                sv=1.0 if self.normalized else 0.0, v_floor=self.spec.v_floor,
-                               free=self.spec.reset_input == "free")
+                               free=self.spec.reset_input == "free", keep=self.spec.reset_keep)
 
     def step(self, t: float, x: np.ndarray) -> tuple[np.ndarray, ReferenceInfo]:
         A, b, d = self.constraint_rows(t, x)

@@ -81,6 +81,9 @@ class PaperQcqp:
     Hp: np.ndarray | None = None
     kp: np.ndarray | None = None
     dp: float = 0.0
+    # reset_keep = "step_end": alpha* = alpha + Z delta (Z = kron(I_m, Z_b), robot/trajectory.py), so that
+    # y^d, ydot^d, yddot^d at T stay; Ipopt then solves over (delta, w). None: alpha* free (the paper).
+    Z: np.ndarray | None = None
 
     def clf_scale(self, a):
         """The CLF row's coefficient of w at alpha* = a."""
@@ -119,6 +122,7 @@ class PaperQcqpFree:
     kf: float = 0.0                # (c3/eps) V_f
     P: np.ndarray | None = None    # P_eps: the row V(e) <= V0 (the reset does not raise V)
     V0: float = 0.0
+    Z: np.ndarray | None = None    # reset_keep = "step_end": alpha* = alpha + Z delta (see PaperQcqp)
 
     @property
     def m(self) -> int:
@@ -175,6 +179,22 @@ def _ipopt(z, f, g, z0, tol: float):
     return res, solver.stats(), np.array(res["x"]).ravel()
 
 
+def _trajectory(q, x):
+    """(alpha*, None, alpha* - alpha) from the trajectory variables x: alpha* itself, or delta with
+    alpha* = alpha + Z delta (reset_keep "step_end")."""
+    if q.Z is None:
+        return x, None, x - ca.DM(q.alpha)
+    da = ca.mtimes(ca.DM(q.Z), x)
+    return ca.DM(q.alpha) + da, None, da
+
+
+def _alpha_space(q, zs: np.ndarray, nt: int) -> np.ndarray:
+    """Ipopt's answer with its trajectory variables mapped to alpha* (the z the constraints() take)."""
+    if q.Z is None:
+        return zs
+    return np.r_[q.alpha + q.Z @ zs[:nt], zs[nt:]]
+
+
 class ReferenceQcqp:
     """The QCQP for one robot (the CLF's P_eps, G, M) and an Ipopt solve. K and W of the paper's mu = -K e
     (22) are kept for comparison (width_study), not used by the QCQP."""
@@ -192,9 +212,10 @@ class ReferenceQcqp:
         self.W = 0.5 * (W0 + W0.T)
 
     def build(self, t: float, alpha: np.ndarray, eta: np.ndarray, A_mu: np.ndarray, b_mu: np.ndarray,
-              s: np.ndarray, omega: float, sv: float = 0.0, v_floor: float = 0.0, free: bool = False):
+              s: np.ndarray, omega: float, sv: float = 0.0, v_floor: float = 0.0, free: bool = False,
+              keep: str = "none"):
         if free:
-            return self.build_free(t, alpha, eta, A_mu, b_mu, s, omega, sv, v_floor)
+            return self.build_free(t, alpha, eta, A_mu, b_mu, s, omega, sv, v_floor, keep)
         B, Bd, Bdd = desired_jacobians(t, self.m, self.degree)
         tau = np.vstack([B, Bd])
         kappa_dd = Bdd
@@ -214,7 +235,16 @@ class ReferenceQcqp:
         kf = self.c3_over_eps * v_floor
         return PaperQcqp(Qc=Qc, alpha=alpha.copy(), H=0.5 * (H + H.T), k=k, d=d - sv * kf, A=A, b=b, s=s,
                          omega=omega, sv=sv, Hp=0.5 * (Hp + Hp.T), kp=-2 * base @ P @ tau,
-                         dp=float(base @ P @ base) + kf)
+                         dp=float(base @ P @ base) + kf, Z=self.keep_basis(keep))
+
+    def keep_basis(self, keep: str) -> np.ndarray | None:
+        """Z of reset_keep = "step_end" (alpha* = alpha + Z delta), None for "none"."""
+        if keep == "none":
+            return None
+        if keep != "step_end":
+            raise ValueError(f"unknown reset_keep {keep!r}")
+        from robot.trajectory import step_end_basis_full
+        return step_end_basis_full(self.m, self.T, self.degree)
 
     @staticmethod
     def initial_point(q) -> np.ndarray:
@@ -231,10 +261,10 @@ class ReferenceQcqp:
     def solve_ipopt(self, q, tol: float = 1e-14) -> dict:
         if isinstance(q, PaperQcqpFree):
             return self.solve_ipopt_free(q, tol)
-        nz = q.alpha.size + 1
-        z = ca.MX.sym("z", nz)
-        a, w = z[:-1], z[-1]
-        da = a - ca.DM(q.alpha)
+        nt = q.alpha.size if q.Z is None else q.Z.shape[1]
+        z = ca.MX.sym("z", nt + 1)
+        a, _, da = _trajectory(q, z[:-1])
+        w = z[-1]
         f = ca.mtimes([da.T, ca.DM(q.Qc), da])
         s0 = q.s[0]
         if q.sv:
@@ -242,14 +272,17 @@ class ReferenceQcqp:
         g = ca.vertcat(ca.mtimes([a.T, ca.DM(q.H), a]) + ca.dot(ca.DM(q.k), a) + q.d + s0 * w,
                        ca.mtimes(ca.DM(q.A), a) + ca.DM(q.b) + ca.DM(q.s[1:]) * w,
                        q.omega - w)
-        res, stats, zs = _ipopt(z, f, g, self.initial_point(q), tol)
+        z0 = self.initial_point(q)
+        res, stats, zs = _ipopt(z, f, g, z0 if q.Z is None else np.r_[np.zeros(nt), z0[-1]], tol)
+        zs = _alpha_space(q, zs, nt)
         return {"z": zs, "alpha": zs[:-1], "w": float(zs[-1]), "f": float(res["f"]),
                 "success": bool(stats["success"]), "status": stats["return_status"],
                 "iterations": int(stats["iter_count"]), "violation": float(max(0.0, np.max(q.constraints(zs)))),
                 "lam_g": np.array(res["lam_g"]).ravel()}
 
     def build_free(self, t: float, alpha: np.ndarray, eta: np.ndarray, A_mu: np.ndarray, b_mu: np.ndarray,
-              s: np.ndarray, omega: float, sv: float = 0.0, v_floor: float = 0.0) -> PaperQcqpFree:
+              s: np.ndarray, omega: float, sv: float = 0.0, v_floor: float = 0.0,
+              keep: str = "none") -> PaperQcqpFree:
         B, Bd, Bdd = desired_jacobians(t, self.m, self.degree)
         tau = np.vstack([B, Bd])
         Gam = np.kron(np.eye(self.m), gram_remaining(t, self.T, self.degree, self.reg_derivative))
@@ -257,7 +290,7 @@ class ReferenceQcqp:
         return PaperQcqpFree(Qc=Qc, alpha=alpha.copy(), base=eta + tau @ alpha, tau=tau, kappa_dd=Bdd, M=self.M,
                          PG=self.P_eps @ self.G, A_mu=A_mu, b_mu=b_mu, s=s, omega=omega, sv=sv,
                          kP=self.c3_over_eps * self.P_eps, kf=self.c3_over_eps * v_floor, P=self.P_eps,
-                         V0=float(eta @ self.P_eps @ eta))
+                         V0=float(eta @ self.P_eps @ eta), Z=self.keep_basis(keep))
 
     @staticmethod
     def initial_point_free(q: PaperQcqpFree) -> np.ndarray:
@@ -270,10 +303,10 @@ class ReferenceQcqp:
 
     def solve_ipopt_free(self, q: PaperQcqpFree, tol: float = 1e-14) -> dict:
         na, m = q.alpha.size, q.m
-        nz = na + m + 1
-        z = ca.MX.sym("z", nz)
-        a, v, w = z[:na], z[na:na + m], z[na + m]
-        da = a - ca.DM(q.alpha)
+        nt = na if q.Z is None else q.Z.shape[1]
+        z = ca.MX.sym("z", nt + m + 1)
+        a, _, da = _trajectory(q, z[:nt])
+        v, w = z[nt:nt + m], z[nt + m]
         f = ca.mtimes([da.T, ca.DM(q.Qc), da])
         e = ca.DM(q.base) - ca.mtimes(ca.DM(q.tau), a)
         mu = v - ca.mtimes(ca.DM(q.kappa_dd), a)
@@ -285,7 +318,9 @@ class ReferenceQcqp:
                        ca.mtimes(ca.DM(q.A_mu), v) - ca.DM(q.b_mu) + ca.DM(q.s[1:]) * w,
                        ca.mtimes([e.T, ca.DM(q.P), e]) - q.V0,
                        q.omega - w)
-        res, stats, zs = _ipopt(z, f, g, self.initial_point(q), tol)
+        z0 = self.initial_point(q)
+        res, stats, zs = _ipopt(z, f, g, z0 if q.Z is None else np.r_[np.zeros(nt), z0[na:]], tol)
+        zs = _alpha_space(q, zs, nt)
         return {"z": zs, "alpha": zs[:na], "v": zs[na:na + m], "w": float(zs[-1]), "f": float(res["f"]),
                 "success": bool(stats["success"]), "status": stats["return_status"],
                 "iterations": int(stats["iter_count"]), "violation": float(max(0.0, np.max(q.constraints(zs)))),

@@ -23,6 +23,8 @@ BAD = [
      ["robot.toml", "[feasibility].reset_input", "lqr, free"]),
     ("bad_reset_step_end_max", "robot.toml", "omega_star = 0.6", "omega_star = 0.6\nreset_step_end_max = -0.02",
      ["robot.toml", "[feasibility].reset_step_end_max", ">= 0"]),
+    ("bad_reset_keep", "robot.toml", "omega_star = 0.6", 'omega_star = 0.6\nreset_keep = "footfall"',
+     ["robot.toml", "[feasibility].reset_keep", "none, step_end"]),
     ("lqr_not_clf", "robot.toml", "lqr_r = 0.01", "lqr_r = 1.0", ["robot.toml", "[clf].lqr_r", "RES-CLF decrease"]),
     ("unknown_field", "robot.toml", "[torque]\n", "[torque]\nu_maxx = 3\n", ["robot.toml", "[torque].u_maxx", "unknown"]),
     ("unknown_joint", "robot.toml", '"swing_knee"]', '"swing_kne"]', ["robot.toml", "[robot].joints", "swing_kne"]),

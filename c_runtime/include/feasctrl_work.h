@@ -55,9 +55,17 @@ typedef struct {
     int na;
 } feasctrl_refine_work_t;
 
-/* The reset: an SQP on the QCQP (24) over z = (alpha*, w) (see sqp.c). */
+/* The reset: an SQP on the QCQP (24) over z = (alpha* or delta, [v], w) (see sqp.c). */
 #define FEASCTRL_SQP_NZ FEASCTRL_QCQP_NZ
 #define FEASCTRL_SQP_NG FEASCTRL_QCQP_NG
+/* [feasibility].reset_keep: "step_end" defines these in feasctrl_robot.h (z's trajectory variables are
+ * delta, alpha* = alpha + Z delta); "none" (the paper's reset: z's are alpha*) does not. */
+#ifndef FEASCTRL_RESET_KEEP_STEP_END
+#define FEASCTRL_RESET_KEEP_STEP_END 0
+#define FEASCTRL_RESET_KEEP_NB 0
+#endif
+/* z = (alpha* | delta, [v], w): the trajectory variables are z's first FEASCTRL_SQP_NTRAJ entries. */
+#define FEASCTRL_SQP_NTRAJ (FEASCTRL_SQP_NZ - 1 - (FEASCTRL_QCQP_FREE_INPUT ? FEASCTRL_NY : 0))
 
 /* Where the SQP is between its phases (sqp.h): what the plain loop kept in
  * locals, so that an anytime reset can stop after any phase and go on at a

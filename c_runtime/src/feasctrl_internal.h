@@ -47,6 +47,9 @@ FEASCTRL_LAYOUT_CHECK(p_rin0, FEASCTRL_QCQP_P_RIN0_N == FEASCTRL_NIN);
 FEASCTRL_LAYOUT_CHECK(p_s, FEASCTRL_QCQP_P_S_N == FEASCTRL_NROWS);
 FEASCTRL_LAYOUT_CHECK(p_scalars, FEASCTRL_QCQP_P_T_N == 1 && FEASCTRL_QCQP_P_SV_N == 1 && FEASCTRL_QCQP_P_OMEGA_N == 1);
 FEASCTRL_LAYOUT_CHECK(p_size, FEASCTRL_QCQP_P_END == FEASCTRL_QCQP_NP);
+/* z's trajectory variables (feasctrl_work.h): alpha*, or delta with reset_keep "step_end". */
+FEASCTRL_LAYOUT_CHECK(sqp_ntraj, FEASCTRL_SQP_NTRAJ == (FEASCTRL_RESET_KEEP_STEP_END
+                                                        ? FEASCTRL_NY * FEASCTRL_RESET_KEEP_NB : FEASCTRL_NALPHA));
 /* A mu column holds the rows CLF, torque, ZMP, which are rows 0 .. ROW_DELTA - 1. */
 FEASCTRL_LAYOUT_CHECK(mu_column, FEASCTRL_QP_TICK_COL_MU == 0 && FEASCTRL_QP_TICK_ROW_CLF == 0 &&
                                  FEASCTRL_QP_TICK_MU_NNZ == FEASCTRL_QP_TICK_ROW_DELTA);
@@ -151,6 +154,9 @@ void feasctrl_i_eval_traj(const feasctrl_real *alpha, feasctrl_real t, feasctrl_
 
 /* The reset's target w >= omega_target; 0 where no reset can reach above omega*. */
 int feasctrl_i_reset_target(const feasctrl_t *c, feasctrl_real w_in, feasctrl_real *target);
+/* alpha* of the SQP's current z (c->work.sqp.z): z's first NALPHA entries, or with reset_keep "step_end"
+ * alpha + Z delta, alpha the QCQP's own (its p, set up at the guard tick). */
+void feasctrl_i_reset_alpha(const feasctrl_t *c, feasctrl_real *alpha_star);
 /* The largest change of y^d at the step's end that alpha_star makes. */
 feasctrl_real feasctrl_i_step_end_change(feasctrl_t *c, feasctrl_real t, const feasctrl_real *alpha_star);
 /* The SQP on the QCQP (24); the answer in c->work.sqp.z; *usable: it may be applied. */

@@ -47,9 +47,10 @@ static void reset_setup(feasctrl_t *c, feasctrl_real t, feasctrl_real target) {
         (feasctrl_width_lp(n, NY, A, b, NULL, FEASCTRL_LP_MAX_ITER, &w->lp, &lp_w, mu0, &lp_it) < 0 ||
          !feasctrl_all_finite(NY, mu0)))
         for (i = 0; i < NY; ++i) mu0[i] = 0;
-    for (i = 0; i < FEASCTRL_NALPHA; ++i) q->z[i] = c->alpha[i];
+    /* the start: alpha* = alpha (delta = 0 when the step end is kept) */
+    for (i = 0; i < FEASCTRL_SQP_NTRAJ; ++i) q->z[i] = FEASCTRL_RESET_KEEP_STEP_END ? 0 : c->alpha[i];
 #if FEASCTRL_QCQP_FREE_INPUT
-    for (i = 0; i < NY; ++i) q->z[FEASCTRL_NALPHA + i] = mu0[i] + w->yd_ddot[i];
+    for (i = 0; i < NY; ++i) q->z[FEASCTRL_SQP_NTRAJ + i] = mu0[i] + w->yd_ddot[i];
 #endif
     q->z[FEASCTRL_SQP_NZ - 1] = 0;
     {
@@ -86,6 +87,25 @@ int feasctrl_i_reset_target(const feasctrl_t *c, feasctrl_real w_in, feasctrl_re
     if (!(w_in > c->omega_star)) return 0;
     if (!(*target < w_in)) *target = c->omega_star + (feasctrl_real)0.5 * (w_in - c->omega_star);
     return 1;
+}
+
+void feasctrl_i_reset_alpha(const feasctrl_t *c, feasctrl_real *alpha_star) {
+    const feasctrl_real *z = c->work.sqp.z;
+    int i;
+#if FEASCTRL_RESET_KEEP_STEP_END
+    /* alpha*_i = alpha_i + Z_b delta_i per output (Z_b row-major, (DEGREE + 1) x KEEP_NB) */
+    const feasctrl_real *alpha = c->work.sqp.p + FEASCTRL_QCQP_P_ALPHA;
+    int j, k;
+    for (i = 0; i < NY; ++i)
+        for (j = 0; j <= FEASCTRL_DEGREE; ++j) {
+            feasctrl_real s = alpha[i * (FEASCTRL_DEGREE + 1) + j];
+            for (k = 0; k < FEASCTRL_RESET_KEEP_NB; ++k)
+                s += FEASCTRL_RESET_Z[j * FEASCTRL_RESET_KEEP_NB + k] * z[i * FEASCTRL_RESET_KEEP_NB + k];
+            alpha_star[i * (FEASCTRL_DEGREE + 1) + j] = s;
+        }
+#else
+    for (i = 0; i < FEASCTRL_NALPHA; ++i) alpha_star[i] = z[i];
+#endif
 }
 
 /* The reset's acceptance test on the step end ([feasibility].reset_step_end_max
@@ -154,7 +174,7 @@ int feasctrl_reset_solve(feasctrl_t *c, feasctrl_real t, const feasctrl_real *x,
                          feasctrl_reset_info_t *r) {
     feasctrl_work_t *w;
     feasctrl_real ratio, viol = 0;
-    int st = feasctrl_i_check_context(c), i, iters = 0, usable = 0;
+    int st = feasctrl_i_check_context(c), iters = 0, usable = 0;
     if (st != FEASCTRL_OK) return st;
     if (!x || !alpha_star) return FEASCTRL_ERR_NULL;
     if (!feasctrl_all_finite(1, &t) || t < 0 || t > FEASCTRL_T_MAX) return FEASCTRL_ERR_BAD_TIME;
@@ -170,7 +190,7 @@ int feasctrl_reset_solve(feasctrl_t *c, feasctrl_real t, const feasctrl_real *x,
     if (!feasctrl_i_sqp_solver_intact(c)) return FEASCTRL_ERR_CORRUPTED;
     /* the SQP's state is the anytime reset's: one in flight is cancelled */
     st = feasctrl_i_reset_solve(c, t, c->omega_star * FEASCTRL_RESET_TARGET_RATIO, &iters, &viol, &usable);
-    for (i = 0; i < FEASCTRL_NALPHA; ++i) alpha_star[i] = w->sqp.z[i];
+    feasctrl_i_reset_alpha(c, alpha_star);
     if (r) {
         r->status = st;
         r->iterations = iters;

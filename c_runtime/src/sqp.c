@@ -74,7 +74,7 @@ static feasctrl_real merit(feasctrl_real f, const feasctrl_real *g, feasctrl_rea
 
 /* The Hessian the subproblem uses, factorised in w->H: the exact one when it
  * is positive definite; else (reset_input "free" only) the exact one with a shift on the auxiliary
- * variables only (z's entries from FEASCTRL_NALPHA on: the law's input v and
+ * variables only (z's entries from FEASCTRL_SQP_NTRAJ on: the law's input v and
  * the margin w, which the cost does not price and the CLF row couples to
  * alpha* bilinearly, so the exact Hessian's v block is 0), the least of
  * 1e-8 (1 + dmax) 10^k that makes it definite; else the convexified one,
@@ -101,7 +101,7 @@ static int choose_hessian_step(feasctrl_sqp_work_t *w, feasctrl_real *Huse) {
     }
     if (r->hstage == 1 && r->hk >= 0 && r->hk < AUX_SHIFTS) {
         feasctrl_real shift = r->hshift;
-        for (i = FEASCTRL_NALPHA; i < NZ; ++i) Huse[i + i * NZ] += r->hk == 0 ? shift : shift - shift / 10;
+        for (i = FEASCTRL_SQP_NTRAJ; i < NZ; ++i) Huse[i + i * NZ] += r->hk == 0 ? shift : shift - shift / 10;
         memcpy(w->H, Huse, sizeof(w->H));
         if (feasctrl_chol_factor(NZ, w->H) == 0) return 0;
         ++r->hk;

@@ -127,13 +127,15 @@ int feasctrl_step(feasctrl_t *c, feasctrl_real t, const feasctrl_real *x, feasct
         /* The reset's answer, on the tick whose phases finished the SQP. */
         /* The acceptance test: alpha* refused (kept alpha, status 6) where it
          * moves the step end beyond the bound. */
+        feasctrl_real alpha_star[FEASCTRL_NALPHA];
+        feasctrl_i_reset_alpha(c, alpha_star);
         if (usable && FEASCTRL_RESET_STEP_END_MAX > 0 &&
-            !(feasctrl_i_step_end_change(c, t, w->sqp.z) <= (feasctrl_real)FEASCTRL_RESET_STEP_END_MAX))
+            !(feasctrl_i_step_end_change(c, t, alpha_star) <= (feasctrl_real)FEASCTRL_RESET_STEP_END_MAX))
             usable = 0;
         if (usable) {
             feasctrl_real alpha_old[FEASCTRL_NALPHA];
             memcpy(alpha_old, c->alpha, sizeof(alpha_old));
-            for (i = 0; i < FEASCTRL_NALPHA; ++i) c->alpha[i] = w->sqp.z[i];
+            for (i = 0; i < FEASCTRL_NALPHA; ++i) c->alpha[i] = alpha_star[i];
             qcqp_w = w->sqp.z[FEASCTRL_SQP_NZ - 1];
             c->param_check = feasctrl_i_param_checksum(c);
             reset = 1;
