@@ -1,0 +1,115 @@
+"""The walking experiments over perturbed runs, for one controller and one built library: what
+[feasibility].reset_keep changes (README "Walking on MuJoCo").
+
+    python -m sim_harness.keep_study ROBOT CONTROLLER [--build DIR] [--runs N] [--eps E] [--experiments ...]
+        [--omega-star W] [--out FILE]
+
+ROBOT is the asking robot of mujoco_demo (biped2d walks on biped2d_flat with biped2d's push); CONTROLLER
+relaxed or hybrid; --build a libfeasctrl build of the plant robot (default build/<plant>), e.g. one
+generated with reset_keep = "step_end". Runs 0 .. N-1: the walk's x0, then x0 + eps N(0, I) (seed 0), the
+experiments as mujoco_demo sets them up (push, ground, tight, flat). Prints one JSON line per run.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+from dataclasses import replace
+from pathlib import Path
+
+import numpy as np
+
+from robot.scenario import tight_walk_bounds
+
+from .library import CController, load_library
+from .mujoco_demo import asking_walking, ground_step, plant_robot
+from .mujoco_loop import PushSpec, run_mujoco, run_summary
+
+
+def setup_with(name: str, build: Path | None):
+    from robot.robot_model import load_robot
+    from robot.scenario import load_scenario
+    from robot.spec import load_spec
+    from .experiments import Setup
+    from .initial_state import nominal_initial_state
+    from .reference import ReferenceController
+    spec = load_spec(name)
+    robot = load_robot(spec)
+    sc = load_scenario(robot)
+    lib = load_library(name, build=build)
+    x0 = nominal_initial_state(robot, ReferenceController(robot).desired, sc.q_guess) + np.r_[sc.dq, sc.dqd]
+    return Setup(robot=robot, scenario=sc, lib=lib, x0=x0)
+
+
+def ctrl_omega(ctrl, s) -> float:
+    return float(getattr(ctrl, "omega_star", None) or s.robot.spec.omega_star)
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser()
+    ap.add_argument("robot")
+    ap.add_argument("controller", choices=("naive", "relaxed", "hybrid"))
+    ap.add_argument("--build", type=Path, default=None)
+    ap.add_argument("--runs", type=int, default=6)
+    ap.add_argument("--eps", type=float, default=1e-6)
+    ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--steps", type=int, default=None)
+    ap.add_argument("--omega-star", type=float, default=None)
+    ap.add_argument("--experiments", nargs="+", default=["push", "ground", "tight"])
+    a = ap.parse_args(argv)
+    from .walk_demo import Gait
+    name = plant_robot(a.robot)
+    s = setup_with(name, a.build)
+    g = Gait(s)
+    sc = s.scenario
+    steps = a.steps or g.ws.steps
+    tight = sc.u_max if sc.u_max is not None else s.robot.u_max
+    tight_walk = tight_walk_bounds(s.robot, tight)
+    push_source = ground_source = g.ws
+    if name != a.robot:
+        own = asking_walking(a.robot)
+        if own is not None and not np.any(g.ws.push_force) and np.any(own.push_force):
+            push_source = own
+        if own is not None and g.ws.ground_height == 0 and own.ground_height != 0:
+            ground_source = own
+    er = 1 if a.controller == "hybrid" else 0
+    policy = "naive" if a.controller == "naive" else "relaxed"
+    rng = np.random.default_rng(a.seed)
+    x0s = [g.x0] + [g.x0 + a.eps * rng.standard_normal(len(g.x0)) for _ in range(a.runs - 1)]
+    ground = None
+    for exp in a.experiments:
+        for k, x0 in enumerate(x0s):
+            kw = dict(u_max=g.u_max if exp != "tight" else tight_walk)
+            if exp == "push":
+                ws = push_source
+                kw["push"] = PushSpec(ws.push_frame, ws.push_force, ws.push_step, ws.push_phase, ws.push_duration)
+            if exp == "ground":
+                if ground is None:   # the edge from the nominal flat walk (relaxed: the guard does not fire there)
+                    flat = run_mujoco(CController(s.lib, alpha0=g.alpha, enable_reset=0, u_max=g.u_max), s.robot,
+                                      g.x0, steps, u_max=g.u_max, control_dt=sc.control_dt,
+                                      touchdown_after=sc.touchdown_after)
+                    ground = ground_step(ground_source, flat, s.robot.spec.contact.x_min)
+                kw["ground"] = ground
+            t0 = time.time()
+            ctrl = CController(s.lib, alpha0=g.alpha, enable_reset=er, u_max=kw["u_max"], infeasible_policy=policy,
+                               **({"omega_star": a.omega_star} if a.omega_star is not None else {}))
+            r = run_mujoco(ctrl, s.robot, x0, steps, control_dt=sc.control_dt, touchdown_after=sc.touchdown_after,
+                           **kw)
+            summ = run_summary(r, a.controller, exp)
+            tk = r.ticks
+            rec = {"robot": a.robot, "plant": name, "experiment": exp, "controller": a.controller,
+                   "build": str(a.build), "run": k, "completed": summ["completed"], "failure": summ.get("failure"),
+                   "t_failure": summ.get("t_failure"), "steps": summ["steps_completed"],
+                   "steps_asked": summ["steps_asked"], "resets": summ["resets"], "max_V": summ["max_V"],
+                   "min_width": summ["min_width"], "wall_s": round(time.time() - t0, 1)}
+            rec["status_counts"] = summ["status_counts"]
+            om = a.omega_star if a.omega_star is not None else s.robot.spec.omega_star
+            rec["guard_ticks"] = int(np.sum(tk["width"] <= om)) if er else 0
+            print(json.dumps(rec), flush=True)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
