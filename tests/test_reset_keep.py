@@ -214,3 +214,27 @@ def test_near_the_step_end_the_reset_reports_it_could_not_never_nan(variant, dt)
     assert np.all(np.isfinite(a_c)) and np.isfinite(r["objective"]) and np.isfinite(r["w"]), r
     assert np.abs(end_state(a_c, T, robot.spec.n_outputs, robot.spec.degree)
                   - end_state(a0, T, robot.spec.n_outputs, robot.spec.degree)).max() < 1e-9
+
+
+def test_anytime_reset_keeps_the_step_end_and_equals_the_immediate_one(variant):
+    """The anytime reset (budget 2) applies alpha + Z delta with the alpha its SQP was set up with: on Fig. 1
+    (welded, 55 N m) replayed open loop, its first alpha* is the immediate reset's bit for bit, and every
+    reset of the closed loop keeps y^d, ydot^d, yddot^d at T of the alpha before it."""
+    from test_anytime_reset import Probe, check_same_alpha, controller, replay
+
+    robot, lib, sc = variant["robot"], variant["lib"], variant["scenario"]
+    spec = robot.spec
+    imm = Probe(controller(lib, 0, enable_reset=1, u_max=U_FIG1))
+    tr = run_step(imm, robot, sc, variant["x0"])
+    assert tr.step_completed
+    before = lib.nominal_alpha()
+    n = 0
+    for k in imm.ticks:
+        if k["reset"]:
+            n += 1
+            assert np.abs(end_state(k["alpha"], spec.duration, spec.n_outputs, spec.degree)
+                          - end_state(before, spec.duration, spec.n_outputs, spec.degree)).max() < 1e-9
+            before = k["alpha"]
+    assert n >= 1
+    any_ = replay(controller(lib, 2, enable_reset=1, u_max=U_FIG1), imm.events)
+    check_same_alpha(imm, any_, 2)
