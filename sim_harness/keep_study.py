@@ -16,7 +16,6 @@ import argparse
 import json
 import sys
 import time
-from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -41,10 +40,6 @@ def setup_with(name: str, build: Path | None):
     lib = load_library(name, build=build)
     x0 = nominal_initial_state(robot, ReferenceController(robot).desired, sc.q_guess) + np.r_[sc.dq, sc.dqd]
     return Setup(robot=robot, scenario=sc, lib=lib, x0=x0)
-
-
-def ctrl_omega(ctrl, s) -> float:
-    return float(getattr(ctrl, "omega_star", None) or s.robot.spec.omega_star)
 
 
 def main(argv=None) -> int:
