@@ -153,8 +153,11 @@ feasctrl_real feasctrl_i_width_now(feasctrl_t *c, int *lp_iter, int *flags) {
     int st, n = NR;
     const feasctrl_real *A = w->A, *b = w->b;
     if (FEASCTRL_WIDTH_NORMALIZED) {
-        if (feasctrl_width_scales(w, c->u_max) != 0) *flags |= 1 << FEASCTRL_WARN_WIDTH_INACCURATE;
-        n = feasctrl_width_rows(w);
+        int bad = feasctrl_width_scales(w, c->u_max) != 0;
+        if (bad) *flags |= 1 << FEASCTRL_WARN_WIDTH_INACCURATE;
+        /* in normalised torque where the build says so (width_scale.h), else in mu */
+        n = (FEASCTRL_WIDTH_TORQUE_SPACE && !bad) ? feasctrl_width_rows_torque(w, c->u_max) : -1;
+        if (n < 0) n = feasctrl_width_rows(w);
         A = w->width_A;
         b = w->width_b;
     }

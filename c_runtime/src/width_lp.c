@@ -349,6 +349,25 @@ static int dual_simplex(feasctrl_lp_work_t *w, int R, int C, int n, int *iters, 
     }
 }
 
+/* The warm basis' multiplier of basic r as its feasibility is judged: y_k of the unscaled column,
+ * or in the float build y_k / scale_k, the multiplier of the scaled column the simplex works on
+ * (LP_WARM_SCALED_Y). A row of large norm (the CLF row in normalised torque: ~1e4 on biped3d)
+ * has a tiny unscaled y: -9e-6 passed the test, although its scaled y (-0.09) says the basis is
+ * not optimal, and the float build kept a basis whose width was 2.6e-3 short of the optimum.
+ * The double build keeps the unscaled test (its results bit for bit). */
+#ifndef LP_WARM_SCALED_Y
+#ifdef FEASCTRL_USE_FLOAT
+#define LP_WARM_SCALED_Y 1
+#else
+#define LP_WARM_SCALED_Y 0
+#endif
+#endif
+
+static feasctrl_real warm_y(const feasctrl_lp_work_t *w, int n, int r) {
+    int k = w->basis[r];
+    return (LP_WARM_SCALED_Y && k < n) ? w->obj[r] / w->scale[k] : w->obj[r];
+}
+
 /* Returns a status, or -100 when the warm start does not apply (then solve cold). */
 static int solve_warm(int nr, int m, const feasctrl_real *A, const feasctrl_real *b, const feasctrl_real *scales,
                       int max_iter, feasctrl_lp_work_t *w, feasctrl_real *width, feasctrl_real *mu, int *iters) {
@@ -366,9 +385,9 @@ static int solve_warm(int nr, int m, const feasctrl_real *A, const feasctrl_real
     feasctrl_lu_solve_t(R, w->B, w->piv, w->obj); /* Bdual y_B = e_m: w->B rows are the basic columns */
     if (!feasctrl_all_finite(R, w->obj)) return -100;
     for (r = 0; r < R; ++r)
-        if (absval(w->obj[r]) > ymax) ymax = absval(w->obj[r]);
+        if (absval(warm_y(w, n, r)) > ymax) ymax = absval(warm_y(w, n, r));
     for (r = 0; r < R; ++r) {
-        feasctrl_real y = w->obj[r], tol = LP_TOL_FEAS * (1 + ymax);
+        feasctrl_real y = warm_y(w, n, r), tol = LP_TOL_FEAS * (1 + ymax);
         if (w->basis[r] >= n ? absval(y) > tol : y < -tol) feasible = 0;
     }
     if (feasible) {

@@ -73,3 +73,71 @@ int feasctrl_width_rows(feasctrl_work_t *w) {
     }
     return n;
 }
+
+/* One row g' u <= beta in mu's place: divided by its scale s (as feasctrl_width_rows does; a
+ * zero or absurd scale keeps the row unscaled) and written as row i of width_A, width_b in u~:
+ * (diag(u_max) g)' u~ <= beta. */
+static void torque_row(feasctrl_work_t *w, const feasctrl_real *u_max, int i, const feasctrl_real *g,
+                       feasctrl_real beta) {
+    feasctrl_real s = w->width_scale[i];
+    int j;
+    if (!(s > 0)) s = 1;
+    for (j = 0; j < NU; ++j) w->width_A[i * NU + j] = (u_max[j] * g[j]) / s;
+    w->width_b[i] = beta / s;
+    if (!feasctrl_all_finite(NU, w->width_A + i * NU) || !feasctrl_all_finite(1, w->width_b + i)) {
+        for (j = 0; j < NU; ++j) w->width_A[i * NU + j] = u_max[j] * g[j];
+        w->width_b[i] = beta;
+    }
+}
+
+int feasctrl_width_rows_torque(feasctrl_work_t *w, const feasctrl_real *u_max) {
+    typedef char feasctrl_check_fully_actuated[(NU == NQ && NY == NQ) ? 1 : -1]; /* u = D qddot + h */
+    feasctrl_real g[NQ], beta;
+    int i, j;
+    (void)sizeof(feasctrl_check_fully_actuated);
+#if FEASCTRL_NZMP == 0 /* else feasctrl_width_scales factored D */
+    for (i = 0; i < NQ * NQ; ++i) w->Dchol[i] = w->D[i];
+    if (feasctrl_chol_factor(NQ, w->Dchol) != 0) return -1;
+#endif
+    /* The CLF row a' mu <= b, mu = J D^-1 (u - h) + Jdot qdot - yddot^d: g = D^-1 J' a,
+     * beta = b + g' h + a' (yddot^d - Jdot qdot), then the V-rate margin's shift kappa V_f. */
+    for (j = 0; j < NQ; ++j) {
+        feasctrl_real s = 0;
+        for (i = 0; i < NY; ++i) s += w->J[i + j * NY] * w->a_clf[i];
+        g[j] = s;
+    }
+    feasctrl_chol_solve(NQ, w->Dchol, g);
+    beta = w->b_clf;
+    for (i = 0; i < NY; ++i) beta += w->a_clf[i] * (w->yd_ddot[i] - w->Jdqd[i]);
+    for (j = 0; j < NQ; ++j) beta += g[j] * w->h[j];
+    torque_row(w, u_max, 0, g, beta + FEASCTRL_C3_OVER_EPS * (feasctrl_real)FEASCTRL_V_FLOOR);
+    /* The torque rows: +-u~_i <= 1, exactly. */
+    for (i = 0; i < NU; ++i) {
+        for (j = 0; j < NU; ++j) {
+            w->width_A[(1 + i) * NU + j] = i == j ? 1 : 0;
+            w->width_A[(1 + NU + i) * NU + j] = i == j ? -1 : 0;
+        }
+        w->width_b[1 + i] = w->width_b[1 + NU + i] = 1;
+    }
+#if FEASCTRL_NZMP > 0
+    /* The contact rows C_k (W qddot + w0) <= d_k, qddot = D^-1 (u - h): g = D^-1 W' C_k',
+     * beta = d_k - C_k w0 + g' h (alpha does not enter). */
+    {
+        int k, r;
+        for (k = 0; k < FEASCTRL_NZMP; ++k) {
+            const feasctrl_real *Ck = FEASCTRL_ZMP_C + 6 * k;
+            for (j = 0; j < NQ; ++j) {
+                feasctrl_real a = 0;
+                for (r = 0; r < 6; ++r) a += w->W[r + j * 6] * Ck[r];
+                g[j] = a;
+            }
+            feasctrl_chol_solve(NQ, w->Dchol, g);
+            beta = FEASCTRL_ZMP_D[k];
+            for (r = 0; r < 6; ++r) beta -= Ck[r] * w->w0[r];
+            for (j = 0; j < NQ; ++j) beta += g[j] * w->h[j];
+            torque_row(w, u_max, 1 + 2 * NU + k, g, beta);
+        }
+    }
+#endif
+    return NR;
+}

@@ -25,6 +25,17 @@
 
 #include "feasctrl_work.h"
 
+/* The tick's width LP on the rows in normalised torque (feasctrl_width_rows_torque): on in the
+ * float build, where the rows in mu are too ill-conditioned; off in the double build, which keeps
+ * its results of the rows in mu bit for bit (the width is the same to rounding either way). */
+#ifndef FEASCTRL_WIDTH_TORQUE_SPACE
+#ifdef FEASCTRL_USE_FLOAT
+#define FEASCTRL_WIDTH_TORQUE_SPACE 1
+#else
+#define FEASCTRL_WIDTH_TORQUE_SPACE 0
+#endif
+#endif
+
 /* The scales of the normalised width in w->width_scale (NROWS); the model,
  * N and the CLF row must be current. Returns 0, or -1 when D is not positive
  * definite (the input rows' scales are then 1). */
@@ -33,5 +44,18 @@ int feasctrl_width_scales(feasctrl_work_t *w, const feasctrl_real *u_max);
 /* The rows as the width LP solves them: w->width_A, w->width_b, divided by
  * the scales (the CLF row's right side shifted by kappa V_f). Returns their number. */
 int feasctrl_width_rows(feasctrl_work_t *w);
+
+/* The same rows in normalised torque u~ = diag(u_max)^-1 u instead of mu (the width is the
+ * same: mu -> u~ is affine and one to one, and every row keeps its scale): the torque rows are
+ * +-e_i' u~ <= 1 exactly, the contact rows C_k (W D^-1 (u - h) + w0) <= d_k and the CLF row
+ * a' (J D^-1 (u - h) + Jdot qdot - yddot^d) <= b through D's Cholesky factor (w->Dchol, from
+ * feasctrl_width_scales), never through N = A_io^-1. In mu the rows inherit cond(A_io) (~1e4 on
+ * biped3d) and the width LP's basis with them (~5e4): in float the signs of its multipliers are
+ * rounding, and the warm start keeps a suboptimal basis (firmware/README.md, "Float on
+ * biped3d"); in u~ the optimal basis' condition is ~10. For feasctrl_i_width_now and the input
+ * margin only: the LP's centre is then a u~, not a mu. Returns the number of rows, or -1 when
+ * D is not positive definite (then use feasctrl_width_rows). Only after feasctrl_width_scales
+ * returned 0 (its factor of D is used). */
+int feasctrl_width_rows_torque(feasctrl_work_t *w, const feasctrl_real *u_max);
 
 #endif /* FEASCTRL_WIDTH_SCALE_H */
