@@ -54,33 +54,34 @@ M7_ALPHA_TOL = 1e-9      # alpha* at the reset, relative to max(1, |alpha|)
 #   biped2d hybrid: max |du|/u_max 9.0e-5 (alpha* differs by 3.8e-5 relative: the float
 #                   SQP converges to its 1e-5 floor, 6 iterations), width 4.0e-5, same
 #                   guard and reset tick
+#   biped3d plain:  max |du|/u_max 5.4e-5, width 1.9e-5 relative, every status the same (the
+#                   float width LP on the rows in normalised torque, width_scale.h)
 # (re-measured on the current library: within these bounds by 5x or more, so they stand).
 M4F_TOL = {
     ("biped2d", "plain"): dict(u=5e-6, width=5e-5, alpha=None),
     ("biped2d", "hybrid"): dict(u=5e-4, width=2e-4, alpha=2e-4),
-    # biped3d: not met, see M4F_BIPED3D below. Measured: plain 4.0e-5 on torques, but the
-    # width LP inaccurate on 39 of 499 ticks and widths 2.95 relative apart; hybrid: the
-    # guard fires on 4 ticks (host: 1), every reset fails, torques 2 u_max apart. These
-    # are the bounds a working float build should meet.
     ("biped3d", "plain"): dict(u=2e-4, width=1e-3, alpha=None),
+    # not met, see M4F_BIPED3D_HYBRID below: the bounds a working float build should meet
     ("biped3d", "hybrid"): dict(u=2e-4, width=1e-3, alpha=1e-3),
 }
 
-# Float is not good enough for biped3d (firmware/README.md): with ten joints,
-# ZMP rows and cond(A_io) up to ~1e4, the float width LP is inaccurate on some
-# ticks (status 4), widths differ from double by far more than the bounds above,
-# the guard fires where double's does not, and the float SQP's resets fail. Kept
-# as a strict xfail so that a float build that meets the bounds is noticed.
-M4F_BIPED3D = pytest.mark.xfail(strict=True, reason="float is not accurate enough for biped3d: width LP "
-                                "inaccurate on some ticks, resets fail (firmware/README.md)")
+# Float is not good enough for biped3d's hybrid run (firmware/README.md, "Float on biped3d"):
+# the state rounded to float alone, everything else in double, moves its torques by 7e-4 u_max
+# before the first reset (tick 115: the CLF row active with a multiplier of 7e3, and the slew-rate
+# rows carry the difference from tick to tick), and the float SQP reaches its iteration cap at
+# the host's reset ticks (239, 524), so the float resets come later. Kept as a strict xfail so
+# that a float build that meets the bounds is noticed.
+M4F_BIPED3D_HYBRID = pytest.mark.xfail(strict=True, reason="float is not accurate enough for biped3d's hybrid run: "
+                                       "the float state alone moves u by 7e-4 u_max, the float SQP reaches its cap "
+                                       "(firmware/README.md)")
 
 
-def m4f_marks(robot):
-    return [M4F_BIPED3D] if robot == "biped3d" else []
+def m4f_marks(robot, scen):
+    return [M4F_BIPED3D_HYBRID] if (robot, scen) == ("biped3d", "hybrid") else []
 
 
 ALL = [pytest.param(r, s, id=f"{r}-{s}") for r in ROBOTS for s in SCENARIOS]
-ALL_M4F = [pytest.param(r, s, marks=m4f_marks(r), id=f"{r}-{s}") for r in ROBOTS for s in SCENARIOS]
+ALL_M4F = [pytest.param(r, s, marks=m4f_marks(r, s), id=f"{r}-{s}") for r in ROBOTS for s in SCENARIOS]
 
 
 @pytest.fixture(scope="module")
