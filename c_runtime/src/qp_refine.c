@@ -43,16 +43,53 @@ static feasctrl_real side_value(int nz, const feasctrl_real *C, int s, const fea
     return sgn(s) * d;
 }
 
+/* The independence test of the active normals' QR. In the float build: every normal's own sine
+ * against the span of those before it, |R_aa| / |n_a| > DEP_TOL (RELATIVE_DEP). The double
+ * build keeps min |R_aa| over the largest normal's norm (its results bit for bit), which is not
+ * that sine when the normals' norms differ: the tick QP's unit form has the CLF row (~90) and
+ * the fixed relaxation rows (1e-4: 1 / sqrt(1e8)) active together, orthogonal, and their ratio
+ * 1.1e-6 is below float's DEP_TOL (1e-5): "dependent", the active-set method gave up and OSQP
+ * ran, on 74 of biped3d's 499 plain ticks. */
+#ifndef RELATIVE_DEP
+#ifdef FEASCTRL_USE_FLOAT
+#define RELATIVE_DEP 1
+#else
+#define RELATIVE_DEP 0
+#endif
+#endif
+
+static int independent(int nz, const feasctrl_real *C, const feasctrl_refine_work_t *w) {
+    feasctrl_real cmax = 0, rmin = 0;
+    int a, j;
+    for (a = 0; a < w->na; ++a) {
+        const feasctrl_real *c = C + (w->act[a] / 2) * nz;
+        feasctrl_real sq = 0, r = absval(w->QR[a + a * nz]);
+        for (j = 0; j < nz; ++j) sq += (sgn(w->act[a]) * c[j]) * (sgn(w->act[a]) * c[j]);
+        if (RELATIVE_DEP) {
+            if (!(r > DEP_TOL * RSQRT(sq))) return 0;
+            continue;
+        }
+        if (sq > cmax) cmax = sq;
+        if (a == 0 || r < rmin) rmin = r;
+    }
+    if (RELATIVE_DEP) return 1;
+    cmax = RSQRT(cmax);
+    return (cmax > 0 ? rmin / cmax : 0) > DEP_TOL;
+}
+
 /* QR of the active normals; returns 0, or -1 when they are dependent. */
 static int factor_active(int nz, const feasctrl_real *C, feasctrl_refine_work_t *w) {
     int a, j;
+    feasctrl_real ratio;
     if (w->na > nz) return -1;
     for (a = 0; a < w->na; ++a) {
         const feasctrl_real *c = C + (w->act[a] / 2) * nz;
         for (j = 0; j < nz; ++j) w->QR[j + a * nz] = sgn(w->act[a]) * c[j];
     }
     if (w->na == 0) return 0;
-    return feasctrl_qr_factor(nz, w->na, w->QR, w->tau) > DEP_TOL ? 0 : -1;
+    ratio = feasctrl_qr_factor(nz, w->na, w->QR, w->tau);
+    if (RELATIVE_DEP) return independent(nz, C, w) ? 0 : -1;
+    return ratio > DEP_TOL ? 0 : -1;
 }
 
 /* The QR of the active normals after one was appended (the last, act[na - 1]), the others'
@@ -60,8 +97,8 @@ static int factor_active(int nz, const feasctrl_real *C, feasctrl_refine_work_t 
  * the arithmetic feasctrl_qr_factor does on that column (bit for bit the same factor, at
  * O(nz na) instead of O(nz na^2)); the same independence test. Returns 0, or -1 when dependent. */
 static int append_active(int nz, const feasctrl_real *C, feasctrl_refine_work_t *w) {
-    int k = w->na - 1, i, a, j;
-    feasctrl_real *col, norm = 0, cmax = 0, rmin = 0;
+    int k = w->na - 1, i, j;
+    feasctrl_real *col, norm = 0;
     if (w->na > nz) return -1;
     if (k < 0) return 0;
     col = w->QR + k * nz;
@@ -80,16 +117,8 @@ static int append_active(int nz, const feasctrl_real *C, feasctrl_refine_work_t 
         w->tau[k] = -v0 / alpha;
         col[k] = alpha;
     }
-    /* feasctrl_qr_factor's ratio: min |R_kk| over the largest column norm */
-    for (a = 0; a < w->na; ++a) {
-        const feasctrl_real *c = C + (w->act[a] / 2) * nz;
-        feasctrl_real sq = 0, r = absval(w->QR[a + a * nz]);
-        for (j = 0; j < nz; ++j) sq += (sgn(w->act[a]) * c[j]) * (sgn(w->act[a]) * c[j]);
-        if (sq > cmax) cmax = sq;
-        if (a == 0 || r < rmin) rmin = r;
-    }
-    cmax = RSQRT(cmax);
-    return (cmax > 0 ? rmin / cmax : 0) > DEP_TOL ? 0 : -1;
+    /* feasctrl_qr_factor's ratio: min |R_kk| over the largest column norm (factor_active's test) */
+    return independent(nz, C, w) ? 0 : -1;
 }
 
 /* The solution of the equality-constrained QP on the active set: z, lam. */
