@@ -54,8 +54,9 @@ M7_ALPHA_TOL = 1e-9      # alpha* at the reset, relative to max(1, |alpha|)
 #   biped2d hybrid: max |du|/u_max 9.0e-5 (alpha* differs by 3.8e-5 relative: the float
 #                   SQP converges to its 1e-5 floor, 6 iterations), width 4.0e-5, same
 #                   guard and reset tick
-#   biped3d plain:  max |du|/u_max 5.4e-5, width 1.9e-5 relative, every status the same (the
-#                   float width LP on the rows in normalised torque, width_scale.h)
+#   biped3d plain:  max |du|/u_max 4.2e-6, width 1.9e-5 relative, every status the same (the
+#                   float width LP on the rows in normalised torque, width_scale.h; no OSQP
+#                   after tick 0, qp_refine.c's independence test)
 # (re-measured on the current library: within these bounds by 5x or more, so they stand).
 M4F_TOL = {
     ("biped2d", "plain"): dict(u=5e-6, width=5e-5, alpha=None),
