@@ -182,3 +182,49 @@ def test_warm_started_tick_width_equals_a_cold_solve(robot):
     # the total does not (warm / cold 2.0-2.4 % on biped3d, 0.03 % on biped2d; a cold solve's median 47 / 13).
     assert np.median(warm) == 0                         # the last basis still optimal on most ticks
     assert np.median(cold) > 5 and warm.sum() <= 0.05 * cold.sum(), (warm.sum(), cold.sum())
+
+
+@pytest.mark.parametrize("robot", ["biped2d", "biped3d"])
+def test_width_rows_in_normalised_torque_give_the_same_width(robot, tmp_path):
+    """The float build solves the tick's width LP on its rows in normalised torque u~ = u / u_max
+    (width_scale.c feasctrl_width_rows_torque; FEASCTRL_WIDTH_TORQUE_SPACE, on with FEASCTRL_USE_FLOAT):
+    torque rows +-e_i, the contact and CLF rows through D's Cholesky factor instead of N = A_io^-1.
+    mu -> u~ is affine and one to one and every row keeps its scale, so the width is the same: the
+    double build with that switch on gives the double build's widths to rounding, and its torques and
+    statuses, on every tick of a recorded hybrid run (the host replay program on both libraries, one
+    process each). The widths are not bit for bit the same: the switch took effect."""
+    import importlib.util
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    root = Path(__file__).resolve().parent.parent
+    spec = importlib.util.spec_from_file_location("fwtools", root / "firmware" / "fwtools.py")
+    fw = importlib.util.module_from_spec(spec)
+    sys.modules.setdefault("fwtools", fw)
+    spec.loader.exec_module(fw)
+
+    build = f"build/{robot}-torque-space"
+    r = subprocess.run(["make", "--no-print-directory", "build", f"ROBOT={robot}", f"BUILD={build}",
+                        "EXTRA_CFLAGS=-DFEASCTRL_WIDTH_TORQUE_SPACE=1"], cwd=root, capture_output=True, text=True)
+    assert r.returncode == 0, r.stdout[-3000:] + r.stderr[-3000:]
+    trace, s, cfg = fw.record(robot, hybrid=True)
+    samples = tmp_path / "samples.bin"
+    fw.write_samples(samples, trace.t, trace.x, s.lib.nu, cfg)
+    runs = {}
+    for name, b in (("mu", f"build/{robot}"), ("torque", build)):
+        exe = tmp_path / f"replay-{name}"
+        subprocess.run(["cc", "-std=c99", "-O2", f"-I{root / b / 'include'}", str(root / "firmware" / "replay.c"),
+                        str(root / "firmware" / "plat_host.c"), str(root / b / "lib" / "libfeasctrl.a"), "-lm",
+                        "-o", str(exe)], check=True)
+        runs[name] = fw.run_host(exe, samples, tmp_path / name)
+    a, t = runs["mu"], runs["torque"]
+    assert np.array_equal(a.u, trace.u) and len(a.u) > 300      # the reference replays the recorded run
+    u_max = cfg.bounds(s.lib)
+    fin = np.isfinite(a.width)
+    assert np.array_equal(fin, np.isfinite(t.width))
+    rel = np.abs(t.width - a.width)[fin] / np.maximum(1.0, np.abs(a.width[fin]))
+    assert rel.max() <= 1e-9, rel.max()
+    assert rel.max() > 0
+    assert np.all(np.abs(t.u - a.u) <= 1e-9 * u_max)
+    assert np.array_equal(t.status, a.status) and np.array_equal(t.reset, a.reset)
