@@ -44,17 +44,17 @@ static feasctrl_real side_value(int nz, const feasctrl_real *C, int s, const fea
 }
 
 /* The independence test of the active normals' QR. In the float build: every normal's own sine
- * against the span of those before it, |R_aa| / |n_a| > DEP_TOL (RELATIVE_DEP). The double
+ * against the span of those before it, |R_aa| / |n_a| > DEP_TOL (FEASCTRL_QP_RELATIVE_DEP). The double
  * build keeps min |R_aa| over the largest normal's norm (its results bit for bit), which is not
  * that sine when the normals' norms differ: the tick QP's unit form has the CLF row (~90) and
  * the fixed relaxation rows (1e-4: 1 / sqrt(1e8)) active together, orthogonal, and their ratio
  * 1.1e-6 is below float's DEP_TOL (1e-5): "dependent", the active-set method gave up and OSQP
  * ran, on 74 of biped3d's 499 plain ticks. */
-#ifndef RELATIVE_DEP
+#ifndef FEASCTRL_QP_RELATIVE_DEP
 #ifdef FEASCTRL_USE_FLOAT
-#define RELATIVE_DEP 1
+#define FEASCTRL_QP_RELATIVE_DEP 1
 #else
-#define RELATIVE_DEP 0
+#define FEASCTRL_QP_RELATIVE_DEP 0
 #endif
 #endif
 
@@ -65,14 +65,14 @@ static int independent(int nz, const feasctrl_real *C, const feasctrl_refine_wor
         const feasctrl_real *c = C + (w->act[a] / 2) * nz;
         feasctrl_real sq = 0, r = absval(w->QR[a + a * nz]);
         for (j = 0; j < nz; ++j) sq += (sgn(w->act[a]) * c[j]) * (sgn(w->act[a]) * c[j]);
-        if (RELATIVE_DEP) {
+        if (FEASCTRL_QP_RELATIVE_DEP) {
             if (!(r > DEP_TOL * RSQRT(sq))) return 0;
             continue;
         }
         if (sq > cmax) cmax = sq;
         if (a == 0 || r < rmin) rmin = r;
     }
-    if (RELATIVE_DEP) return 1;
+    if (FEASCTRL_QP_RELATIVE_DEP) return 1;
     cmax = RSQRT(cmax);
     return (cmax > 0 ? rmin / cmax : 0) > DEP_TOL;
 }
@@ -88,7 +88,7 @@ static int factor_active(int nz, const feasctrl_real *C, feasctrl_refine_work_t 
     }
     if (w->na == 0) return 0;
     ratio = feasctrl_qr_factor(nz, w->na, w->QR, w->tau);
-    if (RELATIVE_DEP) return independent(nz, C, w) ? 0 : -1;
+    if (FEASCTRL_QP_RELATIVE_DEP) return independent(nz, C, w) ? 0 : -1;
     return ratio > DEP_TOL ? 0 : -1;
 }
 

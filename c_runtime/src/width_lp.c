@@ -351,21 +351,21 @@ static int dual_simplex(feasctrl_lp_work_t *w, int R, int C, int n, int *iters, 
 
 /* The warm basis' multiplier of basic r as its feasibility is judged: y_k of the unscaled column,
  * or in the float build y_k / scale_k, the multiplier of the scaled column the simplex works on
- * (LP_WARM_SCALED_Y). A row of large norm (the CLF row in normalised torque: ~1e4 on biped3d)
+ * (FEASCTRL_LP_WARM_SCALED_Y). A row of large norm (the CLF row in normalised torque: ~1e4 on biped3d)
  * has a tiny unscaled y: -9e-6 passed the test, although its scaled y (-0.09) says the basis is
  * not optimal, and the float build kept a basis whose width was 2.6e-3 short of the optimum.
  * The double build keeps the unscaled test (its results bit for bit). */
-#ifndef LP_WARM_SCALED_Y
+#ifndef FEASCTRL_LP_WARM_SCALED_Y
 #ifdef FEASCTRL_USE_FLOAT
-#define LP_WARM_SCALED_Y 1
+#define FEASCTRL_LP_WARM_SCALED_Y 1
 #else
-#define LP_WARM_SCALED_Y 0
+#define FEASCTRL_LP_WARM_SCALED_Y 0
 #endif
 #endif
 
 static feasctrl_real warm_y(const feasctrl_lp_work_t *w, int n, int r) {
     int k = w->basis[r];
-    return (LP_WARM_SCALED_Y && k < n) ? w->obj[r] / w->scale[k] : w->obj[r];
+    return (FEASCTRL_LP_WARM_SCALED_Y && k < n) ? w->obj[r] / w->scale[k] : w->obj[r];
 }
 
 /* Returns a status, or -100 when the warm start does not apply (then solve cold). */
