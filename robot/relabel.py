@@ -31,8 +31,11 @@ When the check fails, :func:`check_relabel` says which is at fault:
   compared pair by pair in the pelvis frame at q = 0 (joint origins, axes,
   masses, COMs, rotational inertias, the two sole frames); otherwise the
   mismatch at q = 0 is reported. Mirroring then cannot serve the robot at
-  the check's tolerance: the URDF must be made symmetric, or the robot
-  needs one stance model per leg (issue 16, not built yet).
+  the check's tolerance ([walking].relabel_tolerance, 1e-8 by default): the
+  URDF must be made symmetric, or the robot gets one stance model per leg
+  (``[walking].stance_models = "per_leg"``, robot/mirror.py), and then the
+  asymmetry is reported, not refused (:func:`check_mirrored` checks R against
+  the second model instead, exactly).
 """
 
 from __future__ import annotations
@@ -42,7 +45,7 @@ import pinocchio as pin
 
 from .errors import SpecError
 
-_TOL = 1e-8
+_TOL = 1e-8   # [walking].relabel_tolerance's default
 
 
 _COLUMN_STEP = 0.2          # rad (or m): the one-coordinate move of the column test
@@ -64,8 +67,9 @@ def _bodies(model: pin.Model, data: pin.Data, q: np.ndarray):
 
 
 def _relabel_mismatch(model: pin.Model, swing_frame: str, R: np.ndarray, mirror: bool, flat_foot: bool,
-                      q: np.ndarray) -> tuple[float, int | None, int | None]:
-    """(max mismatch, joint of the worst body in q, joint of the body matched to it in R q)."""
+                      q: np.ndarray, after_model: pin.Model | None = None) -> tuple[float, int | None, int | None]:
+    """(max mismatch, joint of the worst body in q, joint of the body matched to it in R q); ``after_model``:
+    the model in R q (the other stance leg's, robot/mirror.py), ``model`` itself if None."""
     data = model.createData()
     before = _bodies(model, data, q)
     pin.updateFramePlacements(model, data)
@@ -73,7 +77,8 @@ def _relabel_mismatch(model: pin.Model, swing_frame: str, R: np.ndarray, mirror:
     Rf = F.rotation if flat_foot else np.eye(3)
     S = np.diag([1.0, -1.0, 1.0]) if mirror else np.eye(3)
     seen = [(i, m, S @ Rf.T @ (c - F.translation), S @ Rf.T @ I @ Rf @ S) for i, m, c, I in before]
-    after = _bodies(model, data, R @ q)
+    after = (_bodies(model, data, R @ q) if after_model is None
+             else _bodies(after_model, after_model.createData(), R @ q))
     if len(after) != len(seen):
         return np.inf, None, None
     err, worst, used = 0.0, (None, None), set()
@@ -90,9 +95,10 @@ def _relabel_mismatch(model: pin.Model, swing_frame: str, R: np.ndarray, mirror:
 
 
 def relabel_error(model: pin.Model, swing_frame: str, R: np.ndarray, mirror: bool, flat_foot: bool,
-                  q: np.ndarray) -> float:
-    """Max mismatch (m, and kg m^2) between the robot in R q and the robot in q seen from its swing frame."""
-    return _relabel_mismatch(model, swing_frame, R, mirror, flat_foot, q)[0]
+                  q: np.ndarray, after_model: pin.Model | None = None) -> float:
+    """Max mismatch (m, and kg m^2) between the robot in R q (``after_model`` in R q, if given) and the
+    robot in q seen from its swing frame."""
+    return _relabel_mismatch(model, swing_frame, R, mirror, flat_foot, q, after_model)[0]
 
 
 # -- the matrix ----------------------------------------------------------------------------------------
@@ -142,13 +148,13 @@ def matrix_faults(R: np.ndarray, names: list[str]) -> list[str]:
 
 
 def column_faults(model: pin.Model, swing_frame: str, R: np.ndarray, mirror: bool, flat_foot: bool,
-                  names: list[str]) -> tuple[float, list[str]]:
+                  names: list[str], after_model: pin.Model | None = None) -> tuple[float, list[str]]:
     """(mismatch at q = 0, the coordinates R maps wrongly). A row that reads q_j wrongly makes the
     mismatch of q = t e_j grow with t at the rate of a link's length: past _COLUMN_FAULT at
     t = _COLUMN_STEP, and more than twice its value at t = _COLUMN_STEP / 4. A robot that is not
     symmetric (R right) gives a mismatch that stays about its asymmetry as t grows."""
     n = len(names)
-    e0 = relabel_error(model, swing_frame, R, mirror, flat_foot, np.zeros(n))
+    e0 = relabel_error(model, swing_frame, R, mirror, flat_foot, np.zeros(n), after_model)
     out = []
     for j in range(n):
         e = {}
@@ -157,7 +163,7 @@ def column_faults(model: pin.Model, swing_frame: str, R: np.ndarray, mirror: boo
             e[t] = 0.0
             for sign in (1.0, -1.0):
                 q[j] = sign * t
-                e[t] = max(e[t], relabel_error(model, swing_frame, R, mirror, flat_foot, q))
+                e[t] = max(e[t], relabel_error(model, swing_frame, R, mirror, flat_foot, q, after_model))
         big, small = e[_COLUMN_STEP], e[_COLUMN_STEP / 4]
         if big > _COLUMN_FAULT and big > 2 * small:
             rows = [f"{i} ('{names[i]}')" for i in range(n) if abs(R[i, j]) > 1e-12]
@@ -270,14 +276,19 @@ def _worst(rows: list[dict], key: str, unit: str) -> str:
     return f"{r[key]:.3g} {unit} at {r['pair']}" if r[key] > 0 else f"0 {unit}"
 
 
-def check_relabel(spec, model: pin.Model, samples: int = 20, seed: int = 0, unrooted=None) -> float:
+def check_relabel(spec, model: pin.Model, samples: int = 20, seed: int = 0, unrooted=None,
+                  report_only: bool = False):
     """Raise SpecError naming [walking].relabel unless R maps configurations correctly; returns the max error.
 
     The message says whether R or the robot is at fault (module docstring); ``unrooted``: the spec's
     model locked but not re-rooted (rooted at the pelvis), or (that model, the URDF's unlocked model,
     its configuration at the lock positions) for the locked links' pairs too, or a function that
-    builds either (called only when the check fails), for the pair-by-pair comparison."""
+    builds either (called only when the check fails), for the pair-by-pair comparison.
+    ``report_only`` (``stance_models = "per_leg"``: the other leg has its own model): a robot that is
+    not symmetric is reported, not refused; returns (max error, the report or "" if symmetric). R
+    must still be a valid leg swap."""
     w = spec.walking
+    tol = w.relabel_tolerance
     if not model.existFrame(w.swing_frame):
         raise SpecError(spec.spec_path, "[walking].swing_frame", f"unknown frame {w.swing_frame!r}")
     R = np.array(w.relabel)
@@ -289,15 +300,15 @@ def check_relabel(spec, model: pin.Model, samples: int = 20, seed: int = 0, unro
         e, a, b = _relabel_mismatch(model, w.swing_frame, R, w.mirror, flat, q)
         if not e <= worst:
             worst, where = e, (a, b)
-    if worst <= _TOL:
-        return worst
+    if worst <= tol:
+        return (worst, "") if report_only else worst
     names = [model.names[i] for i in range(1, model.njoints)]
     seen = f"the robot seen from '{w.swing_frame}'{' mirrored' if w.mirror else ''}"
     body = ""
     if where[0] is not None:
         body = f", worst at the body of joint '{model.names[where[0]]}'" if where[0] > 0 else ", worst at the root body"
     check = (f"the check: R q is not {seen} (max mismatch {worst:.3g} m or kg m^2 over {samples} random "
-             f"configurations{body}; tolerance {_TOL:g})")
+             f"configurations{body}; tolerance {tol:g})")
     faults = matrix_faults(R, names)
     e0 = None
     if not faults:
@@ -314,7 +325,7 @@ def check_relabel(spec, model: pin.Model, samples: int = 20, seed: int = 0, unro
         rows = symmetry_report(unrooted, R, names, w.mirror, (spec.model.root_frame, w.swing_frame))
         if full is not None:
             locked = [r for r in locked_report(full, q_full, names, w.mirror)
-                      if max(r["mass"], r["com"], r["inertia"]) > _TOL]
+                      if max(r["mass"], r["com"], r["inertia"]) > tol]
             rows += locked[:8]
         flipped = [r for r in rows if r["row"] is not None and r["axis"] > np.pi / 2]
         if flipped:
@@ -333,8 +344,37 @@ def check_relabel(spec, model: pin.Model, samples: int = 20, seed: int = 0, unro
     else:
         measured = f"mismatch {e0:.3g} m or kg m^2 already at q = 0, where R q = q"
         table = ""
+    what = (f"R is a valid leg swap{' (mirror)' if w.mirror else ''}, but the robot is not "
+            f"{'mirror-' if w.mirror else ''}symmetric: {measured}. {check}")
+    if report_only:
+        return worst, (f"{what}. [walking].stance_models = \"per_leg\": the other stance leg has its own model "
+                       "(robot/mirror.py)" + (f". Per pair:\n{table}" if table else ""))
     raise SpecError(spec.spec_path, "[walking].relabel",
-                    f"R is a valid leg swap{' (mirror)' if w.mirror else ''}, but the robot is not "
-                    f"{'mirror-' if w.mirror else ''}symmetric: {measured}. {check}. Mirroring serves a robot "
-                    f"symmetric to {_TOL:g}: make the URDF's legs symmetric to it, or this robot needs one stance "
-                    "model per leg (not built yet, issue 16)" + (f". Per pair:\n{table}" if table else ""))
+                    f"{what}. Mirroring serves a robot symmetric to {tol:g} ([walking].relabel_tolerance): make the "
+                    "URDF's legs symmetric to it, or give it one stance model per leg "
+                    "([walking].stance_models = \"per_leg\")" + (f". Per pair:\n{table}" if table else ""))
+
+
+def check_mirrored(spec, model: pin.Model, mirrored: pin.Model, samples: int = 20, seed: int = 1) -> float:
+    """``stance_models = "per_leg"``: the other leg's model in R q must be the robot in q seen from its
+    swing frame (mirrored), to [walking].relabel_tolerance, at random q: exact whatever the robot's
+    asymmetry when R is a valid leg swap. Raises SpecError naming [walking].relabel (the matrix at
+    fault) otherwise; returns the max mismatch."""
+    w = spec.walking
+    R = np.array(w.relabel)
+    flat = spec.contact is not None
+    rng = np.random.default_rng(seed)
+    worst = 0.0
+    for _ in range(samples):
+        q = rng.uniform(-0.6, 0.6, model.nq)
+        worst = max(worst, relabel_error(model, w.swing_frame, R, w.mirror, flat, q, mirrored))
+    if worst <= w.relabel_tolerance:
+        return worst
+    names = [model.names[i] for i in range(1, model.njoints)]
+    _, faults = column_faults(model, w.swing_frame, R, w.mirror, flat, names, mirrored)
+    raise SpecError(spec.spec_path, "[walking].relabel",
+                    "the matrix is at fault: the other stance leg's model (the robot's mirror image, "
+                    f"robot/mirror.py) in R q is not the robot in q seen from '{w.swing_frame}'"
+                    f"{' mirrored' if w.mirror else ''} (max mismatch {worst:.3g} m or kg m^2 over {samples} random "
+                    f"configurations; tolerance {w.relabel_tolerance:g})"
+                    + (": " + "; ".join(faults) if faults else ""))

@@ -18,7 +18,7 @@ import numpy as np
 import pinocchio as pin
 
 from .errors import SpecError, UrdfError
-from .relabel import check_relabel
+from .relabel import check_mirrored, check_relabel, mirror_name
 from .reroot import lock_joints, reroot
 from .spatial import BodyInertia, JointInfo, SymbolicRobot
 from .spec import RobotSpec
@@ -37,6 +37,14 @@ class RobotModel:
     u_max: np.ndarray
     frame_ids: dict[str, int]
     base: BodyInertia          # the bodies fixed to the root (the stance foot): their weight loads the contact
+    # [walking].stance_models = "per_leg": the other stance leg's model (robot/mirror.py: the robot's mirror
+    # image, in the first model's joint names and order), and the report of the robot's asymmetry ("" if none).
+    mirrored: "RobotModel | None" = None
+    asymmetry: str = ""
+
+    def stance(self, leg: int) -> "RobotModel":
+        """The model of stance leg ``leg`` (0: the spec's, 1: the other; with one model, this one)."""
+        return self.mirrored if leg % 2 and self.mirrored is not None else self
 
     @property
     def n(self) -> int:
@@ -272,8 +280,53 @@ def load_robot(spec: RobotSpec) -> RobotModel:
     if spec.contact is not None and spec.contact.planar:
         check_planar(spec, model, joints)
     check_inertia(spec, model)
-    if spec.walking is not None:
+    mirrored, asymmetry = None, ""
+    if spec.walking is not None and spec.walking.stance_models == "per_leg":
+        _, asymmetry = check_relabel(spec, model, unrooted=lambda: _unrooted(spec), report_only=True)
+        mirrored = _mirrored(spec, model, names, u_max, frame_ids)
+    elif spec.walking is not None:
         check_relabel(spec, model, unrooted=lambda: _unrooted(spec))
     I0 = model.inertias[0]
     base = BodyInertia(float(I0.mass), np.array(I0.lever), np.array(I0.inertia))
-    return RobotModel(spec=spec, model=model, joints=joints, u_max=u_max, frame_ids=frame_ids, base=base)
+    return RobotModel(spec=spec, model=model, joints=joints, u_max=u_max, frame_ids=frame_ids, base=base,
+                      mirrored=mirrored, asymmetry=asymmetry)
+
+
+def _mirrored(spec: RobotSpec, model: pin.Model, names: list[str], u_max: np.ndarray,
+              frame_ids: dict[str, int]) -> RobotModel:
+    """The other stance leg's model (robot/mirror.py), checked: same joints, same frames, the leg swap exact."""
+    from .mirror import mirrored_stance_model
+
+    w = spec.walking
+    where = "[walking].stance_models"
+    root = mirror_name(w.swing_frame) or w.swing_frame
+    if spec.model.root_frame is None or root != spec.model.root_frame:
+        raise SpecError(spec.spec_path, where,
+                        f"\"per_leg\" re-roots the robot's mirror image at the mirror of [walking].swing_frame "
+                        f"'{w.swing_frame}', the frame '{root}', which must be [model].root_frame "
+                        f"({spec.model.root_frame!r}): name the two soles as mirrors (left/right, l/r)")
+    unrooted = controller_model(spec, load_pin_model(spec), rerooted=False)
+    try:
+        m2 = mirrored_stance_model(unrooted, np.array(w.relabel), names, w.mirror, w.swing_frame)
+    except ValueError as e:
+        raise SpecError(spec.spec_path, "[walking].relabel", f"the robot's mirror image ({where} = \"per_leg\"): {e}") from None
+    names2 = [m2.names[i] for i in range(1, m2.njoints)]
+    if names2 != names:
+        raise SpecError(spec.spec_path, where,
+                        f"the robot's mirror image re-rooted at '{root}' has its joints in the order {names2}, not the "
+                        f"first model's {names}: the URDF's branches are not in mirror order")
+    if spec.u_max is None and not np.array_equal(np.asarray(m2.effortLimit, float), u_max):
+        diff = [names[i] for i in range(len(names)) if m2.effortLimit[i] != u_max[i]]
+        raise SpecError(spec.spec_path, where,
+                        f"the legs' effort limits differ (joints {diff} against their mirrors): the controller has one "
+                        "torque bound per joint label for both stance legs; give [torque].u_max")
+    for f in frame_ids:
+        if not m2.existFrame(f):
+            raise SpecError(spec.spec_path, where, f"the robot's mirror image has no frame {f!r} (an output's frame)")
+    check_mirrored(spec, model, m2)
+    check_inertia(spec, m2)
+    joints2 = _joint_infos(spec, m2)
+    I0 = m2.inertias[0]
+    return RobotModel(spec=spec, model=m2, joints=joints2, u_max=u_max,
+                      frame_ids={f: m2.getFrameId(f) for f in frame_ids},
+                      base=BodyInertia(float(I0.mass), np.array(I0.lever), np.array(I0.inertia)))

@@ -35,6 +35,7 @@ RESET_INPUTS = ("lqr", "free")
 WIDTH_MODES = ("paper", "normalized")
 _IDENT = re.compile(r"^[a-z][a-z0-9_]*$")
 # The sections of robot.toml.
+STANCE_MODELS = ("mirror", "per_leg")   # [walking].stance_models
 SECTIONS = ("robot", "outputs", "clf", "trajectory", "torque", "feasibility", "solver", "model", "contact", "walking")
 # How close a stray key must be to a known one to be called its misspelling (difflib's ratio:
 # 'epsilonn' ~ 'epsilon' 0.93, 'clff' ~ 'clf' 0.86; 'x_min' ~ 'x_max' only 0.6).
@@ -141,11 +142,16 @@ class WalkingSpec:
     the new stance leg's coordinates is (R q, R qdot), R = ``relabel`` (rows:
     the new coordinates). ``mirror``: the swap also mirrors the world in its
     x-z plane (a 3D robot whose model has one stance leg); robot/relabel.py
-    checks R against the model's geometry."""
+    checks R against the model's geometry. ``stance_models``: ``"mirror"``
+    (one stance model serves both legs: the robot must be symmetric to
+    ``relabel_tolerance``) or ``"per_leg"`` (a second model, the robot's
+    mirror image, serves the other leg: robot/mirror.py)."""
 
     swing_frame: str
     relabel: tuple[tuple[float, ...], ...]
     mirror: bool = False
+    stance_models: str = "mirror"
+    relabel_tolerance: float = 1e-8
 
 
 @dataclass(frozen=True)
@@ -577,7 +583,9 @@ def load_spec(robot_or_path: str | Path) -> RobotSpec:
             wr.fail("relabel", f"must be a {n} x {n} matrix of finite numbers (a list of {n} rows)")
         walking = WalkingSpec(swing_frame=wr.string("swing_frame"),
                               relabel=tuple(tuple(float(v) for v in r) for r in rel),
-                              mirror=_boolean(wr, "mirror", False))
+                              mirror=_boolean(wr, "mirror", False),
+                              stance_models=wr.string("stance_models", "mirror", choices=STANCE_MODELS),
+                              relabel_tolerance=wr.number("relabel_tolerance", 1e-8, lo=0.0, lo_open=True, hi=1e-3))
         wr.reject_unknown()
         if degree < 4:
             raise SpecError(spec_path, "[walking]", "re-fitting each step's trajectory needs [trajectory].degree >= 4")
