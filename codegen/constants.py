@@ -41,7 +41,8 @@ def robot_constants(robot: RobotModel, clf: ResClf, alpha_nominal: np.ndarray,
         name=spec.name, n=robot.n, m=spec.n_outputs, degree=spec.degree,
         nalpha=spec.n_outputs * (spec.degree + 1), nzmp=spec.nzmp,
         u_max=np.asarray(robot.u_max), alpha_nominal=np.asarray(alpha_nominal), x_nominal=np.asarray(x_nominal),
-        x_abs_max=state_abs_max(robot), contact_C=C, contact_d=d, relabel=relabel,
+        x_abs_max=(state_abs_max(robot) if robot.mirrored is None
+                   else np.maximum(state_abs_max(robot), state_abs_max(robot.mirrored))), contact_C=C, contact_d=d, relabel=relabel,
         c3_over_eps=clf.c3 / clf.epsilon, omega_star=spec.omega_star, duration=spec.duration, t_max=spec.t_max,
         width_normalized=spec.width_mode == "normalized", v_floor=spec.v_floor,
         relax_weight=sol.relax_weight, contact_relax_weight=sol.contact_relax_weight,
@@ -50,4 +51,4 @@ def robot_constants(robot: RobotModel, clf: ResClf, alpha_nominal: np.ndarray,
         qp_warm_active_set=bool(sol.qp_warm_active_set), lp_max_iter=sol.lp_max_iter,
         reset_target_ratio=spec.reset_target / spec.omega_star if spec.omega_star > 0 else 1.0,
         sqp_iter_cap=sol.sqp_max_iter, reset_budget=sol.reset_budget, free_input=spec.reset_input == "free", sqp_tol=sol.sqp_tol,
-        reset_step_end_max=spec.reset_step_end_max)
+        reset_step_end_max=spec.reset_step_end_max, stance_models=1 if robot.mirrored is None else 2)

@@ -88,6 +88,8 @@ def emit_robot_files(rc: RobotConstants, banner: str, work_sizes: dict, qps: dic
     if rc.relabel is not None:
         relabel_table = _block("robot_relabel.c.in", R=c_table(f"{pre}_relabel", rc.relabel))
         relabel_decl = render("robot_relabel.h.in", pre=pre)
+    if rc.stance_models > 1:
+        relabel_decl += render("robot_stance.h.in", pre=pre, stance_models=rc.stance_models)
 
     dims = render("feasctrl_robot_dims.h.in", banner=banner, name=rc.name, n=rc.n, nx=2 * rc.n, m=rc.m,
                   neta=2 * rc.m, degree=rc.degree, nalpha=rc.nalpha, nzmp=rc.nzmp)

@@ -123,16 +123,15 @@ def check_lqr(robot: RobotModel, lq: Lqr) -> None:
                         "choose a smaller lqr_r")
 
 
-def derive_functions(robot: RobotModel, clf: ResClf, lq: Lqr, layout: QcqpLayout) -> list[ca.Function]:
-    """The CasADi functions the tick and the reset evaluate (see each docstring in emit order)."""
+def model_function(robot: RobotModel, name: str) -> ca.Function:
+    """The model (D, h, y, J, Jdot qdot and, on a sole, the contact wrench's W, w0) of one stance model."""
     spec = robot.spec
-    n, m = robot.n, spec.n_outputs
+    n = robot.n
     sym = robot.symbolic()
     q, qd = ca.SX.sym("q", n), ca.SX.sym("qd", n)
     D = sym.crba(q)
     o = output_expressions(robot, sym, q, qd)
     check_output_rank(robot, ca.Function("J", [q], [o.J]))
-    pre = f"feasctrl_{spec.name}"
     outs = [("D", D)]
     if spec.contact is not None:
         # The contact wrench w = W qddot + w0 at the root (the stance sole): RNEA is affine in qddot.
@@ -145,7 +144,16 @@ def derive_functions(robot: RobotModel, clf: ResClf, lq: Lqr, layout: QcqpLayout
     else:
         h = sym.rnea(q, qd, ca.SX.zeros(n))
         outs += [("h", h), ("y", o.y), ("J", o.J), ("Jdqd", o.Jdqd)]
-    model = dense_function(f"{pre}_model", [("q", q), ("qd", qd)], outs)
+    return dense_function(name, [("q", q), ("qd", qd)], outs)
+
+
+def derive_functions(robot: RobotModel, clf: ResClf, lq: Lqr, layout: QcqpLayout) -> list[ca.Function]:
+    """The CasADi functions the tick and the reset evaluate (see each docstring in emit order); with
+    [walking].stance_models = "per_leg", the other stance leg's model last (``<pre>_model_1``)."""
+    spec = robot.spec
+    m = spec.n_outputs
+    pre = f"feasctrl_{spec.name}"
+    model = model_function(robot, f"{pre}_model")
     t = ca.SX.sym("t")
     alpha = ca.SX.sym("alpha", m * (spec.degree + 1))
     yd, ydd, yddd = desired_outputs(t, alpha, m, spec.degree)
@@ -157,7 +165,8 @@ def derive_functions(robot: RobotModel, clf: ResClf, lq: Lqr, layout: QcqpLayout
     clf_fun = dense_function(f"{pre}_clf", [("eta", eta)], [("V", V), ("a", a_clf), ("b", b_clf)])
     qcqp = qcqp_functions(pre, layout, clf, lq, spec.duration, spec.degree, spec.reset_regularization,
                           spec.v_floor if spec.width_mode == "normalized" else 0.0)
-    return [model, traj, clf_fun, *qcqp]
+    other = [] if robot.mirrored is None else [model_function(robot.mirrored, f"{pre}_model_1")]
+    return [model, traj, clf_fun, *qcqp, *other]
 
 
 def derive_all(robot: RobotModel) -> tuple[list[ca.Function], ResClf, Lqr, QcqpLayout]:

@@ -310,3 +310,4 @@ class RobotConstants:
     free_input: bool
     sqp_tol: float
     reset_step_end_max: float
+    stance_models: int = 1            # 2: [walking].stance_models = "per_leg", the generated model_1 for the other leg
