@@ -280,13 +280,14 @@ def test_uninitialised_contexts(env):
 
 def corrupt_cases(raw):
     """(offset, xor mask, expected statuses): every byte of the guard words, the checksum, alpha, the gait's
-    alpha, omega*, enable_reset, u_max, and of the last torque with its checksum (have_u_last, u_last,
+    alpha, omega*, enable_reset, the stance leg, u_max, and of the last torque with its checksum (have_u_last, u_last,
     u_last_check: the torque-rate term of the tick QP reads them, so a flip there is detected like a
     parameter's instead of passing unnoticed, issue 13)."""
     lay = raw.layout
     cases = [(o, m, {H.ERR_NOT_INITIALISED, H.ERR_CORRUPTED}) for o in range(raw.off_head, raw.off_head + 8)
              for m in (0x01, 0xFF)]
-    spans = [lay["alpha"], lay["alpha_gait"], lay["omega_star"], lay["enable_reset"], lay["u_max"], lay["param_check"],
+    spans = [lay["alpha"], lay["alpha_gait"], lay["omega_star"], lay["enable_reset"], lay["stance"], lay["u_max"],
+             lay["param_check"],
              lay["guard_tail"], lay["have_u_last"], lay["u_last"], lay["u_last_check"]]
     for lo, n in spans:                 # omega*: every byte (B1, fixed), and the torque bounds
         cases += [(o, m, {H.ERR_CORRUPTED}) for o in range(lo, lo + n) for m in (0x01, 0xFF)]
@@ -309,7 +310,8 @@ def test_corrupted_contexts(env):
     n = run_cases(env, cases, check, history=2)
     lay = raw.layout
     last_torque = lay["have_u_last"][1] + lay["u_last"][1] + lay["u_last_check"][1]
-    assert n == 2 * (8 + 2 * 8 * raw.na + 8 + 4 + 8 * raw.nu + 8 + 8 + last_torque)   # alpha and the gait's alpha
+    assert n == 2 * (8 + 2 * 8 * raw.na + 8 + 4 + 4 + 8 * raw.nu + 8 + 8 + last_torque)   # alpha and the gait's alpha
+    # (the 4 + 4: enable_reset and the stance leg, which selects the model with [walking].stance_models = "per_leg")
 
 
 # -- configurations ------------------------------------------------------------------------------

@@ -165,6 +165,7 @@ typedef struct {
     int enable_reset;
     int infeasible_policy;       /* FEASCTRL_POLICY_* (fills the padding before u_max on LP64) */
     int reset_budget;            /* feasctrl_config_t.reset_budget */
+    int stance;                  /* the step's stance leg: 0 the spec's, 1 the other (feasctrl_begin_step swaps it) */
     feasctrl_real u_max[FEASCTRL_NU];
     unsigned long param_check;   /* checksum of the fields above */
     unsigned long qp_digest;     /* the solvers' invariant parts, as bound (checked before OSQP runs) */
@@ -237,6 +238,18 @@ int feasctrl_reset_solve(feasctrl_t *c, feasctrl_real t, const feasctrl_real *x,
  * usable trajectory; FEASCTRL_ERR_BAD_CONFIG when the robot's polynomials
  * have degree < 4) leaving alpha as it was. */
 int feasctrl_begin_step(feasctrl_t *c, const feasctrl_real *x);
+
+/* The stance leg: feasctrl_init starts on leg 0 (the spec's stance leg, the
+ * model's), and every feasctrl_begin_step of a robot with [walking] swaps it
+ * before it re-fits alpha (x is then the other leg's state). With
+ * [walking].stance_models = "per_leg" leg 1 has its own model (the robot's
+ * mirror image: README "Walking"), with "mirror" both legs share the one
+ * model and the leg is bookkeeping only. feasctrl_set_stance sets it (0 or 1)
+ * for the step in progress, e.g. before a first feasctrl_begin_step on a state
+ * of leg 0 (set 1, so the swap gives 0), and cancels a reset in flight.
+ * Returns FEASCTRL_OK, the context's error, or FEASCTRL_ERR_BAD_CONFIG (leg
+ * not 0 or 1, or 1 on a robot without [walking]). */
+int feasctrl_set_stance(feasctrl_t *c, int leg);
 
 /* Forget the last torque: the next tick has neither the slew-rate rows
  * |u - u_prev| <= r u_max ([solver].torque_rate_max) nor the torque-rate

@@ -59,6 +59,7 @@ unsigned long feasctrl_i_param_checksum(const feasctrl_t *c) {
     h = fnv_words(h, &c->enable_reset, sizeof(c->enable_reset));
     h = fnv_words(h, &c->infeasible_policy, sizeof(c->infeasible_policy));
     h = fnv_words(h, &c->reset_budget, sizeof(c->reset_budget));
+    h = fnv_words(h, &c->stance, sizeof(c->stance));
     return fnv_words(h, c->u_max, sizeof(c->u_max));
 }
 
@@ -149,6 +150,17 @@ int feasctrl_init(feasctrl_t *c, const feasctrl_config_t *cfg) {
     c->u_last_check = feasctrl_i_u_last_checksum(c);
     c->guard_tail = GUARD_TAIL;
     c->guard_head = GUARD_HEAD;
+    return FEASCTRL_OK;
+}
+
+int feasctrl_set_stance(feasctrl_t *c, int leg) {
+    int st = feasctrl_i_check_context(c);
+    if (st != FEASCTRL_OK) return st;
+    if (leg != 0 && !(leg == 1 && FEASCTRL_HAS_RELABEL)) return FEASCTRL_ERR_BAD_CONFIG;
+    /* A reset in flight was set up on the other leg's model. */
+    c->work.sqp.run.active = 0;
+    c->stance = leg;
+    c->param_check = feasctrl_i_param_checksum(c);
     return FEASCTRL_OK;
 }
 

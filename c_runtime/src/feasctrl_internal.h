@@ -27,6 +27,12 @@
 #define FEASCTRL_RESET_BUDGET_DEFAULT 0
 #endif
 
+/* The stance models: 1 ([walking].stance_models = "mirror", or no [walking]) or 2 ("per_leg":
+ * FEASCTRL_GEN_MODEL_1 is leg 1's, selected by the context's stance in feasctrl_i_eval_model). */
+#ifndef FEASCTRL_STANCE_MODELS
+#define FEASCTRL_STANCE_MODELS 1
+#endif
+
 #define NQ FEASCTRL_NQ
 #define NU FEASCTRL_NU
 #define NY FEASCTRL_NY
@@ -132,6 +138,7 @@ int feasctrl_i_sqp_solver_intact(const feasctrl_t *c);
 /* ---- tick_rows.c: the model, the law (15) and the rows -------------------- */
 
 /* The generated model at x: D, h, y, J, Jdot qdot (and W, w0 with contact rows). */
+/* The model at x: of the context's stance leg (w is always &c->work of that context). */
 void feasctrl_i_eval_model(feasctrl_work_t *w, const feasctrl_real *x);
 /* The state's part of a tick: the law's N and c0 and the input rows (model and LU of J current). */
 void feasctrl_i_rows_for_state(feasctrl_t *c);

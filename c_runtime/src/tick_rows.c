@@ -24,7 +24,22 @@ void feasctrl_i_eval_model(feasctrl_work_t *w, const feasctrl_real *x) {
     res[5] = w->W;
     res[6] = w->w0;
 #endif
+#if FEASCTRL_STANCE_MODELS > 1
+    {
+        /* Every caller passes its context's work area: the context's stance leg picks the model. */
+        const feasctrl_t *c = (const feasctrl_t *)(const void *)((const char *)w - offsetof(feasctrl_t, work));
+        switch (c->stance) {
+        case 1:
+            FEASCTRL_GEN_MODEL_1(arg, res, w->iw, w->w, 0);
+            break;
+        default:
+            FEASCTRL_GEN_MODEL(arg, res, w->iw, w->w, 0);
+            break;
+        }
+    }
+#else
     FEASCTRL_GEN_MODEL(arg, res, w->iw, w->w, 0);
+#endif
 }
 
 static void eval_clf(feasctrl_work_t *w) {

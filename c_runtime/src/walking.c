@@ -43,7 +43,7 @@ int feasctrl_begin_step(feasctrl_t *c, const feasctrl_real *x) {
     feasctrl_work_t *w;
     feasctrl_real alpha[FEASCTRL_NALPHA], M[9], ref[3], ratio;
     const feasctrl_real T = FEASCTRL_STEP_DURATION;
-    int piv[3], i, j, r, st = feasctrl_i_check_context(c);
+    int piv[3], i, j, r, leg, st = feasctrl_i_check_context(c);
     if (st != FEASCTRL_OK) return st;
     /* A new step: an anytime reset in flight was set up on the old step's clock and alpha. */
     c->work.sqp.run.active = 0;
@@ -53,6 +53,9 @@ int feasctrl_begin_step(feasctrl_t *c, const feasctrl_real *x) {
     for (i = 0; i < FEASCTRL_NX; ++i)
         if (absval(x[i]) > FEASCTRL_X_ABS_MAX[i]) return FEASCTRL_ERR_BAD_STATE;
     w = &c->work;
+    /* The leg swap: x is the new stance leg's state, evaluated on its model (an error restores the leg). */
+    leg = c->stance;
+    if (FEASCTRL_HAS_RELABEL) c->stance = leg ^ 1;
     feasctrl_i_eval_model(w, x);
     /* M (column-major): row r is the r-th derivative at T of the top three monomials. */
     for (j = 0; j < 3; ++j) {
@@ -66,7 +69,10 @@ int feasctrl_begin_step(feasctrl_t *c, const feasctrl_real *x) {
         M[2 + 3 * j] = d2;
     }
     ratio = feasctrl_lu_factor(3, M, piv);
-    if (!(ratio > SINGULAR_RATIO)) return FEASCTRL_ERR_BAD_CONFIG;
+    if (!(ratio > SINGULAR_RATIO)) {
+        c->stance = leg;
+        return FEASCTRL_ERR_BAD_CONFIG;
+    }
     for (i = 0; i < NY; ++i) {
         const feasctrl_real *g = c->alpha_gait + i * K_;
         feasctrl_real *a = alpha + i * K_, yd = 0;
@@ -94,9 +100,13 @@ int feasctrl_begin_step(feasctrl_t *c, const feasctrl_real *x) {
         feasctrl_lu_solve(3, M, piv, ref);
         for (j = 0; j < 3; ++j) a[K_ - 3 + j] = ref[j];
     }
-    if (!feasctrl_all_finite(FEASCTRL_NALPHA, alpha)) return FEASCTRL_ERR_BAD_STATE;
-    for (i = 0; i < FEASCTRL_NALPHA; ++i)
-        if (absval(alpha[i]) > FEASCTRL_ALPHA_ABS_MAX) return FEASCTRL_ERR_BAD_STATE;
+    st = feasctrl_all_finite(FEASCTRL_NALPHA, alpha) ? FEASCTRL_OK : FEASCTRL_ERR_BAD_STATE;
+    for (i = 0; i < FEASCTRL_NALPHA && st == FEASCTRL_OK; ++i)
+        if (absval(alpha[i]) > FEASCTRL_ALPHA_ABS_MAX) st = FEASCTRL_ERR_BAD_STATE;
+    if (st != FEASCTRL_OK) {
+        c->stance = leg;
+        return st;
+    }
     memcpy(c->alpha, alpha, sizeof(alpha));
     c->param_check = feasctrl_i_param_checksum(c);
     /* The last torque was the other leg assignment's. A step begins at the leg swap x+ = (R q, R qdot)
