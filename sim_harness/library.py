@@ -211,6 +211,10 @@ class CController:
         L = self.L
         return int(L.lib.feasctrl_begin_step(self.ctx, L.array(np.asarray(x, float))))
 
+    def set_stance(self, leg: int) -> int:
+        """feasctrl_set_stance: the stance leg (0 or 1) of the step in progress; returns the status."""
+        return int(self.L.lib.feasctrl_set_stance(self.ctx, int(leg)))
+
     def forget_torque(self) -> int:
         """feasctrl_forget_torque: no slew-rate rows or torque-rate cost on the next tick; returns the status."""
         return int(self.L.lib.feasctrl_forget_torque(self.ctx))

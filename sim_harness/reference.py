@@ -151,7 +151,11 @@ class ReferenceController:
                  omega_star: float | None = None, enable_reset: bool = False, u_max: np.ndarray | None = None):
         spec = robot.spec
         self.robot, self.spec = robot, spec
-        self.pin = PinNumerics(robot)
+        # One model per stance leg ([walking].stance_models = "per_leg": leg 1's is the robot's mirror image),
+        # the leg swapped by begin_step as feasctrl_begin_step does.
+        self.pins = [PinNumerics(robot.stance(0)), PinNumerics(robot.stance(1))]
+        self.leg = 0
+        self.pin = self.pins[0]
         self.m = m = spec.n_outputs
         self.n = robot.n
         self.u_max = (robot.u_max if u_max is None else np.asarray(u_max, float)).copy()
@@ -197,8 +201,18 @@ class ReferenceController:
         S2 = lam / self.u_max**2
         return np.eye(self.m) + N.T @ (S2[:, None] * N), N.T @ (S2 * (u0 - self.u_last))
 
+    def set_stance(self, leg: int) -> int:
+        """As feasctrl_set_stance: the stance leg (0 or 1) of the step in progress."""
+        if leg not in (0, 1) or (leg == 1 and self.spec.walking is None):
+            raise ValueError(f"no stance leg {leg}")
+        self.leg, self.pin = leg, self.pins[leg]
+        return OK
+
     def begin_step(self, x: np.ndarray) -> int:
-        """A new step from the (relabelled) post-impact state: alpha re-fitted (codegen/trajectory.refit_alpha)."""
+        """A new step from the (relabelled) post-impact state: the stance leg swapped (with [walking]), alpha
+        re-fitted on its model (codegen/trajectory.refit_alpha)."""
+        if self.spec.walking is not None:
+            self.set_stance(self.leg ^ 1)
         o = self.pin.outputs(x[: self.n], x[self.n:])
         self.alpha = refit_alpha(self.alpha_gait, o.y, o.J @ x[self.n:], self.spec.duration, self.spec.degree)
         # The last torque in the new labels, R u_last (a signed permutation: R^-T = R), for the slew-rate

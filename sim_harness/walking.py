@@ -18,6 +18,13 @@ gives the gait's periodic orbit: its fixed point, and the eigenvalues of its
 Jacobian by central differences (|lambda| < 1: the orbit is stable). A search
 that does not reach its tolerance says so (``Orbit.converged``), and its
 spectral radius is then no verdict.
+
+Two stance models ([walking].stance_models = "per_leg"): the steps alternate
+the legs, step k on leg k mod 2, whose model (leg 1's: the robot's mirror
+image, robot/mirror.py) is the welded plant's, the impact map's and the
+controller's (begin_step swaps the controller's leg); the world stays
+mirrored every other step as with one model. The gait is then periodic over
+two steps, and the orbit's map P is two steps: leg 0's, then leg 1's.
 """
 
 from __future__ import annotations
@@ -117,14 +124,23 @@ class Walker:
         self.frame = w.swing_frame
         self.mirror = w.mirror
         self.flat = robot.spec.contact is not None
-        self.impact = ImpactMap(robot, self.frame, np.array(w.relabel), self.flat)
-        self.pin = PinNumerics(robot)
+        self.legs = 1 if robot.mirrored is None else 2
+        self.impacts = [ImpactMap(robot.stance(k), self.frame, np.array(w.relabel), self.flat) for k in range(self.legs)]
+        self.pins = [PinNumerics(robot.stance(k)) for k in range(self.legs)]
+        self.impact, self.pin = self.impacts[0], self.pins[0]
         self.n = robot.n
+        self.leg = 0          # the stance leg of the step in progress (step k: leg k mod 2)
+
+    def use_leg(self, leg: int) -> None:
+        """Make ``leg`` the stance leg of the next step (its model is the plant's)."""
+        self.leg = leg % 2
+        k = self.leg if self.legs == 2 else 0
+        self.impact, self.pin = self.impacts[k], self.pins[k]
 
     # -- one step -------------------------------------------------------------------------------------
     def next_pose(self, pose: Pose, x_pre: np.ndarray) -> Pose:
         q = x_pre[: self.n]
-        model, data = self.robot.model, self.pin.data
+        model, data = self.pin.model, self.pin.data
         pin.framesForwardKinematics(model, data, q)
         F = data.oMf[model.getFrameId(self.frame)]
         yaw = float(pin.rpy.matrixToRpy(F.rotation)[2]) if self.flat else 0.0
@@ -141,7 +157,7 @@ class Walker:
                 return terrain(pose.world(p_model)) - pose.p[2]
         external = None
         if pushes:
-            model, data = self.robot.model, self.pin.data
+            model, data = self.pin.model, self.pin.data
 
             def external(ts: float, xs: np.ndarray) -> np.ndarray | None:
                 tw = t_start + ts
@@ -154,8 +170,8 @@ class Walker:
                         f += J[:3].T @ pose.to_model(np.asarray(pu.force, float))
                         hit = True
                 return f if hit else None
-        tr = run_step(controller, self.robot, self.scenario, x, hil=hil, ground=ground, external=external,
-                      on_tick=on_tick)
+        tr = run_step(controller, self.robot.stance(self.leg), self.scenario, x, hil=hil, ground=ground,
+                      external=external, on_tick=on_tick)
         if tr.end_reason != "touchdown":
             return tr, None, None
         return tr, self.impact(tr.x_end), self.next_pose(pose, tr.x_end)
@@ -175,7 +191,11 @@ class Walker:
         pose, t_walk, x = Pose(), 0.0, np.array(x0, float)
         records: list[StepRecord] = []
         end = "steps"
+        self.use_leg(0)
         if begin_first:
+            # begin_step swaps the controller's stance leg: from leg 1, so that the first step is leg 0's.
+            if hasattr(controller, "set_stance"):
+                controller.set_stance(1)
             st = controller.begin_step(x)
             if st != 0:
                 return Walk(records, f"begin_step status {st}", x)
@@ -190,6 +210,7 @@ class Walker:
                 break
             t_walk += tr.t_end
             x, pose = imp.x_post, nxt
+            self.use_leg(self.leg + 1)
             if on_begin_step is not None:
                 on_begin_step(x)
             st = controller.begin_step(x)
@@ -264,15 +285,30 @@ class Orbit:
                 f"fixed-point residual {self.residual:.1e} after {self.iterations} iterations")
 
 
-def step_map(walker: Walker, make_controller: Callable[[], object], x_post: np.ndarray):
-    """P(x_post): a fresh controller told of the step, one step, the impact and the leg swap."""
+def step_map(walker: Walker, make_controller: Callable[[], object], x_post: np.ndarray, leg: int = 0):
+    """P(x_post): a fresh controller told of the step (on stance leg ``leg``), one step, the impact and
+    the leg swap."""
     ctrl = make_controller()
-    if ctrl.begin_step(x_post) != 0:
-        return None, None
-    tr, imp, nxt = walker.step(ctrl, x_post, Pose(), 0.0)
+    if walker.legs == 2:
+        ctrl.set_stance(leg ^ 1)        # begin_step swaps it to ``leg``
+    walker.use_leg(leg)
+    try:
+        if ctrl.begin_step(x_post) != 0:
+            return None, None
+        tr, imp, nxt = walker.step(ctrl, x_post, Pose(), 0.0)
+    finally:
+        walker.use_leg(0)
     if imp is None:
         return None, tr
     return imp.x_post, tr
+
+
+def gait_map(walker: Walker, make_controller: Callable[[], object], x_post: np.ndarray):
+    """The gait's period: one step (one stance model), or leg 0's step then leg 1's (two)."""
+    x, tr = step_map(walker, make_controller, x_post, 0)
+    if walker.legs == 1 or x is None:
+        return x, tr
+    return step_map(walker, make_controller, x, 1)
 
 
 def periodic_orbit(walker: Walker, make_controller: Callable[[], object], x_guess: np.ndarray,
@@ -284,7 +320,7 @@ def periodic_orbit(walker: Walker, make_controller: Callable[[], object], x_gues
              **({} if progress else {"disable": True})) as pb:
         def counted(x):
             pb.update()
-            return step_map(walker, make_controller, x)
+            return gait_map(walker, make_controller, x)
         return _periodic_orbit(walker, counted, x_guess, iterations, tol, h)
 
 
@@ -316,6 +352,6 @@ def _periodic_orbit(walker, P, x_guess, iterations, tol, h) -> Orbit:
     ev = np.linalg.eigvals(Jm)
     ev = ev[np.argsort(-np.abs(ev))]
     q = tr.x_end[: walker.n]
-    length = float(np.linalg.norm(walker.pin.frame_position(q, walker.frame)[:2]))
+    length = float(np.linalg.norm(walker.pins[-1].frame_position(q, walker.frame)[:2]))   # P's last step's
     return Orbit(x_star=x, residual=res, jacobian=Jm, eigenvalues=ev, step_time=tr.t_end, step_length=length,
                  converged=bool(res < tol), iterations=done, tol=tol)
