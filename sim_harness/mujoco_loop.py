@@ -194,7 +194,9 @@ def run_mujoco(controller, robot: RobotModel, x0: np.ndarray, steps: int, *, u_m
     touchdown_projection = TOUCHDOWN_PROJECTION if touchdown_projection is None else touchdown_projection
     touchdown_rearm = TOUCHDOWN_REARM if touchdown_rearm is None else touchdown_rearm
     plant = MujocoPlant(robot, u_max, params, ground)
-    pn = PinNumerics(robot)
+    # The controller's model of each stance leg (two with [walking].stance_models = "per_leg": on the other
+    # leg's steps x = R x_phys is the mirrored model's state, robot/mirror.py), for its outputs and projection.
+    pns = [PinNumerics(robot.stance(0)), PinNumerics(robot.stance(1))]
     n = robot.n
     T = spec.duration
     t_max = spec.t_max if t_max is None else t_max
@@ -231,6 +233,8 @@ def run_mujoco(controller, robot: RobotModel, x0: np.ndarray, steps: int, *, u_m
     push_t0 = None
     touchdown = TouchdownRule(touchdown_after * T, touchdown_delay, f_touchdown, touchdown_rearm)
     if begin_first:
+        if spec.walking is not None and hasattr(controller, "set_stance"):
+            controller.set_stance(1)    # begin_step swaps it: the first step is leg 0's
         st = controller.begin_step(np.asarray(x0, float))
         if st != 0:
             raise ValueError(f"begin_step status {st}")
@@ -256,7 +260,7 @@ def run_mujoco(controller, robot: RobotModel, x0: np.ndarray, steps: int, *, u_m
         desired = getattr(controller, "desired", None)
         if desired is not None:
             yd = desired(t_c)[0]
-            err = float(np.linalg.norm(pn.outputs(x[:n], x[n:]).y - yd))
+            err = float(np.linalg.norm(pns[parity].outputs(x[:n], x[n:]).y - yd))
         else:
             err = float("nan")
         rate = 0.0 if u_prev is None else float(np.max(np.abs(u_phys - u_prev) / u_scale))
@@ -329,7 +333,7 @@ def run_mujoco(controller, robot: RobotModel, x0: np.ndarray, steps: int, *, u_m
             x_new = controller.relabel(x_old) if has_relabel else x_old   # the firmware's touchdown call
             if (touchdown_projection and spec.walking is not None and plant.sole_contact(stance_now).normal > f_touchdown
                     and plant.sole_contact(swing_now).normal > f_touchdown):
-                x_new = both_soles_at_rest(robot, x_new)   # in double support only: both soles loaded
+                x_new = both_soles_at_rest(robot.stance(parity ^ 1), x_new)   # in double support only: both soles loaded
             parity ^= 1
             st = controller.begin_step(x_new)
             if st != 0:

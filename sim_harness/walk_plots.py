@@ -109,7 +109,9 @@ def animate_walk(path: Path, robot, walk, frames_per_second: int = 25, extra_fra
     from feasctrl_tools.progress import bar
 
     model = robot.model
-    data = model.createData()
+    # step k's stance model (leg k mod 2; with "per_leg" leg 1's is the mirror image): one topology, so one skeleton
+    models = [robot.stance(0).model, robot.stance(1).model]
+    datas = [m.createData() for m in models]
     n = robot.n
     segs = _skeleton(model)
     parts = [_part(model, sg) for sg in segs]
@@ -119,6 +121,7 @@ def animate_walk(path: Path, robot, walk, frames_per_second: int = 25, extra_fra
         dt_frame = 1.0 / frames_per_second
         ts = r.trace.t
         picks = np.unique(np.searchsorted(ts, np.arange(0.0, ts[-1] + 1e-12, dt_frame)))
+        model, data = models[r.index % 2], datas[r.index % 2]
         for i in picks:
             q = r.trace.x[i, :n]
             pin.framesForwardKinematics(model, data, q)
