@@ -27,8 +27,17 @@ that a user then checks field by field (every field they must check says
 * ``[initial].q_guess``: knees bent forward by 0.6 rad, ankle and hip
   pitch 0.3 rad back, the signs from each joint's axis.
 
-The walking scenario is not written: walking needs a mirror-symmetric
-robot today (README "Adding a robot"), and published URDFs are not.
+* ``[walking]``: the leg swap R from the joints' names (each joint's row
+  reads its mirror: left/right, l/r) and axes (the sign that turns the
+  mirror's axis into the joint's in the sagittal mirror), ``mirror = true``,
+  and ``stance_models = "mirror"`` if the robot is mirror-symmetric to
+  1e-8, ``"per_leg"`` (a second model, the mirror image: robot/mirror.py)
+  if not, as published URDFs are; the walking scenario's gait: biped3d's
+  scaled (the COM x and y as a linear inverted pendulum, y from midway
+  between the feet with its ZMP inside the sole, the swing sole 0.15 L
+  back to 0.15 L forward). Left out, with a comment, when a kept joint has
+  no mirror by name.
+
 Nothing is written unless the whole folder can be: the files are built in
 memory, loaded back through the spec reader and the model loader, and only
 then written; an existing folder is refused unless ``--force``.
@@ -260,9 +269,13 @@ def scaffold(name: str, urdf: Path, stance: str, swing: str, lock: dict[str, flo
         guess_note = f"zeros: the legs do not have 3 pitch joints each ({[len(leg) for leg in legs]}). CHECK"
 
     ref = _urdf_reference(urdf, folder)
-    robot_toml = _robot_toml(name, ref, stance, swing, joints, locked, soles, root_link, u_max, bad, com0, L, swing_y,
-                             T, mass, urdf)
-    scenario_toml = _scenario_toml(name, guess, soles[1].name, guess_note)
+    body = _robot_toml(name, ref, stance, swing, joints, locked, soles, root_link, u_max, bad, com0, L, swing_y,
+                       T, mass, urdf)
+    R, no_mirror = _leg_swap(model, soles, locked, joints)
+    rect = soles[0].rect or (-0.08, 0.12, -0.05, 0.05)
+    gait = _walking_scenario(L, swing_y, COM_HEIGHT_FRACTION * com0[2], min(0.02, rect[3] - 0.01)) if R is not None else ""
+    scenario_toml = _scenario_toml(name, guess, soles[1].name, guess_note, bool(gait)) + gait
+    stance_models = "mirror"
 
     # Check the draft through the real loaders before writing anything.
     import tempfile
@@ -273,9 +286,18 @@ def scaffold(name: str, urdf: Path, stance: str, swing: str, lock: dict[str, flo
         draft = Path(tmp) / name
         draft.mkdir()
         ref_draft = ref if ref.startswith("package://") else os.path.relpath((folder / ref).resolve(), draft)
-        (draft / "robot.toml").write_text(robot_toml.replace(f'urdf = "{ref}"', f'urdf = "{ref_draft}"'))
         (draft / "scenario.toml").write_text(scenario_toml)
-        robot = load_robot(load_spec(draft))
+        for attempt in (0, 1):
+            robot_toml = body + _walking_toml(soles[1].name, R, no_mirror, stance_models)
+            (draft / "robot.toml").write_text(robot_toml.replace(f'urdf = "{ref}"', f'urdf = "{ref_draft}"'))
+            try:
+                robot = load_robot(load_spec(draft))
+                break
+            except SpecError as e:
+                # Mirroring refused for the robot's asymmetry (not for R): one stance model per leg instead.
+                if attempt or R is None or "R is a valid leg swap" not in str(e):
+                    raise
+                stance_models = "per_leg"
         if list(robot.spec.joints) != joints:
             raise UrdfError(urdf, "(joints)", f"the model's joint order {list(robot.spec.joints)} differs from the draft's")
     folder.mkdir(parents=True, exist_ok=True)
@@ -370,10 +392,66 @@ def _robot_toml(name, ref, stance, swing, joints, locked, soles, root_link, u_ma
     return "\n".join(lines)
 
 
-def _scenario_toml(name, guess, swing_sole, guess_note) -> str:
+def _leg_swap(model: pin.Model, soles, locked: dict[str, float], joints: list[str]):
+    """(R, joints without a mirror by name): R[i, j] = +-1 for j the mirror of joint i, the sign that turns
+    joint j's axis, mirrored in the x-z plane as a pseudo-vector, into joint i's (pelvis frame, locked pose)."""
+    from robot.relabel import mirror_name
+
+    cm = model.copy()
+    for s in soles:
+        parent = cm.frames[cm.getFrameId(s.parent)]
+        cm.addFrame(pin.Frame(s.name, parent.parentJoint, cm.getFrameId(s.parent),
+                              parent.placement * pin.SE3(np.eye(3), np.array([0.0, 0.0, s.z])), pin.FrameType.OP_FRAME))
+    cm = lock_joints(cm, locked)
+    d = cm.createData()
+    pin.forwardKinematics(cm, d, pin.neutral(cm))
+    axis = {cm.names[i]: d.oMi[i].rotation @ _axis_of(cm.joints[i]) for i in range(1, cm.njoints)}
+    n = len(joints)
+    R = np.zeros((n, n))
+    missing = []
+    M = np.diag([1.0, -1.0, 1.0])
+    for i, name in enumerate(joints):
+        other = mirror_name(name)
+        if other not in joints:
+            missing.append(name)
+            continue
+        j = joints.index(other)
+        R[i, j] = 1.0 if float(axis[name] @ (-(M @ axis[other]))) > 0 else -1.0
+    return (None, missing) if missing else (R, [])
+
+
+def _walking_toml(swing_sole: str, R, missing: list[str], stance_models: str) -> str:
+    if R is None:
+        return ("\n# No [walking]: the joints " + ", ".join(missing) + " have no mirror by name (left/right, l/r), so\n"
+                "# the scaffold cannot write the leg swap [walking].relabel. Write it by hand (README \"Walking\").\n")
+    why = ("The robot is mirror-symmetric to 1e-8: one stance model serves both legs" if stance_models == "mirror" else
+           "The robot is not mirror-symmetric\n# (the load reports by how much): one stance model per leg, the second "
+           "the robot's mirror image (robot/mirror.py)")
+    rows = ",\n           ".join("[" + ", ".join(str(int(v)) for v in r) + "]" for r in R)
+    return "\n".join([
+        "", "# The leg swap at touchdown of the swing sole (README \"Walking\"): each joint's row reads its mirror,",
+        "# the sign from the two axes in the sagittal mirror. " + why + ".",
+        "[walking]", f'swing_frame = "{swing_sole}"', "mirror = true", f'stance_models = "{stance_models}"',
+        f"relabel = [{rows}]", ""])
+
+
+def _walking_scenario(L: float, swing_y: float, com_z: float, zmp_y: float) -> str:
+    """biped3d's walking gait scaled by L: the COM as a linear inverted pendulum, the swing sole forward."""
+    return "\n".join([
+        "", "# The walk (make demo): biped3d's gait scaled by L. CHECK: the step length, the COM's sway.",
+        "[walking]", "steps = 10", "",
+        "[walking.gait.com_x]", 'shape = "pendulum"', f"start = {_fmt(-0.075 * L)}", f"end = {_fmt(0.075 * L)}",
+        "zmp = 0.0", f"height = {_fmt(com_z)}", "",
+        "[walking.gait.com_y]", 'shape = "pendulum"', f"start = {_fmt(swing_y / 2)}", f"end = {_fmt(swing_y / 2)}",
+        f"zmp = {_fmt(zmp_y)}", f"height = {_fmt(com_z)}", "",
+        "[walking.gait.swing_foot_x]", 'shape = "smooth"', f"start = {_fmt(-0.15 * L)}", f"end = {_fmt(0.15 * L)}", ""])
+
+
+def _scenario_toml(name, guess, swing_sole, guess_note, walking: bool = False) -> str:
     return "\n".join([
         f"# The closed-loop scenario for {name} (written by `python -m codegen new`): one step from the",
-        "# nominal post-impact state. No [walking]: walking needs a mirror-symmetric robot today.",
+        "# nominal post-impact state" + (", and the walk." if walking else
+                                        ". No [walking]: the leg swap could not be written (robot.toml)."),
         "", "[plant]", "dt = 1e-4", "", "[controller]", "rate = 1000.0", "",
         "[initial]", f"# Newton's method on y^a(q0) = y^d(0) starts here: {guess_note}.",
         "q_guess = " + _list(guess), "",

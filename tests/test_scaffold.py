@@ -58,6 +58,23 @@ def test_box_feet_give_the_sole_rectangle_and_the_model_order_of_the_hand_writte
     assert all(abs(guess[i]) == pytest.approx(0.6) for i in knees)
 
 
+def test_the_leg_swap_is_biped3ds_and_mirroring_serves_a_symmetric_robot(tmp_path):
+    """The scaffold's [walking] from names and axes: biped3d's hand-written R, "mirror" for its symmetric URDF;
+    a copy made asymmetric (one thigh 4 % heavier) gets "per_leg" with the same R."""
+    folder = scaffold("feet", _feet(tmp_path, BOX), "right_sole_link", "left_sole_link", YAWS, out_root=tmp_path)
+    w = load_spec(folder).walking
+    assert w.relabel == load_spec("biped3d").walking.relabel and w.mirror and w.stance_models == "mirror"
+    assert "[walking]" in (folder / "scenario.toml").read_text()
+    urdf = _feet(tmp_path, BOX)
+    thigh = '<link name="leg_left_3_link">\n    <inertial>\n      <origin xyz="0.00658 0.06563 -0.17278" rpy="0 0 0"/>\n      <mass value="6.82734"/>'
+    assert thigh in urdf.read_text()
+    urdf.write_text(urdf.read_text().replace(thigh, thigh.replace("6.82734", "7.1")))
+    folder = scaffold("asym", urdf, "right_sole_link", "left_sole_link", YAWS, out_root=tmp_path)
+    w2 = load_spec(folder).walking
+    assert w2.relabel == w.relabel and w2.stance_models == "per_leg"
+    assert load_robot(load_spec(folder)).mirrored is not None
+
+
 def test_sphere_feet_give_the_rectangle_of_their_lowest_points(tmp_path):
     folder = scaffold("spheres", _feet(tmp_path, SPHERES), "right_sole_link", "left_sole_link", YAWS, out_root=tmp_path)
     spec = load_spec(folder)
