@@ -212,3 +212,18 @@ def test_c_and_reference_agree_across_the_leg_swaps_of_an_asymmetric_robot(asym)
     assert max(dw) > 1e3 * tol         # the test can fail: the mirrored model matters on leg 1's steps
     # The torques stay within the bounds on both legs' steps.
     assert all(r.max_u_ratio <= 1 + 1e-9 for r in walk.steps)
+
+
+def test_a_wrong_sign_in_r_is_the_matrixs_fault_with_per_leg_too(tmp_path):
+    """The mirror image takes R's signs for its axes, so a flipped sign would still give an exact leg swap
+    onto it (a joint counted the other way on leg 1's steps); the pair-by-pair comparison refuses it."""
+    d = variant(tmp_path, "sign", "per_leg", HEAVIER)
+    p = d / "robot.toml"
+    text = p.read_text()
+    row = "relabel = [[0, 0, 0, 0, 0, 0, 0, 0, 0, -1],"
+    assert row in text
+    p.write_text(text.replace(row, row.replace("-1", "1")).replace("[-1, 0, 0, 0, 0, 0, 0, 0, 0, 0]]",
+                                                                  "[1, 0, 0, 0, 0, 0, 0, 0, 0, 0]]"))
+    with pytest.raises(SpecError) as e:
+        load_robot(load_spec(d))
+    assert "[walking].relabel" in str(e.value) and "the matrix is at fault" in str(e.value)
