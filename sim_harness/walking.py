@@ -352,6 +352,7 @@ def _periodic_orbit(walker, P, x_guess, iterations, tol, h) -> Orbit:
     ev = np.linalg.eigvals(Jm)
     ev = ev[np.argsort(-np.abs(ev))]
     q = tr.x_end[: walker.n]
-    length = float(np.linalg.norm(walker.pins[-1].frame_position(q, walker.frame)[:2]))   # P's last step's
+    pn = getattr(walker, "pins", [walker.pin])[-1]     # the model of P's last step
+    length = float(np.linalg.norm(pn.frame_position(q, walker.frame)[:2]))
     return Orbit(x_star=x, residual=res, jacobian=Jm, eigenvalues=ev, step_time=tr.t_end, step_length=length,
                  converged=bool(res < tol), iterations=done, tol=tol)

@@ -166,9 +166,10 @@ def test_published_g1_is_reported_as_not_mirror_symmetric(tmp_path):
         j = names.index(mirror_name(n))
         R[i, j] = int(np.sign(axis(n) @ -(S @ axis(names[j]))))
     assert sorted(np.abs(R).sum(axis=0)) == [1] * len(names)
-    rows = ",\n ".join("[" + ", ".join(str(v) for v in r) + "]" for r in R)
+    # The scaffold writes this R, and one stance model per leg because the load refuses mirroring it:
+    assert np.array_equal(np.array(spec.walking.relabel), R) and spec.walking.stance_models == "per_leg"
     toml = folder / "robot.toml"
-    toml.write_text(toml.read_text() + f'\n[walking]\nswing_frame = "left_sole"\nmirror = true\nrelabel = [{rows}]\n')
+    toml.write_text(toml.read_text().replace('stance_models = "per_leg"', 'stance_models = "mirror"'))
     msg = refusal(folder)
     assert "R is a valid leg swap (mirror), but the robot is not mirror-symmetric" in msg
     assert "of a joint origin 0 m" in msg
