@@ -895,8 +895,8 @@ typedef enum { R_HEAD, R_PARAM, R_DIGEST, R_SCRATCH } region_t;
 
 static const char *field_of(size_t off) {
 #define F(f) if (off - offsetof(feasctrl_t, f) < sizeof(((feasctrl_t *)0)->f) && off + 1 > offsetof(feasctrl_t, f)) return #f;
-    F(guard_head) F(alpha) F(alpha_gait) F(omega_star) F(enable_reset) F(infeasible_policy) F(reset_budget) F(u_max)
-    F(param_check)
+    F(guard_head) F(alpha) F(alpha_gait) F(omega_star) F(enable_reset) F(infeasible_policy) F(reset_budget) F(stance)
+    F(u_max) F(param_check)
     F(qp_digest) F(sqp_digest)
     F(have_u_last) F(u_last) F(u_last_check) F(qp) F(qp_sqp) F(work) F(guard_tail)
 #undef F
@@ -907,7 +907,8 @@ static region_t region_of(size_t off) {
     const char *f = field_of(off);
     if (strcmp(f, "guard_head") == 0) return R_HEAD;
     if (strcmp(f, "alpha") == 0 || strcmp(f, "alpha_gait") == 0 || strcmp(f, "omega_star") == 0 || strcmp(f, "enable_reset") == 0 ||
-        strcmp(f, "infeasible_policy") == 0 || strcmp(f, "reset_budget") == 0 || strcmp(f, "u_max") == 0 ||
+        strcmp(f, "infeasible_policy") == 0 || strcmp(f, "reset_budget") == 0 || strcmp(f, "stance") == 0 ||
+        strcmp(f, "u_max") == 0 ||
         strcmp(f, "param_check") == 0 || strcmp(f, "guard_tail") == 0)
         return R_PARAM;
     /* the last torque: an input of the next tick's torque-rate term, checked like the parameters */
