@@ -42,7 +42,8 @@ def robot_constants(robot: RobotModel, clf: ResClf, alpha_nominal: np.ndarray,
         name=spec.name, n=robot.n, m=spec.n_outputs, degree=spec.degree,
         nalpha=spec.n_outputs * (spec.degree + 1), nzmp=spec.nzmp,
         u_max=np.asarray(robot.u_max), alpha_nominal=np.asarray(alpha_nominal), x_nominal=np.asarray(x_nominal),
-        x_abs_max=state_abs_max(robot), contact_C=C, contact_d=d, relabel=relabel,
+        x_abs_max=(state_abs_max(robot) if robot.mirrored is None
+                   else np.maximum(state_abs_max(robot), state_abs_max(robot.mirrored))), contact_C=C, contact_d=d, relabel=relabel,
         c3_over_eps=clf.c3 / clf.epsilon, omega_star=spec.omega_star, duration=spec.duration, t_max=spec.t_max,
         width_normalized=spec.width_mode == "normalized", v_floor=spec.v_floor,
         relax_weight=sol.relax_weight, contact_relax_weight=sol.contact_relax_weight,
@@ -52,4 +53,5 @@ def robot_constants(robot: RobotModel, clf: ResClf, alpha_nominal: np.ndarray,
         reset_target_ratio=spec.reset_target / spec.omega_star if spec.omega_star > 0 else 1.0,
         sqp_iter_cap=sol.sqp_max_iter, reset_budget=sol.reset_budget, free_input=spec.reset_input == "free", sqp_tol=sol.sqp_tol,
         reset_step_end_max=spec.reset_step_end_max,
-        reset_keep_basis=step_end_basis(spec.duration, spec.degree) if spec.reset_keep == "step_end" else None)
+        reset_keep_basis=step_end_basis(spec.duration, spec.degree) if spec.reset_keep == "step_end" else None,
+        stance_models=1 if robot.mirrored is None else 2)

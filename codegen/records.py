@@ -316,3 +316,4 @@ class RobotConstants:
     sqp_tol: float
     reset_step_end_max: float
     reset_keep_basis: np.ndarray | None = None   # Z_b of [feasibility].reset_keep = "step_end", or None
+    stance_models: int = 1            # 2: [walking].stance_models = "per_leg", the generated model_1 for the other leg
