@@ -16,6 +16,7 @@ package to install (see firmware/README.md for the list .ci/run needs).
 
 from __future__ import annotations
 
+import dataclasses
 import importlib.util
 import struct
 import subprocess
@@ -53,7 +54,9 @@ M7_ALPHA_TOL = 1e-9      # alpha* at the reset, relative to max(1, |alpha|)
 #   biped2d plain:  max |du|/u_max 8.8e-7, width 4.6e-6 relative, every status the same
 #   biped2d hybrid: max |du|/u_max 9.0e-5 (alpha* differs by 3.8e-5 relative: the float
 #                   SQP converges to its 1e-5 floor, 6 iterations), width 4.0e-5, same
-#                   guard and reset tick
+#                   guard and reset tick; since the float SQP's feasibility test is relative
+#                   (sqp.c): 6.8e-6, alpha* 6.3e-5 (3 iterations), width 1.5e-5 (a factor 3
+#                   under the alpha* bound, not 5)
 #   biped3d plain:  max |du|/u_max 4.2e-6, width 1.9e-5 relative, every status the same (the
 #                   float width LP on the rows in normalised torque, width_scale.h; no OSQP
 #                   after tick 0, qp_refine.c's independence test)
@@ -69,12 +72,21 @@ M4F_TOL = {
 # Float is not good enough for biped3d's hybrid run (firmware/README.md, "Float on biped3d"):
 # the state rounded to float alone, everything else in double, moves its torques by 7e-4 u_max
 # before the first reset (tick 115: the CLF row active with a multiplier of 7e3, and the slew-rate
-# rows carry the difference from tick to tick), and the float SQP reaches its iteration cap at
-# the host's reset ticks (239, 524), so the float resets come later. Kept as a strict xfail so
-# that a float build that meets the bounds is noticed.
+# rows carry the difference from tick to tick). Since the float SQP's feasibility test is relative
+# to each row's size (sqp.c, FEASCTRL_SQP_RELATIVE_VIOLATION) its resets converge on the host's
+# ticks (239, 524) and every status agrees; the torques still differ by 2e-2 u_max (tick 399) and
+# alpha* at 524 by 4e-2. Kept as a strict xfail so that a float build that meets the bounds is noticed.
 M4F_BIPED3D_HYBRID = pytest.mark.xfail(strict=True, reason="float is not accurate enough for biped3d's hybrid run: "
-                                       "the float state alone moves u by 7e-4 u_max, the float SQP reaches its cap "
-                                       "(firmware/README.md)")
+                                       "the float state alone moves u by 7e-4 u_max (firmware/README.md)")
+
+# The same run against the host double library fed the samples rounded to float (what an exact
+# library with a float state gives): measured 2.1e-2 u_max (tick 399; 2.1e-3 at tick 115 before
+# the first reset), alpha* at tick 524 4.1e-2, width 1.3e-4, every status, guard and reset tick
+# the same. The error is the library's float arithmetic, chiefly the CLF row (a, b from
+# eta = y - y^d, a difference of float model outputs).
+M4F_BIPED3D_HYBRID_FLOAT_INPUTS = pytest.mark.xfail(
+    strict=True, reason="biped3d hybrid, float inputs on both sides: u 2.1e-2 u_max (bound 2e-4), alpha* 4.1e-2 "
+                        "(bound 1e-3): the CLF row in float (firmware/README.md)")
 
 
 def m4f_marks(robot, scen):
@@ -292,6 +304,40 @@ def test_m4f_float_matches_the_host_within_the_measured_bound(get, robot, scen):
     if tol["alpha"] is not None:
         assert c["max_dalpha_rel"] is not None and c["max_dalpha_rel"] <= tol["alpha"], c
     # float is not double: the comparison measures something
+    assert c["max_du_rel"] > 0
+
+
+def host_float_inputs(robot, scen, tmp_path_factory):
+    """The host double library on the recorded samples rounded to float, as the float build reads them."""
+    def make():
+        _, path, _ = recorded(robot, scen, tmp_path_factory)
+        t, x, cfg = fw.read_samples(path)
+        t32, x32 = t.astype(np.float32).astype(float), x.astype(np.float32).astype(float)
+        assert not np.array_equal(x32, x)   # the rounding changes the input
+        if cfg.u_max is not None:           # the float build's bounds: u_max rounded too
+            cfg = dataclasses.replace(cfg, u_max=tuple(float(np.float32(v)) for v in cfg.u_max))
+        return fw.replay_cffi(load_library(robot), t32, x32, cfg)
+    return cached(("host-float-inputs", robot, scen), make)
+
+
+@pytest.mark.parametrize("robot,scen", [pytest.param("biped3d", "hybrid", marks=[M4F_BIPED3D_HYBRID_FLOAT_INPUTS],
+                                                     id="biped3d-hybrid")])
+def test_m4f_float_matches_the_host_on_the_same_float_inputs(get, robot, scen, tmp_path_factory):
+    """The float build against what an exact library given the same float (t, x) computes: the input's
+    rounding alone exceeds the bounds against the double-input host on this run (7e-4 u_max)."""
+    _, _, cfg = get.recorded(robot, scen)
+    ref, run = host_float_inputs(robot, scen, tmp_path_factory), get.qemu(robot, scen, "m4f")
+    assert run.header["real"] == "float" and len(run.u) == len(ref.u)
+    u_max = bounds(robot, cfg)
+    tol = M4F_TOL[(robot, scen)]
+    c = fw.compare(run, ref, u_max)
+    assert c["status_agree"] == c["ticks"], c
+    assert c["width_finite_agree"]
+    assert c["guard_ticks"] == c["ref_guard_ticks"] and c["reset_ticks"] == c["ref_reset_ticks"], c
+    assert c["ref_reset_ticks"], c          # the run resets: alpha* is compared
+    assert c["max_dwidth_rel"] <= tol["width"], c
+    assert c["max_dalpha_rel"] is not None and c["max_dalpha_rel"] <= tol["alpha"], c
+    assert c["max_du_rel"] <= tol["u"], c
     assert c["max_du_rel"] > 0
 
 

@@ -64,6 +64,42 @@ static feasctrl_real violation_of(const feasctrl_real *g) {
     return v;
 }
 
+/* The convergence test's feasibility. Double: every row within tol (absolute), bit for bit as
+ * before. Float (FEASCTRL_SQP_RELATIVE_VIOLATION, on with FEASCTRL_USE_FLOAT): row i within
+ * FEASCTRL_SQP_VIOLATION_REL (or tol, the larger) times its own size 1 + sum_j |dg_i/dz_j| |z_j|,
+ * which is, over eps, what rounding z to float moves g_i by to first order. On biped3d's hybrid
+ * run the input rows' terms reach 8e2-5e3 (R v with R = +-N) and the float values of those rows
+ * move by 1e-3 from iteration to iteration while the steps are 1e-5: with the absolute 1e-5 every
+ * reset at tick 239 ran to the iteration cap (firmware/README.md, "Float on biped3d"). The
+ * relative level is 1e-4, not 1e-5: the target row omega - w (size 1.2) then stays 4e-5 short,
+ * the l1 merit's line search not seeing its gain under the other rows' noise (nu of order the
+ * multipliers). 1e-4 on w is 4e-5 of a target 0.0375 above omega* there. */
+#ifndef FEASCTRL_SQP_RELATIVE_VIOLATION
+#ifdef FEASCTRL_USE_FLOAT
+#define FEASCTRL_SQP_RELATIVE_VIOLATION 1
+#else
+#define FEASCTRL_SQP_RELATIVE_VIOLATION 0
+#endif
+#endif
+#ifndef FEASCTRL_SQP_VIOLATION_REL
+#define FEASCTRL_SQP_VIOLATION_REL 1e-4
+#endif
+
+static int feasible_within(const feasctrl_sqp_work_t *w, feasctrl_real tol) {
+#if FEASCTRL_SQP_RELATIVE_VIOLATION
+    const feasctrl_real rel = tol > R_(FEASCTRL_SQP_VIOLATION_REL) ? tol : R_(FEASCTRL_SQP_VIOLATION_REL);
+    int i, j;
+    for (i = 0; i < NG; ++i) {
+        feasctrl_real size = 1;
+        for (j = 0; j < NZ; ++j) size += absval(w->Jg[i + j * NG]) * absval(w->z[j]);
+        if (w->g[i] > rel * size) return 0;
+    }
+    return 1;
+#else
+    return violation_of(w->g) <= tol;
+#endif
+}
+
 static feasctrl_real merit(feasctrl_real f, const feasctrl_real *g, feasctrl_real nu) {
     feasctrl_real s = 0;
     int i;
@@ -264,7 +300,7 @@ static int sqp_phase(feasctrl_sqp_work_t *w, feasctrl_qp_sqp_ws_t *qp, feasctrl_
             for (k = 0; k < NZ; ++k) hd += w->Huse[i + k * NZ] * w->d[k];
             pred -= w->grad[i] * w->d[i] + R_(0.5) * w->d[i] * hd;
         }
-        if (violation_of(w->g) <= tol && (dmax <= tol * (1 + zmax) || pred <= tol * absval(w->f) + R_(1e-15))) {
+        if (feasible_within(w, tol) && (dmax <= tol * (1 + zmax) || pred <= tol * absval(w->f) + R_(1e-15))) {
             for (i = 0; i < NG; ++i) w->lam[i] = w->y[i] > 0 ? w->y[i] : 0;
             return FEASCTRL_RESET_CONVERGED;
         }
