@@ -36,7 +36,7 @@ import numpy as np
 import pinocchio as pin
 
 from .relabel import mirror_name
-from .reroot import _axis, reroot
+from .reroot import _axis, reroot, set_limits
 
 
 def reflection(mirror: bool) -> np.ndarray:
@@ -90,12 +90,7 @@ def mirror_model(model: pin.Model, R: np.ndarray, names: list[str], mirror: bool
         fr = model.frames[fid]
         name = mirror_name(fr.name) or fr.name
         new.addFrame(pin.Frame(name, fr.parentJoint, fr.parentFrame, _se3(M, fr.placement), fr.type), False)
-    new.effortLimit = np.array(limits["effort"])
-    new.velocityLimit = np.array(limits["velocity"])
-    new.lowerEffortLimit = -new.effortLimit
-    new.lowerVelocityLimit = -new.velocityLimit
-    new.lowerPositionLimit = np.array(limits["lower"])
-    new.upperPositionLimit = np.array(limits["upper"])
+    set_limits(new, limits)
     return new
 
 

@@ -104,11 +104,17 @@ def reroot(model: pin.Model, frame_name: str) -> pin.Model:
             attach(k, jid, pin.SE3.Identity(), came_from=k)
 
     attach(f.parentJoint, 0, f.placement.inverse(), came_from=None)
+    set_limits(new, limits)
+    return new
+
+
+def set_limits(new: pin.Model, limits: dict[str, list[float]]) -> None:
+    """The joint limits of a model built joint by joint (addJoint), from the per-coordinate lists effort,
+    velocity, lower, upper; effort and velocity symmetric (addJoint leaves the lower ones at +max, which
+    pin.appendModel refuses)."""
     new.effortLimit = np.array(limits["effort"])
     new.velocityLimit = np.array(limits["velocity"])
-    # Symmetric limits (addJoint leaves the lower ones at +max, which pin.appendModel refuses).
     new.lowerEffortLimit = -new.effortLimit
     new.lowerVelocityLimit = -new.velocityLimit
     new.lowerPositionLimit = np.array(limits["lower"])
     new.upperPositionLimit = np.array(limits["upper"])
-    return new

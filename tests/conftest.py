@@ -6,7 +6,10 @@ build is an error here, never a skip.
 
 from __future__ import annotations
 
+import shutil
+import subprocess
 from pathlib import Path
+from typing import Callable
 
 import numpy as np
 import pytest
@@ -19,6 +22,31 @@ from robot.scenario import load_scenario
 from sim_harness.initial_state import nominal_initial_state
 
 ROOT = Path(__file__).resolve().parent.parent
+
+
+def robot_variant(tmp: Path, name: str, edit: Callable[[str], str], source: str = "biped2d") -> Path:
+    """A copy of codegen/robots/<source> named ``name`` (its own name, so its library's soname differs), its
+    robot.toml passed through ``edit``; returns the folder."""
+    folder = tmp / name
+    shutil.copytree(ROOT / "codegen" / "robots" / source, folder)
+    toml = (folder / "robot.toml").read_text().replace(f'name = "{source}"', f'name = "{name}"')
+    (folder / "robot.toml").write_text(edit(toml))
+    return folder
+
+
+def build_variant(folder: Path, tmp: Path, generate: Callable | None = None, jobs: int = 1):
+    """Generate ``folder`` into tmp/generated and build its libraries into tmp/build (make libs); returns the
+    loaded library. ``generate`` replaces codegen.pipeline.generate (e.g. one with a check patched out)."""
+    if generate is None:
+        from codegen.pipeline import generate
+    name = folder.name
+    gen_root = tmp / "generated"
+    generate(folder, gen_root)
+    build = tmp / "build"
+    r = subprocess.run(["make", "--no-print-directory", f"-j{jobs}", "libs", f"ROBOT={name}", f"GEN={gen_root / name}",
+                        f"ROBOT_DIR={folder}", f"BUILD={build}"], cwd=ROOT, capture_output=True, text=True)
+    assert r.returncode == 0, r.stdout[-2000:] + r.stderr[-2000:]
+    return load_library(name, build=build)
 
 
 @pytest.fixture(scope="session")

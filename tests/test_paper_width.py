@@ -5,50 +5,40 @@ controller run on the Fig. 1 scenario (the QCQP's w then has scale 1 on every ro
 from __future__ import annotations
 
 import re
-import shutil
-import subprocess
-from pathlib import Path
 
 import numpy as np
 import pytest
 
-from codegen.pipeline import generate
+from conftest import build_variant, robot_variant
 from robot.robot_model import load_robot
 from robot.spec import load_spec
 from sim_harness.closed_loop import run_step
-from sim_harness.library import CController, load_library
+from sim_harness.library import CController
 from sim_harness.reference import ReferenceController, width_of
 from robot.scenario import load_scenario
 from sim_harness.initial_state import nominal_initial_state
 
-ROOT = Path(__file__).resolve().parent.parent
 NAME = "biped2dpaper"   # its own name, so its library's soname differs from biped2d's
 
 
 @pytest.fixture(scope="module")
 def paper(tmp_path_factory):
     tmp = tmp_path_factory.mktemp("paper")
-    folder = tmp / NAME
-    shutil.copytree(ROOT / "codegen" / "robots" / "biped2d", folder)
-    toml = (folder / "robot.toml").read_text()
-    toml = toml.replace('name = "biped2d"', f'name = "{NAME}"')
-    toml = re.sub(r'\nwidth = "normalized"', '\nwidth = "paper"', toml)
-    toml = re.sub(r"\nomega_star = [0-9.]+", "\nomega_star = 5.0", toml)
-    toml = re.sub(r"\nreset_target = [0-9.]+", "\nreset_target = 6.0", toml)
-    (folder / "robot.toml").write_text(toml)
-    gen_root = tmp / "generated"
-    generate(folder, gen_root)
-    build = tmp / "build"
-    r = subprocess.run(["make", "--no-print-directory", "libs", f"ROBOT={NAME}", f"GEN={gen_root / NAME}",
-                        f"ROBOT_DIR={folder}", f"BUILD={build}"], cwd=ROOT, capture_output=True, text=True)
-    assert r.returncode == 0, r.stdout[-2000:] + r.stderr[-2000:]
+
+    def edit(toml):
+        toml = re.sub(r'\nwidth = "normalized"', '\nwidth = "paper"', toml)
+        toml = re.sub(r"\nomega_star = [0-9.]+", "\nomega_star = 5.0", toml)
+        return re.sub(r"\nreset_target = [0-9.]+", "\nreset_target = 6.0", toml)
+
+    folder = robot_variant(tmp, NAME, edit)
+    lib = build_variant(folder, tmp)
     spec = load_spec(folder)
     assert spec.width_mode == "paper"
     robot = load_robot(spec)
     scenario = load_scenario(robot)
     ref = ReferenceController(robot)
     x0 = nominal_initial_state(robot, ref.desired, scenario.q_guess) + np.r_[scenario.dq, scenario.dqd]
-    return dict(lib=load_library(NAME, build=build), robot=robot, scenario=scenario, x0=x0)
+    return dict(lib=lib, robot=robot, scenario=scenario, x0=x0)
 
 
 def test_paper_width_is_11_on_the_raw_rows(paper):

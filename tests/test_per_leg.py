@@ -13,22 +13,19 @@ from __future__ import annotations
 
 import re
 import shutil
-import subprocess
 from pathlib import Path
 
-import casadi as ca
 import numpy as np
-import pinocchio as pin
 import pytest
 
-from codegen.pipeline import derive_all, generate
+from codegen.pipeline import derive_all
+from conftest import build_variant
 from robot.errors import SpecError
 from robot.relabel import relabel_error
 from robot.robot_model import load_robot
 from robot.spec import ROBOTS_DIR, load_spec
 from sim_harness.pin_numerics import PinNumerics
 
-ROOT = Path(__file__).resolve().parent.parent
 
 # The left leg's links made heavier (mass x (1 + k)), with more inertia and the COM moved: a few %.
 HEAVIER = {"leg_left_3_link": 0.04, "leg_left_4_link": 0.06, "leg_left_5_link": 0.03, "leg_left_6_link": 0.05}
@@ -70,7 +67,7 @@ def _model_values(robot, q, qd):
 def test_a_symmetric_robots_mirrored_model_is_the_model(tmp_path):
     robot = load_robot(load_spec(variant(tmp_path, "b3dpl", "per_leg")))
     assert robot.mirrored is not None and robot.asymmetry == ""
-    m1, m2 = robot.model, robot.mirrored.model
+    m2 = robot.mirrored.model
     assert [m2.names[i] for i in range(1, m2.njoints)] == list(robot.spec.joints)
     rng = np.random.default_rng(0)
     worst = 0.0
@@ -149,22 +146,17 @@ def asym(tmp_path_factory):
     from robot.scenario import load_scenario
     from sim_harness.experiments import Setup
     from sim_harness.initial_state import nominal_initial_state
-    from sim_harness.library import load_library
     from sim_harness.reference import ReferenceController
 
     tmp = tmp_path_factory.mktemp("perleg")
     folder = variant(tmp, "asymwalk", "per_leg", HEAVIER)
+    lib = build_variant(folder, tmp, jobs=2)
     gen_root = tmp / "generated"
-    generate(folder, gen_root)
-    build = tmp / "build"
-    r = subprocess.run(["make", "--no-print-directory", "-j2", "libs", "ROBOT=asymwalk", f"GEN={gen_root / 'asymwalk'}",
-                        f"ROBOT_DIR={folder}", f"BUILD={build}"], cwd=ROOT, capture_output=True, text=True)
-    assert r.returncode == 0, r.stdout[-2000:] + r.stderr[-2000:]
     robot = load_robot(load_spec(folder))
     sc = load_scenario(robot)
     x0 = nominal_initial_state(robot, ReferenceController(robot).desired, sc.q_guess) + np.r_[sc.dq, sc.dqd]
     header = (gen_root / "asymwalk" / "feasctrl_robot.h").read_text()
-    return Setup(robot=robot, scenario=sc, lib=load_library("asymwalk", build=build), x0=x0), header
+    return Setup(robot=robot, scenario=sc, lib=lib, x0=x0), header
 
 
 def test_the_per_leg_header_names_the_second_model(asym):

@@ -7,51 +7,43 @@ lower, or be a local minimum Ipopt cannot lower; the rest are counted and bounde
 from __future__ import annotations
 
 import re
-import shutil
-import subprocess
-from pathlib import Path
 
 import numpy as np
 import pytest
 
 from feasctrl_tools.capi import public_header
+from conftest import build_variant, robot_variant
 from codegen.clf import res_clf
-from codegen.pipeline import derive_all, generate
+from codegen.pipeline import derive_all
 from codegen.qcqp import clf_curvature
 from robot.robot_model import load_robot
 from robot.spec import load_spec
 from sim_harness.closed_loop import run_step
-from sim_harness.library import CController, load_library
+from sim_harness.library import CController
 from sim_harness.reference import ReferenceController
 from robot.scenario import load_scenario
 from sim_harness.initial_state import nominal_initial_state
 
 S = public_header().codes   # feasctrl.h's status codes by name
 
-ROOT = Path(__file__).resolve().parent.parent
 NAME = "biped2dfree"
 
 
 @pytest.fixture(scope="module")
 def variant(tmp_path_factory):
     tmp = tmp_path_factory.mktemp("free")
-    folder = tmp / NAME
-    shutil.copytree(ROOT / "codegen" / "robots" / "biped2d", folder)
-    toml = (folder / "robot.toml").read_text().replace('name = "biped2d"', f'name = "{NAME}"')
-    toml, n = re.subn(r"\n\[feasibility\]\n", '\n[feasibility]\nreset_input = "free"\n', toml)
-    assert n == 1
-    toml = toml.replace("[solver]\n", "[solver]\nsqp_max_iter = 50\n", 1)
-    (folder / "robot.toml").write_text(toml)
-    gen_root = tmp / "generated"
-    generate(folder, gen_root)
-    build = tmp / "build"
-    r = subprocess.run(["make", "--no-print-directory", "libs", f"ROBOT={NAME}", f"GEN={gen_root / NAME}",
-                        f"ROBOT_DIR={folder}", f"BUILD={build}"], cwd=ROOT, capture_output=True, text=True)
-    assert r.returncode == 0, r.stdout[-2000:] + r.stderr[-2000:]
+
+    def edit(toml):
+        toml, n = re.subn(r"\n\[feasibility\]\n", '\n[feasibility]\nreset_input = "free"\n', toml)
+        assert n == 1
+        return toml.replace("[solver]\n", "[solver]\nsqp_max_iter = 50\n", 1)
+
+    folder = robot_variant(tmp, NAME, edit)
+    lib = build_variant(folder, tmp)
     robot = load_robot(load_spec(folder))
     sc = load_scenario(robot)
     x0 = nominal_initial_state(robot, ReferenceController(robot).desired, sc.q_guess)
-    return dict(lib=load_library(NAME, build=build), robot=robot, scenario=sc, x0=x0)
+    return dict(lib=lib, robot=robot, scenario=sc, x0=x0)
 
 
 def params(ref, t, x, s, omega, sv=0.0):

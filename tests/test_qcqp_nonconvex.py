@@ -11,25 +11,22 @@ from __future__ import annotations
 
 import json
 import re
-import shutil
-import subprocess
-from pathlib import Path
 
 import numpy as np
 import pytest
 
+from conftest import build_variant, robot_variant
 from codegen.pipeline import generate
 from codegen.qcqp import lqr
 from robot.robot_model import load_robot
 from robot.spec import load_spec
 from codegen.clf import res_clf
 from sim_harness.closed_loop import run_step
-from sim_harness.library import CController, load_library
+from sim_harness.library import CController
 from sim_harness.reference import ReferenceController
 from robot.scenario import load_scenario
 from sim_harness.initial_state import nominal_initial_state
 
-ROOT = Path(__file__).resolve().parent.parent
 NAME = "biped2dnc"
 SQP_ITER = 200
 
@@ -37,24 +34,24 @@ SQP_ITER = 200
 @pytest.fixture(scope="module")
 def variant(tmp_path_factory):
     tmp = tmp_path_factory.mktemp("nonconvex")
-    folder = tmp / NAME
-    shutil.copytree(ROOT / "codegen" / "robots" / "biped2d", folder)
-    toml = (folder / "robot.toml").read_text().replace('name = "biped2d"', f'name = "{NAME}"')
-    toml, n = re.subn(r"\nlqr_r = [0-9.e-]+", "\nlqr_r = 1.0", toml)
-    assert n == 1
-    toml = toml.replace("[solver]\n", f"[solver]\nsqp_max_iter = {SQP_ITER}\n", 1)
-    (folder / "robot.toml").write_text(toml)
-    gen_root = tmp / "generated"
+
+    def edit(toml):
+        toml, n = re.subn(r"\nlqr_r = [0-9.e-]+", "\nlqr_r = 1.0", toml)
+        assert n == 1
+        return toml.replace("[solver]\n", f"[solver]\nsqp_max_iter = {SQP_ITER}\n", 1)
+
+    folder = robot_variant(tmp, NAME, edit)
     import codegen.pipeline as pipeline
-    with pytest.MonkeyPatch.context() as mp:
-        mp.setattr(pipeline, "check_lqr", lambda robot, lq: None)
-        generate(folder, gen_root)
-    build = tmp / "build"
-    r = subprocess.run(["make", "--no-print-directory", "libs", f"ROBOT={NAME}", f"GEN={gen_root / NAME}",
-                        f"ROBOT_DIR={folder}", f"BUILD={build}"], cwd=ROOT, capture_output=True, text=True)
-    assert r.returncode == 0, r.stdout[-2000:] + r.stderr[-2000:]
+
+    def generate_unchecked(folder, gen_root):
+        # codegen refuses an indefinite W for a real robot (check_lqr): this variant is built to exercise it
+        with pytest.MonkeyPatch.context() as mp:
+            mp.setattr(pipeline, "check_lqr", lambda robot, lq: None)
+            generate(folder, gen_root)
+
+    lib = build_variant(folder, tmp, generate=generate_unchecked)
     robot = load_robot(load_spec(folder))
-    return dict(lib=load_library(NAME, build=build), robot=robot, scenario=load_scenario(robot), tmp=tmp)
+    return dict(lib=lib, robot=robot, scenario=load_scenario(robot), tmp=tmp)
 
 
 def test_w_is_indefinite(variant):

@@ -7,14 +7,12 @@ from __future__ import annotations
 import dataclasses
 import json
 import re
-import shutil
-import subprocess
 from pathlib import Path
 
 import numpy as np
 import pytest
 
-from codegen.pipeline import derive_all, generate
+from conftest import build_variant, robot_variant
 from codegen.clf import res_clf
 from codegen.qcqp import lqr, qcqp_functions, qcqp_layout
 from robot.robot_model import load_robot
@@ -23,7 +21,7 @@ from robot.spec import load_spec
 from robot.trajectory import end_condition_rows, step_end_basis, step_end_basis_full
 from sim_harness.closed_loop import run_step
 from sim_harness.initial_state import nominal_initial_state
-from sim_harness.library import CController, load_library
+from sim_harness.library import CController
 from sim_harness.reference import ReferenceController, omega_target
 from sim_harness.reference_qcqp import basis
 
@@ -56,22 +54,18 @@ def test_basis_is_orthonormal_and_spans_the_end_conditions_null_space(T, degree)
 @pytest.fixture(scope="module")
 def variant(tmp_path_factory):
     tmp = tmp_path_factory.mktemp("keep")
-    folder = tmp / NAME
-    shutil.copytree(ROOT / "codegen" / "robots" / "biped2d", folder)
-    toml = (folder / "robot.toml").read_text().replace('name = "biped2d"', f'name = "{NAME}"')
-    toml, n = re.subn(r"\n\[feasibility\]\n", '\n[feasibility]\nreset_keep = "step_end"\n', toml)
-    assert n == 1
-    (folder / "robot.toml").write_text(toml)
-    gen_root = tmp / "generated"
-    generate(folder, gen_root)
-    build = tmp / "build"
-    r = subprocess.run(["make", "--no-print-directory", "libs", f"ROBOT={NAME}", f"GEN={gen_root / NAME}",
-                        f"ROBOT_DIR={folder}", f"BUILD={build}"], cwd=ROOT, capture_output=True, text=True)
-    assert r.returncode == 0, r.stdout[-2000:] + r.stderr[-2000:]
+
+    def edit(toml):
+        toml, n = re.subn(r"\n\[feasibility\]\n", '\n[feasibility]\nreset_keep = "step_end"\n', toml)
+        assert n == 1
+        return toml
+
+    folder = robot_variant(tmp, NAME, edit)
+    lib = build_variant(folder, tmp)
     robot = load_robot(load_spec(folder))
     sc = load_scenario(robot)
     x0 = nominal_initial_state(robot, ReferenceController(robot).desired, sc.q_guess)
-    return dict(lib=load_library(NAME, build=build), robot=robot, scenario=sc, x0=x0, gen=gen_root / NAME)
+    return dict(lib=lib, robot=robot, scenario=sc, x0=x0, gen=tmp / "generated" / NAME)
 
 
 def params(ref, t, x, s, omega, sv=0.0):

@@ -16,6 +16,17 @@ static feasctrl_real sqrt_r(feasctrl_real v) { return sqrtf(v); }
 static feasctrl_real sqrt_r(feasctrl_real v) { return sqrt(v); }
 #endif
 
+/* g = W' C_k' (NQ): the contact row k's normal in qddot (the wrench map W, 6 x NQ, column-major). */
+static void contact_normal(const feasctrl_work_t *w, int k, feasctrl_real *g) {
+    const feasctrl_real *Ck = FEASCTRL_ZMP_C + 6 * k;
+    int j, r;
+    for (j = 0; j < NQ; ++j) {
+        feasctrl_real a = 0;
+        for (r = 0; r < 6; ++r) a += w->W[r + j * 6] * Ck[r];
+        g[j] = a;
+    }
+}
+
 /* |diag(u_max) D^-1 g| for g (NQ, overwritten): a torque-space normal D^-1 g in normalised torque. */
 static feasctrl_real normalised_norm(const feasctrl_work_t *w, const feasctrl_real *u_max, feasctrl_real *g) {
     feasctrl_real s = 0;
@@ -40,15 +51,10 @@ int feasctrl_width_scales(feasctrl_work_t *w, const feasctrl_real *u_max) {
         return -1;
     }
     {
-        int j, k, r;
+        int k;
         feasctrl_real g[NQ];
         for (k = 0; k < FEASCTRL_NZMP; ++k) {
-            const feasctrl_real *Ck = FEASCTRL_ZMP_C + 6 * k;
-            for (j = 0; j < NQ; ++j) {
-                feasctrl_real a = 0;
-                for (r = 0; r < 6; ++r) a += w->W[r + j * 6] * Ck[r];
-                g[j] = a;
-            }
+            contact_normal(w, k, g);
             w->width_scale[1 + 2 * NU + k] = normalised_norm(w, u_max, g);
         }
     }
@@ -126,11 +132,7 @@ int feasctrl_width_rows_torque(feasctrl_work_t *w, const feasctrl_real *u_max) {
         int k, r;
         for (k = 0; k < FEASCTRL_NZMP; ++k) {
             const feasctrl_real *Ck = FEASCTRL_ZMP_C + 6 * k;
-            for (j = 0; j < NQ; ++j) {
-                feasctrl_real a = 0;
-                for (r = 0; r < 6; ++r) a += w->W[r + j * 6] * Ck[r];
-                g[j] = a;
-            }
+            contact_normal(w, k, g);
             feasctrl_chol_solve(NQ, w->Dchol, g);
             beta = FEASCTRL_ZMP_D[k];
             for (r = 0; r < 6; ++r) beta -= Ck[r] * w->w0[r];
