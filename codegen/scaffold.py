@@ -178,6 +178,17 @@ def _urdf_reference(urdf: Path, folder: Path) -> str:
     return os.path.relpath(urdf.resolve(), folder.resolve())
 
 
+def _soled_and_locked(model, soles, locked):
+    """The URDF's model with the sole frames added (each at its parent frame, z below it) and the locked
+    joints welded: the controller's model before re-rooting, as robot/robot_model.py builds it."""
+    cm = model.copy()
+    for s in soles:
+        parent = cm.frames[cm.getFrameId(s.parent)]
+        cm.addFrame(pin.Frame(s.name, parent.parentJoint, cm.getFrameId(s.parent),
+                              parent.placement * pin.SE3(np.eye(3), np.array([0.0, 0.0, s.z])), pin.FrameType.OP_FRAME))
+    return lock_joints(cm, locked)
+
+
 def scaffold(name: str, urdf: Path, stance: str, swing: str, lock: dict[str, float],
              out_root: Path = ROBOTS_DIR, force: bool = False) -> Path:
     """Write out_root/NAME/{robot.toml, scenario.toml}; returns the folder."""
@@ -222,12 +233,7 @@ def scaffold(name: str, urdf: Path, stance: str, swing: str, lock: dict[str, flo
     soles = [_sole(model, data, xml, f, n) for f, n in zip((stance, swing), sole_names)]
 
     # The controller's model, as robot/robot_model.py builds it from the spec written below.
-    cm = model.copy()
-    for s in soles:
-        parent = cm.frames[cm.getFrameId(s.parent)]
-        cm.addFrame(pin.Frame(s.name, parent.parentJoint, cm.getFrameId(s.parent),
-                              parent.placement * pin.SE3(np.eye(3), np.array([0.0, 0.0, s.z])), pin.FrameType.OP_FRAME))
-    cm = lock_joints(cm, locked)
+    cm = _soled_and_locked(model, soles, locked)
     cm = reroot(cm, soles[0].name)
     joints = [cm.names[i] for i in range(1, cm.njoints)]
     n = len(joints)
@@ -397,12 +403,7 @@ def _leg_swap(model: pin.Model, soles, locked: dict[str, float], joints: list[st
     joint j's axis, mirrored in the x-z plane as a pseudo-vector, into joint i's (pelvis frame, locked pose)."""
     from robot.relabel import mirror_name
 
-    cm = model.copy()
-    for s in soles:
-        parent = cm.frames[cm.getFrameId(s.parent)]
-        cm.addFrame(pin.Frame(s.name, parent.parentJoint, cm.getFrameId(s.parent),
-                              parent.placement * pin.SE3(np.eye(3), np.array([0.0, 0.0, s.z])), pin.FrameType.OP_FRAME))
-    cm = lock_joints(cm, locked)
+    cm = _soled_and_locked(model, soles, locked)
     d = cm.createData()
     pin.forwardKinematics(cm, d, pin.neutral(cm))
     axis = {cm.names[i]: d.oMi[i].rotation @ _axis_of(cm.joints[i]) for i in range(1, cm.njoints)}
