@@ -213,10 +213,12 @@ class ReferenceController:
         return np.eye(self.m) + N.T @ (S2[:, None] * N), N.T @ (S2 * (u0 - self.u_last))
 
     def set_stance(self, leg: int) -> int:
-        """As feasctrl_set_stance: the stance leg (0 or 1) of the step in progress."""
+        """As feasctrl_set_stance: the stance leg (0 or 1) of the step in progress; it drops an anytime reset in
+        flight, as the C cancels its SQP."""
         if leg not in (0, 1) or (leg == 1 and self.spec.walking is None):
             raise ValueError(f"no stance leg {leg}")
         self.leg, self.pin = leg, self.pins[leg]
+        self._pending = None
         return OK
 
     def begin_step(self, x: np.ndarray) -> int:
