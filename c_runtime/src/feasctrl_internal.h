@@ -141,8 +141,8 @@ int feasctrl_i_sqp_solver_intact(const feasctrl_t *c);
 /* ---- tick_rows.c: the model, the law (15) and the rows -------------------- */
 
 /* The generated model at x: D, h, y, J, Jdot qdot (and W, w0 with contact rows). */
-/* The model at x: of the context's stance leg (w is always &c->work of that context). */
-void feasctrl_i_eval_model(feasctrl_work_t *w, const feasctrl_real *x);
+/* The model at x, into c->work: of the context's stance leg. */
+void feasctrl_i_eval_model(feasctrl_t *c, const feasctrl_real *x);
 /* The state's part of a tick: the law's N and c0 and the input rows (model and LU of J current). */
 void feasctrl_i_rows_for_state(feasctrl_t *c);
 /* Everything of a tick that depends on alpha: trajectory, error, CLF row, rows. */

@@ -180,7 +180,7 @@ int feasctrl_reset_solve(feasctrl_t *c, feasctrl_real t, const feasctrl_real *x,
     if (!feasctrl_all_finite(1, &t) || t < 0 || t > FEASCTRL_T_MAX) return FEASCTRL_ERR_BAD_TIME;
     if (!feasctrl_all_finite(FEASCTRL_NX, x)) return FEASCTRL_ERR_BAD_STATE;
     w = &c->work;
-    feasctrl_i_eval_model(w, x);
+    feasctrl_i_eval_model(c, x);
     memcpy(w->LU, w->J, sizeof(w->LU));
     ratio = feasctrl_lu_factor(NQ, w->LU, w->piv);
     if (!(ratio > SINGULAR_RATIO)) return FEASCTRL_ERR_SINGULAR;

@@ -72,7 +72,7 @@ int feasctrl_step(feasctrl_t *c, feasctrl_real t, const feasctrl_real *x, feasct
 
     w = &c->work;
     PROF_START(c);
-    feasctrl_i_eval_model(w, x);
+    feasctrl_i_eval_model(c, x);
     PROF_MARK(c, 0);
     memcpy(w->LU, w->J, sizeof(w->LU));
     ratio = feasctrl_lu_factor(NQ, w->LU, w->piv);

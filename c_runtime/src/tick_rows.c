@@ -10,7 +10,8 @@
 #include "width_lp.h"
 #include "width_scale.h"
 
-void feasctrl_i_eval_model(feasctrl_work_t *w, const feasctrl_real *x) {
+void feasctrl_i_eval_model(feasctrl_t *c, const feasctrl_real *x) {
+    feasctrl_work_t *w = &c->work;
     const feasctrl_real *arg[FEASCTRL_GEN_SZ_ARG] = {0};
     feasctrl_real *res[FEASCTRL_GEN_SZ_RES] = {0};
     arg[0] = x;
@@ -25,17 +26,14 @@ void feasctrl_i_eval_model(feasctrl_work_t *w, const feasctrl_real *x) {
     res[6] = w->w0;
 #endif
 #if FEASCTRL_STANCE_MODELS > 1
-    {
-        /* Every caller passes its context's work area: the context's stance leg picks the model. */
-        const feasctrl_t *c = (const feasctrl_t *)(const void *)((const char *)w - offsetof(feasctrl_t, work));
-        switch (c->stance) {
-        case 1:
-            FEASCTRL_GEN_MODEL_1(arg, res, w->iw, w->w, 0);
-            break;
-        default:
-            FEASCTRL_GEN_MODEL(arg, res, w->iw, w->w, 0);
-            break;
-        }
+    /* The context's stance leg picks the model. */
+    switch (c->stance) {
+    case 1:
+        FEASCTRL_GEN_MODEL_1(arg, res, w->iw, w->w, 0);
+        break;
+    default:
+        FEASCTRL_GEN_MODEL(arg, res, w->iw, w->w, 0);
+        break;
     }
 #else
     FEASCTRL_GEN_MODEL(arg, res, w->iw, w->w, 0);

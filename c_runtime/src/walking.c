@@ -56,7 +56,7 @@ int feasctrl_begin_step(feasctrl_t *c, const feasctrl_real *x) {
     /* The leg swap: x is the new stance leg's state, evaluated on its model (an error restores the leg). */
     leg = c->stance;
     if (FEASCTRL_HAS_RELABEL) c->stance = leg ^ 1;
-    feasctrl_i_eval_model(w, x);
+    feasctrl_i_eval_model(c, x);
     /* M (column-major): row r is the r-th derivative at T of the top three monomials. */
     for (j = 0; j < 3; ++j) {
         int p = K_ - 3 + j;
