@@ -14,7 +14,9 @@ that a user then checks field by field (every field they must check says
 * the soles: a frame below each foot frame, at the lowest point of the
   foot's collision boxes and spheres (the foot's link and the links fixed
   to it), and the ``[contact]`` rectangle those points span; a foot with
-  mesh collisions only gets its sole at the foot frame and a placeholder
+  mesh collisions only gets its sole at the meshes' lowest point and the
+  rectangle of their part within 5 mm of it (codegen/mesh_sole.py, marked
+  ``CHECK``); a foot with neither, at the foot frame and a placeholder
   rectangle, said in the file;
 * the outputs: COM x, y, z, the pelvis' roll and pitch, the swing sole's
   x, y, z, roll and pitch (10 leg joints), plus the pelvis' and the swing
@@ -96,11 +98,16 @@ def _rigid_links(model: pin.Model, frame_id: int) -> list[str]:
     return [f.name for f in model.frames if f.parentJoint == joint and f.type == pin.FrameType.BODY]
 
 
-def _sole(model: pin.Model, data: pin.Data, urdf_xml: ET.Element, frame: str, name: str) -> Sole:
-    """The sole under a foot frame, from the collision boxes and spheres of the foot's rigid body."""
+def _sole(model: pin.Model, data: pin.Data, urdf_xml: ET.Element, frame: str, name: str, urdf: Path) -> Sole:
+    """The sole under a foot frame, from the collision geometry of the foot's rigid body: its boxes and
+    spheres if it has any (the lowest points, within 1 mm), else its meshes (codegen/mesh_sole.py: the
+    lowest point, and the part of the meshes within 5 mm of it as the contact face)."""
+    from codegen.mesh_sole import BAND, contact_face, load_mesh, mesh_path
+
     fid = model.getFrameId(frame)
     oMframe = data.oMf[fid]
     points = []
+    meshes, mesh_names, unread = [], [], []
     links = {el.get("name"): el for el in urdf_xml.findall("link")}
     for link in _rigid_links(model, fid):
         el = links.get(link)
@@ -110,7 +117,7 @@ def _sole(model: pin.Model, data: pin.Data, urdf_xml: ET.Element, frame: str, na
         for col in el.findall("collision"):
             M = oMframe.inverse() * oMlink * _xyz_rpy(col.find("origin"))
             geo = col.find("geometry")
-            box, sph = geo.find("box"), geo.find("sphere")
+            box, sph, mesh = geo.find("box"), geo.find("sphere"), geo.find("mesh")
             if box is not None:
                 hx, hy, hz = (0.5 * float(v) for v in box.get("size").split())
                 for sx in (-1, 1):
@@ -121,14 +128,39 @@ def _sole(model: pin.Model, data: pin.Data, urdf_xml: ET.Element, frame: str, na
                 r = float(sph.get("radius"))
                 c = M.translation
                 points.append(c - np.array([0.0, 0.0, r]))
-    if not points:
-        return Sole(name, frame, 0.0, None, "the foot has no box or sphere collision geometry: the sole is at "
-                    f"the frame {frame!r} and its rectangle is a placeholder. CHECK both")
-    P = np.array(points)
-    z = float(P[:, 2].min())
-    low = P[P[:, 2] <= z + 1e-3]
-    rect = (float(low[:, 0].min()), float(low[:, 0].max()), float(low[:, 1].min()), float(low[:, 1].max()))
-    return Sole(name, frame, z, rect, f"the lowest points of the foot's collision geometry ({len(low)} of {len(P)})")
+            elif mesh is not None:
+                fname = mesh.get("filename", "")
+                path, why = mesh_path(fname, urdf)
+                try:
+                    if path is None:
+                        raise OSError(why)
+                    V, T = load_mesh(path, np.array([float(v) for v in mesh.get("scale", "1 1 1").split()]))
+                except Exception as e:      # the loader's own exception types differ between coal versions
+                    unread.append(f"{Path(fname).name} ({e})")
+                    continue
+                meshes.append(((M.rotation @ V.T).T + M.translation, T))
+                mesh_names.append(Path(fname).name)
+    if points:
+        P = np.array(points)
+        z = float(P[:, 2].min())
+        low = P[P[:, 2] <= z + 1e-3]
+        return Sole(name, frame, z, _rect(low),
+                    f"from the lowest points of the foot's collision geometry ({len(low)} of {len(P)})")
+    if meshes:
+        offsets = np.cumsum([0] + [len(V) for V, _ in meshes[:-1]])
+        z, face = contact_face(np.vstack([V for V, _ in meshes]), np.vstack([T + o for (_, T), o in zip(meshes, offsets)]))
+        return Sole(name, frame, z, _rect(face),
+                    f"from the collision mesh {', '.join(sorted(set(mesh_names)))}: its lowest point, and the "
+                    f"rectangle of its part within {BAND * 1000:g} mm of it (codegen/mesh_sole.py). CHECK against the "
+                    "real sole")
+    return Sole(name, frame, 0.0, None,
+                "a placeholder: the foot has no collision box, sphere or mesh"
+                + (f" that loads ({'; '.join(unread)})" if unread else "")
+                + f", so the sole is at the frame {frame!r}. CHECK both")
+
+
+def _rect(P: np.ndarray) -> tuple[float, float, float, float]:
+    return (float(P[:, 0].min()), float(P[:, 0].max()), float(P[:, 1].min()), float(P[:, 1].max()))
 
 
 def _path_joints(model: pin.Model, stance: int, swing: int) -> tuple[list[int], list[int]]:
@@ -230,7 +262,7 @@ def scaffold(name: str, urdf: Path, stance: str, swing: str, lock: dict[str, flo
                             f"{np.round(R[:, 2], 4).tolist()} in the base frame): give the sole's frame, or a level one")
     taken = {f.name for f in model.frames}
     sole_names = _sole_names(stance, swing, taken)
-    soles = [_sole(model, data, xml, f, n) for f, n in zip((stance, swing), sole_names)]
+    soles = [_sole(model, data, xml, f, n, urdf) for f, n in zip((stance, swing), sole_names)]
 
     # The controller's model, as robot/robot_model.py builds it from the spec written below.
     cm = _soled_and_locked(model, soles, locked)
@@ -350,7 +382,7 @@ def _robot_toml(name, ref, stance, swing, joints, locked, soles, root_link, u_ma
         lines += ["", "[model.lock]"] + [f"{k} = {_fmt(v)}" for k, v in nonzero.items()]
     for s in soles:
         lines += ["", "[[model.frames]]", f'name = "{s.name}"', f'parent = "{s.parent}"',
-                  f"xyz = [0.0, 0.0, {_fmt(s.z)}]     # from {s.source}"]
+                  f"xyz = [0.0, 0.0, {_fmt(s.z)}]     # {s.source}"]
     outs = [("com_x", "com", "x", None), ("com_y", "com", "y", None), ("com_z", "com", "z", None),
             ("pelvis_roll", "frame_rpy", "roll", root_link), ("pelvis_pitch", "frame_rpy", "pitch", root_link),
             ("swing_foot_x", "frame_position", "x", sw.name), ("swing_foot_y", "frame_position", "y", sw.name),
@@ -388,7 +420,7 @@ def _robot_toml(name, ref, stance, swing, joints, locked, soles, root_link, u_ma
         f" CHECK: {', '.join(bad)} had none (> 0) and got 1 N m." if bad else " CHECK that they are the motors' real ones."),
               "u_max = " + _list([u if u > 0 and math.isfinite(u) else 1.0 for u in u_max])]
     rect = st.rect or (-0.08, 0.12, -0.05, 0.05)
-    lines += ["", "[contact]", f"# The stance sole's rectangle, from {st.source}.",
+    lines += ["", "[contact]", f"# The stance sole's rectangle, {st.source}.",
               f"x_min = {_fmt(rect[0])}", f"x_max = {_fmt(rect[1])}", f"y_min = {_fmt(rect[2])}", f"y_max = {_fmt(rect[3])}",
               "margin = 0.01", "friction = 0.7     # CHECK: the floor's", f"fz_min = {_fmt(0.1 * mass * 9.81)}     # 10 % of the weight",
               "", "[feasibility]",
