@@ -286,6 +286,8 @@ def scaffold(name: str, urdf: Path, stance: str, swing: str, lock: dict[str, flo
         raise UrdfError(urdf, "(root link)", f"the URDF's root link {root_link!r} is not a frame of the model")
     L = float(cd.oMf[cm.getFrameId(root_link)].translation[2])
     swing_y = float(cd.oMf[cm.getFrameId(soles[1].name)].translation[1])
+    # The URDF's whole mass: inertias[0] is the stance foot, welded to the re-rooted model's universe (it is
+    # no other body's: robot/reroot.py attaches each old body once); pin.computeTotalMass leaves it out.
     mass = float(sum(cm.inertias[i].mass for i in range(1, cm.njoints)) + cm.inertias[0].mass)
     T = T_REF * math.sqrt(max(L, 0.1) / L_REF)
 

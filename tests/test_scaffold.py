@@ -52,6 +52,10 @@ def test_box_feet_give_the_sole_rectangle_and_the_model_order_of_the_hand_writte
     assert sole.parent == "right_sole_link" and sole.xyz == pytest.approx((0.0, 0.0, 0.0), abs=1e-9)
     c = spec.contact
     assert (c.x_min, c.x_max, c.y_min, c.y_max) == pytest.approx((-0.08, 0.12, -0.05, 0.05), abs=1e-9)
+    # fz_min is 10 % of the URDF's weight: every <inertial> mass counted once (the stance foot, inertias[0] of
+    # the re-rooted model, included; pin.computeTotalMass leaves it out).
+    xml_mass = sum(float(m.get("value")) for m in ET.parse(folder.parent / "feet.urdf").getroot().iter("mass"))
+    assert c.fz_min == pytest.approx(0.1 * 9.81 * xml_mass, abs=1e-4)
     robot = load_robot(spec)
     efforts = {robot.model.names[i]: robot.model.effortLimit[i - 1] for i in range(1, robot.model.njoints)}
     assert list(spec.u_max) == pytest.approx([efforts[j] for j in spec.joints])
