@@ -79,8 +79,14 @@ def plant_robot(robot: str) -> str:
 
 
 def ensure_built(robot: str) -> None:
-    subprocess.run(["make", "--no-print-directory", "-s", "build", f"ROBOT={robot}"], cwd=ROOT, check=True,
-                   stdout=subprocess.DEVNULL)
+    """``make build ROBOT=robot`` with the running interpreter's venv, so that run from another checkout's
+    venv (a git worktree using the main checkout's) make does not create and install a second one; from
+    the checkout's own .venv (``make demo`` on a fresh clone) or outside any venv, the command is as before."""
+    cmd = ["make", "--no-print-directory", "-s", "build", f"ROBOT={robot}"]
+    venv = Path(sys.prefix).resolve()
+    if sys.prefix != sys.base_prefix and venv != (ROOT / ".venv").resolve() and (venv / "bin" / "python").exists():
+        cmd.append(f"VENV={venv}")
+    subprocess.run(cmd, cwd=ROOT, check=True, stdout=subprocess.DEVNULL)
 
 
 def run(robot: str, steps: int | None, out: Path, animation: bool = True,
