@@ -15,7 +15,7 @@ that a user then checks field by field (every field they must check says
   foot's collision boxes and spheres (the foot's link and the links fixed
   to it), and the ``[contact]`` rectangle those points span; a foot with
   mesh collisions only gets its sole at the meshes' lowest point and the
-  rectangle of their part within 5 mm of it (codegen/mesh_sole.py, marked
+  rectangle of their part within 5 mm of it (_contact_face, marked
   ``CHECK``); a foot with neither, at the foot frame and a placeholder
   rectangle, said in the file;
 * the outputs: COM x, y, z, the pelvis' roll and pitch, the swing sole's
@@ -100,10 +100,8 @@ def _rigid_links(model: pin.Model, frame_id: int) -> list[str]:
 
 def _sole(model: pin.Model, data: pin.Data, urdf_xml: ET.Element, frame: str, name: str, urdf: Path) -> Sole:
     """The sole under a foot frame, from the collision geometry of the foot's rigid body: its boxes and
-    spheres if it has any (the lowest points, within 1 mm), else its meshes (codegen/mesh_sole.py: the
+    spheres if it has any (the lowest points, within 1 mm), else its meshes (_contact_face: the
     lowest point, and the part of the meshes within 5 mm of it as the contact face)."""
-    from codegen.mesh_sole import BAND, contact_face, load_mesh, mesh_path
-
     fid = model.getFrameId(frame)
     oMframe = data.oMf[fid]
     points = []
@@ -130,11 +128,11 @@ def _sole(model: pin.Model, data: pin.Data, urdf_xml: ET.Element, frame: str, na
                 points.append(c - np.array([0.0, 0.0, r]))
             elif mesh is not None:
                 fname = mesh.get("filename", "")
-                path, why = mesh_path(fname, urdf)
+                path, why = _mesh_path(fname, urdf)
                 try:
                     if path is None:
                         raise OSError(why)
-                    V, T = load_mesh(path, np.array([float(v) for v in mesh.get("scale", "1 1 1").split()]))
+                    V, T = _load_mesh(path, np.array([float(v) for v in mesh.get("scale", "1 1 1").split()]))
                 except Exception as e:      # the loader's own exception types differ between coal versions
                     unread.append(f"{Path(fname).name} ({e})")
                     continue
@@ -148,10 +146,10 @@ def _sole(model: pin.Model, data: pin.Data, urdf_xml: ET.Element, frame: str, na
                     f"from the lowest points of the foot's collision geometry ({len(low)} of {len(P)})")
     if meshes:
         offsets = np.cumsum([0] + [len(V) for V, _ in meshes[:-1]])
-        z, face = contact_face(np.vstack([V for V, _ in meshes]), np.vstack([T + o for (_, T), o in zip(meshes, offsets)]))
+        z, face = _contact_face(np.vstack([V for V, _ in meshes]), np.vstack([T + o for (_, T), o in zip(meshes, offsets)]))
         return Sole(name, frame, z, _rect(face),
                     f"from the collision mesh {', '.join(sorted(set(mesh_names)))}: its lowest point, and the "
-                    f"rectangle of its part within {BAND * 1000:g} mm of it (codegen/mesh_sole.py). CHECK against the "
+                    f"rectangle of its part within {MESH_BAND * 1000:g} mm of it (codegen/scaffold.py). CHECK against the "
                     "real sole")
     return Sole(name, frame, 0.0, None,
                 "a placeholder: the foot has no collision box, sphere or mesh"
@@ -161,6 +159,65 @@ def _sole(model: pin.Model, data: pin.Data, urdf_xml: ET.Element, frame: str, na
 
 def _rect(P: np.ndarray) -> tuple[float, float, float, float]:
     return (float(P[:, 0].min()), float(P[:, 0].max()), float(P[:, 1].min()), float(P[:, 1].max()))
+
+
+# A foot's contact face from its collision mesh, for the scaffold's sole (below).
+#
+# Published URDFs often give the foot a mesh as its only collision geometry
+# (Talos's ``ankle_X_collision.stl``, JVRC-1's ``*_ANKLE_P_S.dae``). The mesh
+# is loaded with the loader Pinocchio's collision models use (coal, formerly
+# hpp-fcl: assimp underneath, so STL, DAE and OBJ), its vertices put in the
+# foot frame, and the contact face taken as the mesh's part within
+# MESH_BAND of its lowest point: the vertices there and the points where the
+# triangles' edges cross the plane MESH_BAND above it (so the footprint does not
+# depend on where the tessellation put its vertices). A coarse collision
+# mesh's flat underside is not flat to better than about a millimetre (Talos's:
+# 0.95 mm between its lowest and highest bottom vertex) and its edges are
+# rounded, so the band is a few millimetres: 5 mm. On Talos the footprint is
+# 0.200 x 0.120 m 1 mm above the lowest point, 0.212 x 0.130 m at 5 mm and
+# 0.218 x 0.134 m at 10 mm (the box the example-robot-data ``talos_full_v2_box``
+# variant gives the foot is 0.21 x 0.13 m), which is why the scaffold marks the
+# result ``CHECK``.
+MESH_BAND = 0.005   # m above the mesh's lowest point
+
+
+def _mesh_path(filename: str, urdf: Path) -> tuple[Path | None, str]:
+    """The file a URDF ``<mesh filename=...>`` names, or None and why not."""
+    if filename.startswith("package://"):
+        from robot.package_path import resolve
+
+        pkg, _, rel = filename[len("package://"):].lstrip("/").partition("/")
+        return resolve(pkg, rel)
+    if filename.startswith("file://"):
+        filename = filename[len("file://"):]
+    p = Path(filename)
+    p = p if p.is_absolute() else urdf.resolve().parent / p
+    return (p, "") if p.is_file() else (None, f"no such file {p}")
+
+
+def _load_mesh(path: Path, scale: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(vertices (n, 3) scaled, triangles (m, 3) vertex indices) of a mesh file."""
+    try:
+        import coal as fcl
+    except ImportError:   # Pinocchio 2 wheels bundle hpp-fcl instead, with the same loader
+        import hppfcl as fcl
+    m = fcl.MeshLoader().load(str(path), np.asarray(scale, float))
+    V = np.array(m.vertices(), dtype=float).reshape(-1, 3)
+    T = np.array([[m.tri_indices(i)[k] for k in range(3)] for i in range(m.num_tris)], dtype=int).reshape(-1, 3)
+    return V, T
+
+
+def _contact_face(V: np.ndarray, T: np.ndarray, band: float = MESH_BAND) -> tuple[float, np.ndarray]:
+    """(the lowest z, the points of the mesh within ``band`` of it): the vertices there and the edges'
+    crossings of the plane ``band`` above it. V in the sole's frame orientation (z up)."""
+    z0 = float(V[:, 2].min())
+    zc = z0 + band
+    E = np.concatenate([T[:, [0, 1]], T[:, [1, 2]], T[:, [2, 0]]])
+    p, q = V[E[:, 0]], V[E[:, 1]]
+    cross = (p[:, 2] - zc) * (q[:, 2] - zc) < 0
+    p, q = p[cross], q[cross]
+    t = (zc - p[:, 2]) / (q[:, 2] - p[:, 2])
+    return z0, np.vstack([V[V[:, 2] <= zc], p + t[:, None] * (q - p)])
 
 
 def _path_joints(model: pin.Model, stance: int, swing: int) -> tuple[list[int], list[int]]:
