@@ -129,6 +129,18 @@ def test_mesh_feet_give_the_sole_from_the_meshs_lowest_5_mm(tmp_path):
     assert "from the collision mesh foot.stl" in text and "CHECK" in text
 
 
+def test_a_foot_without_geometry_that_loads_gets_a_placeholder_sole_said_so(tmp_path):
+    """No box, sphere or readable mesh: the sole at the foot frame, and the comments say why, as sentences."""
+    mesh = '<collision><geometry><mesh filename="missing.stl"/></geometry></collision>'
+    folder = scaffold("nomesh", _feet(tmp_path, mesh), "right_sole_link", "left_sole_link", YAWS, out_root=tmp_path)
+    sole = {f.name: f for f in load_spec(folder).model.frames}["right_sole"]
+    assert sole.xyz == pytest.approx((0.0, 0.0, 0.0), abs=1e-12)
+    text = (folder / "robot.toml").read_text()
+    assert ("# The stance sole's rectangle, a placeholder: the foot has no collision box, sphere or mesh that loads "
+            "(missing.stl (no such file ") in text
+    assert "so the sole is at the frame 'right_sole_link'. CHECK both" in text and "from the foot has" not in text
+
+
 def test_talos_mesh_sole_is_the_size_of_the_box_its_box_urdf_gives_the_foot(tmp_path):
     """The full Talos's feet collide as a mesh only; example-robot-data's talos_full_v2_box.urdf gives the same
     foot a box instead (0.21 x 0.13 m, its bottom 3 mm below the sole link). The scaffold's mesh sole is within
