@@ -14,7 +14,9 @@ that a user then checks field by field (every field they must check says
 * the soles: a frame below each foot frame, at the lowest point of the
   foot's collision boxes and spheres (the foot's link and the links fixed
   to it), and the ``[contact]`` rectangle those points span; a foot with
-  mesh collisions only gets its sole at the foot frame and a placeholder
+  mesh collisions only gets its sole at the meshes' lowest point and the
+  rectangle of their part within 5 mm of it (_contact_face, marked
+  ``CHECK``); a foot with neither, at the foot frame and a placeholder
   rectangle, said in the file;
 * the outputs: COM x, y, z, the pelvis' roll and pitch, the swing sole's
   x, y, z, roll and pitch (10 leg joints), plus the pelvis' and the swing
@@ -96,11 +98,14 @@ def _rigid_links(model: pin.Model, frame_id: int) -> list[str]:
     return [f.name for f in model.frames if f.parentJoint == joint and f.type == pin.FrameType.BODY]
 
 
-def _sole(model: pin.Model, data: pin.Data, urdf_xml: ET.Element, frame: str, name: str) -> Sole:
-    """The sole under a foot frame, from the collision boxes and spheres of the foot's rigid body."""
+def _sole(model: pin.Model, data: pin.Data, urdf_xml: ET.Element, frame: str, name: str, urdf: Path) -> Sole:
+    """The sole under a foot frame, from the collision geometry of the foot's rigid body: its boxes and
+    spheres if it has any (the lowest points, within 1 mm), else its meshes (_contact_face: the
+    lowest point, and the part of the meshes within 5 mm of it as the contact face)."""
     fid = model.getFrameId(frame)
     oMframe = data.oMf[fid]
     points = []
+    meshes, mesh_names, unread = [], [], []
     links = {el.get("name"): el for el in urdf_xml.findall("link")}
     for link in _rigid_links(model, fid):
         el = links.get(link)
@@ -110,7 +115,7 @@ def _sole(model: pin.Model, data: pin.Data, urdf_xml: ET.Element, frame: str, na
         for col in el.findall("collision"):
             M = oMframe.inverse() * oMlink * _xyz_rpy(col.find("origin"))
             geo = col.find("geometry")
-            box, sph = geo.find("box"), geo.find("sphere")
+            box, sph, mesh = geo.find("box"), geo.find("sphere"), geo.find("mesh")
             if box is not None:
                 hx, hy, hz = (0.5 * float(v) for v in box.get("size").split())
                 for sx in (-1, 1):
@@ -121,14 +126,98 @@ def _sole(model: pin.Model, data: pin.Data, urdf_xml: ET.Element, frame: str, na
                 r = float(sph.get("radius"))
                 c = M.translation
                 points.append(c - np.array([0.0, 0.0, r]))
-    if not points:
-        return Sole(name, frame, 0.0, None, "the foot has no box or sphere collision geometry: the sole is at "
-                    f"the frame {frame!r} and its rectangle is a placeholder. CHECK both")
-    P = np.array(points)
-    z = float(P[:, 2].min())
-    low = P[P[:, 2] <= z + 1e-3]
-    rect = (float(low[:, 0].min()), float(low[:, 0].max()), float(low[:, 1].min()), float(low[:, 1].max()))
-    return Sole(name, frame, z, rect, f"the lowest points of the foot's collision geometry ({len(low)} of {len(P)})")
+            elif mesh is not None:
+                fname = mesh.get("filename", "")
+                path, why = _mesh_path(fname, urdf)
+                try:
+                    if path is None:
+                        raise OSError(why)
+                    V, T = _load_mesh(path, np.array([float(v) for v in mesh.get("scale", "1 1 1").split()]))
+                except Exception as e:      # the loader's own exception types differ between coal versions
+                    unread.append(f"{Path(fname).name} ({e})")
+                    continue
+                meshes.append(((M.rotation @ V.T).T + M.translation, T))
+                mesh_names.append(Path(fname).name)
+    if points:
+        P = np.array(points)
+        z = float(P[:, 2].min())
+        low = P[P[:, 2] <= z + 1e-3]
+        return Sole(name, frame, z, _rect(low),
+                    f"from the lowest points of the foot's collision geometry ({len(low)} of {len(P)})")
+    if meshes:
+        offsets = np.cumsum([0] + [len(V) for V, _ in meshes[:-1]])
+        z, face = _contact_face(np.vstack([V for V, _ in meshes]), np.vstack([T + o for (_, T), o in zip(meshes, offsets)]))
+        return Sole(name, frame, z, _rect(face),
+                    f"from the collision mesh {', '.join(sorted(set(mesh_names)))}: its lowest point, and the "
+                    f"rectangle of its part within {MESH_BAND * 1000:g} mm of it (codegen/scaffold.py). CHECK against the "
+                    "real sole")
+    return Sole(name, frame, 0.0, None,
+                "a placeholder: the foot has no collision box, sphere or mesh"
+                + (f" that loads ({'; '.join(unread)})" if unread else "")
+                + f", so the sole is at the frame {frame!r}. CHECK both")
+
+
+def _rect(P: np.ndarray) -> tuple[float, float, float, float]:
+    return (float(P[:, 0].min()), float(P[:, 0].max()), float(P[:, 1].min()), float(P[:, 1].max()))
+
+
+# A foot's contact face from its collision mesh, for the scaffold's sole (below).
+#
+# Published URDFs often give the foot a mesh as its only collision geometry
+# (Talos's ``ankle_X_collision.stl``, JVRC-1's ``*_ANKLE_P_S.dae``). The mesh
+# is loaded with the loader Pinocchio's collision models use (coal, formerly
+# hpp-fcl: assimp underneath, so STL, DAE and OBJ), its vertices put in the
+# foot frame, and the contact face taken as the mesh's part within
+# MESH_BAND of its lowest point: the vertices there and the points where the
+# triangles' edges cross the plane MESH_BAND above it (so the footprint does not
+# depend on where the tessellation put its vertices). A coarse collision
+# mesh's flat underside is not flat to better than about a millimetre (Talos's:
+# 0.95 mm between its lowest and highest bottom vertex) and its edges are
+# rounded, so the band is a few millimetres: 5 mm. On Talos the footprint is
+# 0.200 x 0.120 m 1 mm above the lowest point, 0.212 x 0.130 m at 5 mm and
+# 0.218 x 0.134 m at 10 mm (the box the example-robot-data ``talos_full_v2_box``
+# variant gives the foot is 0.21 x 0.13 m), which is why the scaffold marks the
+# result ``CHECK``.
+MESH_BAND = 0.005   # m above the mesh's lowest point
+
+
+def _mesh_path(filename: str, urdf: Path) -> tuple[Path | None, str]:
+    """The file a URDF ``<mesh filename=...>`` names, or None and why not."""
+    if filename.startswith("package://"):
+        from robot.package_path import resolve
+
+        pkg, _, rel = filename[len("package://"):].lstrip("/").partition("/")
+        return resolve(pkg, rel)
+    if filename.startswith("file://"):
+        filename = filename[len("file://"):]
+    p = Path(filename)
+    p = p if p.is_absolute() else urdf.resolve().parent / p
+    return (p, "") if p.is_file() else (None, f"no such file {p}")
+
+
+def _load_mesh(path: Path, scale: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(vertices (n, 3) scaled, triangles (m, 3) vertex indices) of a mesh file."""
+    try:
+        import coal as fcl
+    except ImportError:   # Pinocchio 2 wheels bundle hpp-fcl instead, with the same loader
+        import hppfcl as fcl
+    m = fcl.MeshLoader().load(str(path), np.asarray(scale, float))
+    V = np.array(m.vertices(), dtype=float).reshape(-1, 3)
+    T = np.array([[m.tri_indices(i)[k] for k in range(3)] for i in range(m.num_tris)], dtype=int).reshape(-1, 3)
+    return V, T
+
+
+def _contact_face(V: np.ndarray, T: np.ndarray, band: float = MESH_BAND) -> tuple[float, np.ndarray]:
+    """(the lowest z, the points of the mesh within ``band`` of it): the vertices there and the edges'
+    crossings of the plane ``band`` above it. V in the sole's frame orientation (z up)."""
+    z0 = float(V[:, 2].min())
+    zc = z0 + band
+    E = np.concatenate([T[:, [0, 1]], T[:, [1, 2]], T[:, [2, 0]]])
+    p, q = V[E[:, 0]], V[E[:, 1]]
+    cross = (p[:, 2] - zc) * (q[:, 2] - zc) < 0
+    p, q = p[cross], q[cross]
+    t = (zc - p[:, 2]) / (q[:, 2] - p[:, 2])
+    return z0, np.vstack([V[V[:, 2] <= zc], p + t[:, None] * (q - p)])
 
 
 def _path_joints(model: pin.Model, stance: int, swing: int) -> tuple[list[int], list[int]]:
@@ -230,7 +319,7 @@ def scaffold(name: str, urdf: Path, stance: str, swing: str, lock: dict[str, flo
                             f"{np.round(R[:, 2], 4).tolist()} in the base frame): give the sole's frame, or a level one")
     taken = {f.name for f in model.frames}
     sole_names = _sole_names(stance, swing, taken)
-    soles = [_sole(model, data, xml, f, n) for f, n in zip((stance, swing), sole_names)]
+    soles = [_sole(model, data, xml, f, n, urdf) for f, n in zip((stance, swing), sole_names)]
 
     # The controller's model, as robot/robot_model.py builds it from the spec written below.
     cm = _soled_and_locked(model, soles, locked)
@@ -254,6 +343,8 @@ def scaffold(name: str, urdf: Path, stance: str, swing: str, lock: dict[str, flo
         raise UrdfError(urdf, "(root link)", f"the URDF's root link {root_link!r} is not a frame of the model")
     L = float(cd.oMf[cm.getFrameId(root_link)].translation[2])
     swing_y = float(cd.oMf[cm.getFrameId(soles[1].name)].translation[1])
+    # The URDF's whole mass: inertias[0] is the stance foot, welded to the re-rooted model's universe (it is
+    # no other body's: robot/reroot.py attaches each old body once); pin.computeTotalMass leaves it out.
     mass = float(sum(cm.inertias[i].mass for i in range(1, cm.njoints)) + cm.inertias[0].mass)
     T = T_REF * math.sqrt(max(L, 0.1) / L_REF)
 
@@ -350,7 +441,7 @@ def _robot_toml(name, ref, stance, swing, joints, locked, soles, root_link, u_ma
         lines += ["", "[model.lock]"] + [f"{k} = {_fmt(v)}" for k, v in nonzero.items()]
     for s in soles:
         lines += ["", "[[model.frames]]", f'name = "{s.name}"', f'parent = "{s.parent}"',
-                  f"xyz = [0.0, 0.0, {_fmt(s.z)}]     # from {s.source}"]
+                  f"xyz = [0.0, 0.0, {_fmt(s.z)}]     # {s.source}"]
     outs = [("com_x", "com", "x", None), ("com_y", "com", "y", None), ("com_z", "com", "z", None),
             ("pelvis_roll", "frame_rpy", "roll", root_link), ("pelvis_pitch", "frame_rpy", "pitch", root_link),
             ("swing_foot_x", "frame_position", "x", sw.name), ("swing_foot_y", "frame_position", "y", sw.name),
@@ -388,7 +479,7 @@ def _robot_toml(name, ref, stance, swing, joints, locked, soles, root_link, u_ma
         f" CHECK: {', '.join(bad)} had none (> 0) and got 1 N m." if bad else " CHECK that they are the motors' real ones."),
               "u_max = " + _list([u if u > 0 and math.isfinite(u) else 1.0 for u in u_max])]
     rect = st.rect or (-0.08, 0.12, -0.05, 0.05)
-    lines += ["", "[contact]", f"# The stance sole's rectangle, from {st.source}.",
+    lines += ["", "[contact]", f"# The stance sole's rectangle, {st.source}.",
               f"x_min = {_fmt(rect[0])}", f"x_max = {_fmt(rect[1])}", f"y_min = {_fmt(rect[2])}", f"y_max = {_fmt(rect[3])}",
               "margin = 0.01", "friction = 0.7     # CHECK: the floor's", f"fz_min = {_fmt(0.1 * mass * 9.81)}     # 10 % of the weight",
               "", "[feasibility]",
