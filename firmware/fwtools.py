@@ -2,8 +2,12 @@
 program, QEMU), read the replay program's output, and the footprint and
 instruction-count reports behind ``make firmware`` and ``make icount``.
 
-    python firmware/fwtools.py record ROBOT SAMPLES [--hybrid]   (plain: enable_reset=0; hybrid: 1, scenario u_max)
-    python firmware/fwtools.py qemu ROBOT SAMPLES...             (replay on both boards, compare with the host)
+    python firmware/fwtools.py record ROBOT SAMPLES [--hybrid] [--budget B]
+                                                  (plain: enable_reset=0; hybrid: 1, scenario u_max;
+                                                   B: feasctrl_config_t.reset_budget, else the spec's)
+    python firmware/fwtools.py qemu ROBOT [--budget B] SAMPLES...
+                                                  (replay on both boards, compare with the host; B: the
+                                                   budget the samples were recorded with)
     python firmware/fwtools.py footprint ROBOT                   (after the builds; writes the footprint json files)
     python firmware/fwtools.py icount ROBOT REPLAY_EXE SAMPLES... (the host replay under callgrind)
 
@@ -61,12 +65,13 @@ def missing_tools() -> list[str]:
 
 # ---- samples -------------------------------------------------------------------
 
-def replay_controller(cfg: ReplayConfig, lib):
-    """A fresh CController as feasctrl_init is given it for a replay of cfg (alpha0: the nominal alpha)."""
+def replay_controller(cfg: ReplayConfig, lib, budget: int | None = None):
+    """A fresh CController as feasctrl_init is given it for a replay of cfg (alpha0: the nominal alpha;
+    budget: feasctrl_config_t.reset_budget, None: the spec's, as feasctrl_default_config gives it)."""
     from sim_harness.library import CController
 
     return CController(lib, enable_reset=cfg.enable_reset, omega_star=cfg.omega_star,
-                       u_max=None if cfg.u_max is None else np.array(cfg.u_max))
+                       u_max=None if cfg.u_max is None else np.array(cfg.u_max), reset_budget=budget)
 
 
 @dataclass
@@ -86,12 +91,14 @@ class Run:
     header: dict = field(default_factory=dict)
 
 
-def record(robot: str, hybrid: bool = False):
+def record(robot: str, hybrid: bool = False, budget: int | None = None):
     """A host closed-loop run with the C controller: (Trace, Setup, ReplayConfig).
 
     Plain: enable_reset = 0 and the robot's omega* and torque bounds. Hybrid: enable_reset = 1
     and the scenario's torque bounds (scenario.toml's controller.u_max), under
-    which the guard fires mid-step and alpha is reset."""
+    which the guard fires mid-step and alpha is reset. budget: the anytime reset's
+    feasctrl_config_t.reset_budget (None: the spec's); the samples file does not carry it, so
+    a replay must be given the same value (replay's BUDGET argument, ``budget=`` below)."""
     from sim_harness.closed_loop import run_step
     from sim_harness.experiments import setup
 
@@ -102,12 +109,13 @@ def record(robot: str, hybrid: bool = False):
         cfg = ReplayConfig(enable_reset=1, u_max=tuple(float(v) for v in s.scenario.u_max))
     else:
         cfg = ReplayConfig(enable_reset=0)
-    return run_step(replay_controller(cfg, s.lib), s.robot, s.scenario, s.x0), s, cfg
+    return run_step(replay_controller(cfg, s.lib, budget), s.robot, s.scenario, s.x0), s, cfg
 
 
-def replay_cffi(lib, t: np.ndarray, x: np.ndarray, cfg: ReplayConfig = ReplayConfig()) -> Run:
+def replay_cffi(lib, t: np.ndarray, x: np.ndarray, cfg: ReplayConfig = ReplayConfig(),
+                budget: int | None = None) -> Run:
     """Replay (t, x) in order through one fresh context of the host library (cffi)."""
-    ctrl = replay_controller(cfg, lib)
+    ctrl = replay_controller(cfg, lib, budget)
     us, st, w, rs, gd, sq, al = [], [], [], [], [], [], {}
     for k, (tk, xk) in enumerate(zip(t, x)):
         u, info = ctrl.step(float(tk), xk)
@@ -181,8 +189,10 @@ def parse_replay(path: Path) -> Run:
                iters=np.array([r[5] for r in rows]).reshape(-1, 3), sqp=ex[:, 2:4], alphas=alphas, header=header)
 
 
-def run_qemu(elf: Path, machine: str, samples: Path, workdir: Path, timeout: float = 120.0) -> Run:
-    """Run the replay ELF on a QEMU MPS2 board; -icount shift=0 makes SysTick count instructions."""
+def run_qemu(elf: Path, machine: str, samples: Path, workdir: Path, timeout: float = 120.0,
+             budget: int | None = None) -> Run:
+    """Run the replay ELF on a QEMU MPS2 board; -icount shift=0 makes SysTick count instructions.
+    budget: the replay's BUDGET argument (reset_budget; None: the spec's)."""
     workdir = Path(workdir)
     workdir.mkdir(parents=True, exist_ok=True)
     shutil.copyfile(samples, workdir / "samples.bin")
@@ -190,7 +200,8 @@ def run_qemu(elf: Path, machine: str, samples: Path, workdir: Path, timeout: flo
     if out.exists():
         out.unlink()
     cmd = ["qemu-system-arm", "-M", machine, "-nodefaults", "-display", "none", "-net", "none", "-icount", "shift=0",
-           "-semihosting-config", "enable=on,target=native,arg=replay,arg=samples.bin,arg=replay.txt",
+           "-semihosting-config", "enable=on,target=native,arg=replay,arg=samples.bin,arg=replay.txt"
+           + ("" if budget is None else f",arg={int(budget)}"),
            "-kernel", str(Path(elf).resolve())]
     r = subprocess.run(cmd, cwd=workdir, capture_output=True, text=True, timeout=timeout)
     if r.returncode != 0 or not out.is_file():
@@ -198,11 +209,12 @@ def run_qemu(elf: Path, machine: str, samples: Path, workdir: Path, timeout: flo
     return parse_replay(out)
 
 
-def run_host(exe: Path, samples: Path, workdir: Path) -> Run:
+def run_host(exe: Path, samples: Path, workdir: Path, budget: int | None = None) -> Run:
     workdir = Path(workdir)
     workdir.mkdir(parents=True, exist_ok=True)
     out = workdir / "replay.txt"
-    r = subprocess.run([str(exe), str(samples), str(out)], capture_output=True, text=True, timeout=120)
+    r = subprocess.run([str(exe), str(samples), str(out), *([] if budget is None else [str(int(budget))])],
+                       capture_output=True, text=True, timeout=120)
     if r.returncode != 0:
         raise RuntimeError(f"{exe}: exit {r.returncode}\n{r.stdout}\n{r.stderr}")
     return parse_replay(out)
@@ -678,24 +690,35 @@ def icount(robot: str, exe: Path, samples: Path, outdir: Path) -> dict:
     return res
 
 
-def qemu_replays(robot: str, samples: list[Path]) -> dict:
+def scenario_dir(cfg: ReplayConfig, budget: int | None = None) -> str:
+    """The replay's directory under build/<robot>-<target>/firmware/qemu/: the scenario, -b<B> with a budget."""
+    return cfg.name if budget is None else f"{cfg.name}-b{int(budget)}"
+
+
+def qemu_replays(robot: str, samples: list[Path], budget: int | None = None) -> dict:
     """Replay each samples file on the host library (cffi, fresh context) and under QEMU on both boards;
-    write build/<robot>-<target>/firmware/qemu/<scenario>/accuracy.json."""
+    write build/<robot>-<target>/firmware/qemu/<scenario>[-b<B>]/accuracy.json (budget: the reset_budget
+    the samples were recorded with, given to both replays; None: the spec's)."""
     from sim_harness.library import load_library
 
     lib = load_library(robot)
     out = {}
     for path in samples:
         t, x, cfg = read_samples(path)
-        ref = replay_cffi(lib, t, x, cfg)
+        ref = replay_cffi(lib, t, x, cfg, budget)
         for name, tgt in TARGETS.items():
             b = ROOT / "build" / f"{robot}-{name}" / "firmware"
-            run = run_qemu(b / "replay.elf", tgt["machine"], path, b / "qemu" / cfg.name)
+            run = run_qemu(b / "replay.elf", tgt["machine"], path, b / "qemu" / scenario_dir(cfg, budget),
+                           budget=budget)
             c = compare(run, ref, cfg.bounds(lib))
             insn = insn_per_tick(run)
             c["insn_reset_ticks"] = {str(k): float(insn[k]) for k in np.flatnonzero(run.reset)} if insn is not None else {}
-            out[(cfg.name, name)] = c
-            (b / "qemu" / cfg.name / "accuracy.json").write_text(json.dumps(c, indent=2) + "\n")
+            if insn is not None:
+                c["insn_median"] = float(np.median(insn))
+                c["insn_max_after_first"] = float(insn[1:].max()) if len(insn) > 1 else None
+                c["insn_worst_tick_after_first"] = int(1 + np.argmax(insn[1:])) if len(insn) > 1 else None
+            out[(scenario_dir(cfg, budget), name)] = c
+            (b / "qemu" / scenario_dir(cfg, budget) / "accuracy.json").write_text(json.dumps(c, indent=2) + "\n")
     return out
 
 
@@ -706,8 +729,16 @@ def main(argv: list[str]) -> int:
             print("firmware: missing " + "; ".join(miss), file=sys.stderr)
             return 1
         return 0
+    budget = None
+    if "--budget" in argv:
+        i = argv.index("--budget")
+        if i + 1 >= len(argv) or not argv[i + 1].isdigit():
+            print("--budget needs a decimal integer >= 0", file=sys.stderr)
+            return 2
+        budget = int(argv[i + 1])
+        argv = argv[:i] + argv[i + 2:]
     if len(argv) >= 3 and argv[0] == "qemu":
-        for (scen, name), c in qemu_replays(argv[1], [Path(p) for p in argv[2:]]).items():
+        for (scen, name), c in qemu_replays(argv[1], [Path(p) for p in argv[2:]], budget).items():
             print(f"[{scen}] {name} under QEMU {TARGETS[name]['machine']} vs host double, {c['ticks']} ticks: "
                   f"max |du|/u_max {c['max_du_rel']:.3g}, max |dwidth| {c['max_dwidth']:.3g} "
                   f"(relative {c['max_dwidth_rel']:.3g}), status agrees on {c['status_agree']}/{c['ticks']}"
@@ -716,12 +747,16 @@ def main(argv: list[str]) -> int:
                 print(f"      guard ticks {c['guard_ticks']} (host {c['ref_guard_ticks']}), resets at "
                       f"{c['reset_ticks']} (host {c['ref_reset_ticks']}), max |dalpha| rel {c['max_dalpha_rel']}, "
                       f"reset-tick instructions {c['insn_reset_ticks']}")
+            if c.get("insn_median") is not None:
+                print(f"      instructions per tick: median {c['insn_median'] / 1e3:.1f} k, worst after tick 0 "
+                      f"{c['insn_max_after_first'] / 1e3:.0f} k (tick {c['insn_worst_tick_after_first']})")
         return 0
     if len(argv) in (3, 4) and argv[0] == "record" and (len(argv) == 3 or argv[3] == "--hybrid"):
-        trace, s, cfg = record(argv[1], hybrid=len(argv) == 4)
+        trace, s, cfg = record(argv[1], hybrid=len(argv) == 4, budget=budget)
         write_samples(Path(argv[2]), trace.t, trace.x, s.lib.nu, cfg)
         print(f"recorded {len(trace.t)} ticks of {argv[1]} ({cfg.name}: enable_reset={cfg.enable_reset}, "
-              f"u_max={'robot' if cfg.u_max is None else cfg.u_max[0]}; {trace.end_reason}, resets at t = "
+              f"u_max={'robot' if cfg.u_max is None else cfg.u_max[0]}"
+              f"{'' if budget is None else f', reset_budget={budget}'}; {trace.end_reason}, resets at t = "
               f"{[round(float(v), 4) for v in trace.t[trace.reset == 1]]}) to {argv[2]}")
         return 0
     if len(argv) == 2 and argv[0] == "footprint":

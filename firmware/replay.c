@@ -3,7 +3,7 @@
  * write what every tick returned with full precision. The same source runs
  * bare metal under QEMU (startup.c + semihost.c) and hosted (plat_host.c).
  *
- *   replay SAMPLES OUT
+ *   replay SAMPLES OUT [BUDGET]
  *
  * SAMPLES (little-endian, written by firmware/fwtools.py record):
  *   8 bytes "FCSAMP02", uint32 nx, uint32 n, uint32 nu, int32 enable_reset,
@@ -13,7 +13,7 @@
  *   enable_reset = 0 and the robot's omega* and u_max.
  * OUT (text, one line each):
  *   feasctrl-replay robot=R real=double|float sizeof_ctx=B nx=NX nu=NU nalpha=NA n=N
- *   config enable_reset=E omega_star=default|HEX u_max=default|HEX,..,HEX
+ *   config enable_reset=E omega_star=default|HEX u_max=default|HEX,..,HEX reset_budget=B
  *   calib insn=I counts=C stack_region=S
  *   tick K STATUS WIDTH U0 .. U{NU-1} STACK COUNTS QP_ITER LP_ITER REFINE_ITER RESET GUARD SQP_STATUS SQP_ITER
  *   alpha K A0 .. A{NA-1}            (after every tick K that reset alpha)
@@ -26,7 +26,10 @@
  *
  * The context is initialised from feasctrl_default_config() with alpha0 =
  * NULL and the samples' enable_reset, omega_star and u_max: the
- * configuration of the host run that was recorded.
+ * configuration of the host run that was recorded. BUDGET (a decimal
+ * integer >= 0), when given, overrides feasctrl_config_t.reset_budget (the
+ * anytime reset: SQP phases per tick; the samples file does not carry it, so
+ * the host run must have been recorded with the same value).
  */
 #include <stdint.h>
 #include <string.h>
@@ -169,20 +172,36 @@ static int read_config(int in, int v2, feasctrl_config_t *cfg, feasctrl_real *u_
     return 0;
 }
 
+/* A decimal integer in [0, 1000000]: 0, or -1 for anything else. */
+static int parse_budget(const char *s, int *v) {
+    long acc = 0;
+    if (!*s) return -1;
+    for (; *s; ++s) {
+        if (*s < '0' || *s > '9') return -1;
+        acc = 10 * acc + (*s - '0');
+        if (acc > 1000000L) return -1;
+    }
+    *v = (int)acc;
+    return 0;
+}
+
 int replay_main(void) {
-    char *argv[4];
+    char *argv[5];
     unsigned char head[16], rec[8 * (1 + FEASCTRL_NX)];
     feasctrl_config_t cfg;
     feasctrl_real x[FEASCTRL_NX], u[FEASCTRL_NU], u_max[FEASCTRL_NU], alpha[FEASCTRL_NALPHA];
     feasctrl_info_t info;
     plat_tick_cost_t cost;
     unsigned long k, n, stack_max = 0, counts_max = 0, calib_insn = 0, calib_counts;
-    int in, out, i, st, v2, have_omega, have_u_max;
+    int in, out, i, st, v2, have_omega, have_u_max, argc, budget = -1;
     line_t l;
 
     l.n = 0;
     l.overflow = 0;
-    if (plat_args(argv, 4) != 3) return fail("usage: replay SAMPLES OUT");
+    argc = plat_args(argv, 5);
+    if (argc != 3 && argc != 4) return fail("usage: replay SAMPLES OUT [BUDGET]");
+    if (argc == 4 && parse_budget(argv[3], &budget) != 0)
+        return fail("replay: BUDGET must be a decimal integer >= 0");
     in = plat_open(argv[1], 0);
     if (in < 0) return fail("replay: cannot open the samples file");
     if (plat_read(in, head, sizeof(head)) != 0) return fail("replay: the samples file is short");
@@ -192,6 +211,7 @@ int replay_main(void) {
     n = le_u32(head + 12);
     if (read_config(in, v2, &cfg, u_max, &have_omega, &have_u_max) != 0)
         return fail("replay: bad configuration in the samples file (nu, or u_max partly NaN)");
+    if (budget >= 0) cfg.reset_budget = budget;
     out = plat_open(argv[2], 1);
     if (out < 0) return fail("replay: cannot open the output file");
 
@@ -225,6 +245,8 @@ int replay_main(void) {
         if (i) put_str(&l, ",");
         put_hex_bytes(&l, &u_max[i], sizeof(u_max[i]));
     }
+    put_str(&l, " reset_budget=");
+    put_dec(&l, cfg.reset_budget);
     if (emit(out, &l) != 0) return fail("replay: write failed");
     calib_counts = plat_timer_calibrate(&calib_insn);
     put_str(&l, "calib insn=");

@@ -9,6 +9,10 @@
 #   make firmware-images ROBOT=r the libraries, the two QEMU replay ELFs and the host replay program
 #   make icount ROBOT=r          x86 instructions per feasctrl_step under callgrind, both recorded runs:
 #                                build/r/icount.json
+#   make firmware-anytime ROBOT=r [FW_BUDGETS="1 2 4"]
+#                                the hybrid run recorded on the host with each anytime budget
+#                                (feasctrl_config_t.reset_budget, overriding the spec's) and replayed
+#                                with it on both boards: build/r-*/firmware/qemu/hybrid-b<B>/
 #
 # Targets (firmware/targets.mk: their flags, boards and scalars, which firmware/fwtools.py reads too):
 #   build/<robot>-m7/   Cortex-M7, FPv5 double-precision FPU, double build  (QEMU mps2-an500)
@@ -49,7 +53,7 @@ FW_LDFLAGS := -nostartfiles --specs=nano.specs -T firmware/mps2.ld -Wl,--gc-sect
 FW_HOSTCC ?= cc
 FW_CALLGRIND := $(if $(wildcard /usr/include/valgrind/callgrind.h),-DFEASCTRL_FW_CALLGRIND)
 
-.PHONY: firmware firmware-libs firmware-images firmware-tools icount
+.PHONY: firmware firmware-libs firmware-images firmware-tools icount firmware-anytime
 
 firmware-tools: $(VENV)/.installed
 	@$(SYSDEPS) firmware
@@ -111,6 +115,17 @@ firmware: firmware-images
 	$(MAKE) --no-print-directory $(FW_SAMPLES) $(FW_SAMPLES_HYBRID)
 	$(PY) firmware/fwtools.py qemu $(ROBOT) $(FW_SAMPLES) $(FW_SAMPLES_HYBRID)
 	$(PY) firmware/fwtools.py footprint $(ROBOT)
+
+# The anytime reset: one recorded hybrid run per budget (the run depends on it: alpha* lands later),
+# each replayed with the same budget (the samples file does not carry it: the replay's BUDGET argument).
+FW_BUDGETS ?= 1 2 4
+$(FW_HOSTB)/firmware/samples-hybrid-b%.bin: $(FW_HOSTB)/lib/libfeasctrl.so firmware/fwtools.py $(FW_SCENARIO)
+	@mkdir -p $(dir $@)
+	$(PY) firmware/fwtools.py record $(ROBOT) $@ --hybrid --budget $*
+
+firmware-anytime: firmware-images
+	$(MAKE) --no-print-directory $(foreach b,$(FW_BUDGETS),$(FW_HOSTB)/firmware/samples-hybrid-b$(b).bin)
+	$(foreach b,$(FW_BUDGETS),$(PY) firmware/fwtools.py qemu $(ROBOT) --budget $(b) $(FW_HOSTB)/firmware/samples-hybrid-b$(b).bin &&) true
 
 icount: $(VENV)/.installed
 	@$(SYSDEPS) memcheck

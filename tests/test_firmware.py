@@ -248,8 +248,18 @@ def test_the_replay_program_reads_the_first_format_and_refuses_bad_configuration
     r = _run_host_raw(robot, v1, tmp_path)
     assert r.returncode == 0, r.stderr
     run = fw.parse_replay(tmp_path / "o.txt")
-    assert run.header["config"] == dict(enable_reset=0, omega_star=None, u_max=None)
+    # reset_budget: feasctrl_default_config's (the spec's [solver].reset_budget, 0 on every robot)
+    assert run.header["config"] == dict(enable_reset=0, omega_star=None, u_max=None, reset_budget=0)
     assert np.array_equal(run.u, trace.u[:n])
+    # the optional BUDGET argument sets feasctrl_config_t.reset_budget (make firmware-anytime); not a number: refused
+    r = subprocess.run([str(ROOT / "build" / robot / "firmware" / "replay"), str(tmp_path / "v1.bin"),
+                        str(tmp_path / "o.txt"), "3"], capture_output=True, text=True, timeout=60)
+    assert r.returncode == 0, r.stderr
+    assert fw.parse_replay(tmp_path / "o.txt").header["config"]["reset_budget"] == 3
+    for bad in ("x", "-1", "", "99999999"):
+        r = subprocess.run([str(ROOT / "build" / robot / "firmware" / "replay"), str(tmp_path / "v1.bin"),
+                            str(tmp_path / "o.txt"), bad], capture_output=True, text=True, timeout=60)
+        assert r.returncode != 0 and "replay:" in r.stderr, (bad, r.stderr)
 
     def v2(enable_reset, omega, u_max):
         return (b"FCSAMP02" + struct.pack("<IIIi", nx, n, nu, enable_reset) + struct.pack(f"<{1 + nu}d", omega, *u_max)
