@@ -58,13 +58,13 @@ static feasctrl_real side_value(int nz, const feasctrl_real *C, int s, const fea
 #endif
 #endif
 
-static int independent(int nz, const feasctrl_real *C, const feasctrl_refine_work_t *w) {
+/* nn2[i]: the squared norm of row i of C, sum_j C_ij C_ij (feasctrl_qp_refine sums it once), which is a normal's
+ * (-C_ij)(-C_ij) summed as well, bit for bit. */
+static int independent(const feasctrl_real *nn2, int nz, const feasctrl_refine_work_t *w) {
     feasctrl_real cmax = 0, rmin = 0;
-    int a, j;
+    int a;
     for (a = 0; a < w->na; ++a) {
-        const feasctrl_real *c = C + (w->act[a] / 2) * nz;
-        feasctrl_real sq = 0, r = absval(w->QR[a + a * nz]);
-        for (j = 0; j < nz; ++j) sq += (sgn(w->act[a]) * c[j]) * (sgn(w->act[a]) * c[j]);
+        feasctrl_real sq = nn2[w->act[a] / 2], r = absval(w->QR[a + a * nz]);
         if (FEASCTRL_QP_RELATIVE_DEP) {
             if (!(r > DEP_TOL * RSQRT(sq))) return 0;
             continue;
@@ -77,31 +77,12 @@ static int independent(int nz, const feasctrl_real *C, const feasctrl_refine_wor
     return (cmax > 0 ? rmin / cmax : 0) > DEP_TOL;
 }
 
-/* QR of the active normals; returns 0, or -1 when they are dependent. */
-static int factor_active(int nz, const feasctrl_real *C, feasctrl_refine_work_t *w) {
-    int a, j;
-    feasctrl_real ratio;
-    if (w->na > nz) return -1;
-    for (a = 0; a < w->na; ++a) {
-        const feasctrl_real *c = C + (w->act[a] / 2) * nz;
-        for (j = 0; j < nz; ++j) w->QR[j + a * nz] = sgn(w->act[a]) * c[j];
-    }
-    if (w->na == 0) return 0;
-    ratio = feasctrl_qr_factor(nz, w->na, w->QR, w->tau);
-    if (FEASCTRL_QP_RELATIVE_DEP) return independent(nz, C, w) ? 0 : -1;
-    return ratio > DEP_TOL ? 0 : -1;
-}
-
-/* The QR of the active normals after one was appended (the last, act[na - 1]), the others'
- * factor kept: the new column through the existing reflectors, then its own reflector, which is
- * the arithmetic feasctrl_qr_factor does on that column (bit for bit the same factor, at
- * O(nz na) instead of O(nz na^2)); the same independence test. Returns 0, or -1 when dependent. */
-static int append_active(int nz, const feasctrl_real *C, feasctrl_refine_work_t *w) {
-    int k = w->na - 1, i, j;
-    feasctrl_real *col, norm = 0;
-    if (w->na > nz) return -1;
-    if (k < 0) return 0;
-    col = w->QR + k * nz;
+/* Column k of the active normals' QR, the columns before it factored: the normal through their
+ * reflectors, then its own reflector, which is the arithmetic feasctrl_qr_factor does on that
+ * column (bit for bit the same factor, at O(nz k) instead of re-factorising). */
+static void factor_column(int nz, const feasctrl_real *C, feasctrl_refine_work_t *w, int k) {
+    feasctrl_real *col = w->QR + k * nz, norm = 0;
+    int i, j;
     {
         const feasctrl_real *c = C + (w->act[k] / 2) * nz;
         for (j = 0; j < nz; ++j) col[j] = sgn(w->act[k]) * c[j];
@@ -117,8 +98,32 @@ static int append_active(int nz, const feasctrl_real *C, feasctrl_refine_work_t 
         w->tau[k] = -v0 / alpha;
         col[k] = alpha;
     }
-    /* feasctrl_qr_factor's ratio: min |R_kk| over the largest column norm (factor_active's test) */
-    return independent(nz, C, w) ? 0 : -1;
+}
+
+/* The QR of the active normals after one was appended (the last, act[na - 1]), the others'
+ * factor kept (factor_column: O(nz na) instead of O(nz na^2)); the same independence test.
+ * Returns 0, or -1 when dependent. */
+static int append_active(int nz, const feasctrl_real *C, const feasctrl_real *nn2, feasctrl_refine_work_t *w) {
+    int k = w->na - 1;
+    if (w->na > nz) return -1;
+    if (k < 0) return 0;
+    factor_column(nz, C, w, k);
+    /* feasctrl_qr_factor's ratio: min |R_kk| over the largest column norm, against DEP_TOL */
+    return independent(nn2, nz, w) ? 0 : -1;
+}
+
+/* The QR of the active normals after the one at index k was dropped (drop() shifted the later
+ * ones down): Householder QR factors column by column, and the columns before k are those it
+ * factored before the drop, so their reflectors are kept and only columns k.. are factored
+ * again (factor_column, in order): the factor feasctrl_qr_factor gives on all of them, bit for
+ * bit, and the independence test of its ratio (independent()). Returns 0, or -1 when dependent. */
+static int refactor_from(int nz, const feasctrl_real *C, const feasctrl_real *nn2, feasctrl_refine_work_t *w,
+                         int k) {
+    int a;
+    if (w->na > nz) return -1;
+    if (w->na == 0) return 0;
+    for (a = k; a < w->na; ++a) factor_column(nz, C, w, a);
+    return independent(nn2, nz, w) ? 0 : -1;
 }
 
 /* The solution of the equality-constrained QP on the active set: z, lam. */
@@ -161,8 +166,9 @@ static void drop(feasctrl_refine_work_t *w, int k) {
 }
 
 /* OSQP's active sides, kept independent, pruned until their multipliers are >= 0. */
-static int warm_start(int nz, int nc, const feasctrl_real *C, const feasctrl_real *l, const feasctrl_real *u,
-                      const feasctrl_real *z0, const feasctrl_real *y0, feasctrl_refine_work_t *w) {
+static int warm_start(int nz, int nc, const feasctrl_real *C, const feasctrl_real *nn2, const feasctrl_real *l,
+                      const feasctrl_real *u, const feasctrl_real *z0, const feasctrl_real *y0,
+                      feasctrl_refine_work_t *w) {
     int i, a, guard;
     w->na = 0;
     for (i = 0; i < nc; ++i) {
@@ -173,18 +179,18 @@ static int warm_start(int nz, int nc, const feasctrl_real *C, const feasctrl_rea
         else if (u[i] - cz < y0[i]) s = 2 * i;
         if (s >= 0 && side_exists(s, l, u) && w->na < nz) {
             w->act[w->na++] = s;
-            if (append_active(nz, C, w) != 0) --w->na; /* the others' factor is untouched */
+            if (append_active(nz, C, nn2, w) != 0) --w->na; /* the others' factor is untouched */
         }
     }
     for (guard = 0; guard <= nc; ++guard) {
         int worst = -1;
         feasctrl_real most = 0;
-        if (guard > 0 && factor_active(nz, C, w) != 0) return -1; /* after a drop; the first is current */
         solve_active(nz, l, u, w);
         for (a = 0; a < w->na; ++a)
             if (w->lam[a] < most) { most = w->lam[a]; worst = a; }
         if (worst < 0) return 0;
         drop(w, worst);
+        if (guard < nc && refactor_from(nz, C, nn2, w, worst) != 0) return -1; /* the factor after the drop */
     }
     return -1;
 }
@@ -192,28 +198,46 @@ static int warm_start(int nz, int nc, const feasctrl_real *C, const feasctrl_rea
 int feasctrl_qp_refine(int nz, int nc, const feasctrl_real *C, const feasctrl_real *l, const feasctrl_real *u,
                        feasctrl_real *z, feasctrl_real *y, int max_iter, int *iters, feasctrl_refine_work_t *w) {
     int it = 0, i, j, a, pending = -1;
-    feasctrl_real lam_p = 0;
+    feasctrl_real lam_p = 0, nn2[FEASCTRL_REFINE_NC]; /* the rows' squared norms (independent()) */
 
     *iters = 0;
-    if (warm_start(nz, nc, C, l, u, z, y, w) != 0) return FEASCTRL_REFINE_NUMERICAL;
+    for (i = 0; i < nc; ++i) {
+        feasctrl_real sq = 0;
+        for (j = 0; j < nz; ++j) sq += C[i * nz + j] * C[i * nz + j];
+        nn2[i] = sq;
+    }
+    if (warm_start(nz, nc, C, nn2, l, u, z, y, w) != 0) return FEASCTRL_REFINE_NUMERICAL;
 
     for (;;) {
         int k_drop = -1, full;
         feasctrl_real t1, t2, t, nd;
         if (pending < 0) {
-            /* The most violated side, relative to its scale. */
+            /* The most violated side, relative to its scale 1 + |bound| + sum_j |C_ij z_j|. A row's
+             * two sides share C_i z (side_value's sum, negated for the lower side), and a side with
+             * v <= 0 cannot be chosen (TOL * mag > 0), so its scale is not summed: the same choice
+             * as summing every side's, at one dot product per row. */
             int s, best = -1;
             feasctrl_real vbest = 0;
-            for (s = 0; s < 2 * nc; ++s) {
-                feasctrl_real v, mag;
-                int in = 0;
-                if (!side_exists(s, l, u)) continue;
-                for (a = 0; a < w->na; ++a) in |= w->act[a] == s;
-                if (in) continue;
-                v = side_value(nz, C, s, w->z) - side_bound(s, l, u);
-                mag = 1 + absval(side_bound(s, l, u));
-                for (j = 0; j < nz; ++j) mag += absval(C[(s / 2) * nz + j] * w->z[j]);
-                if (v > TOL * mag && v / mag > vbest) { vbest = v / mag; best = s; }
+            unsigned char in[2 * FEASCTRL_REFINE_NC];
+            for (s = 0; s < 2 * nc; ++s) in[s] = 0;
+            for (a = 0; a < w->na; ++a) in[w->act[a]] = 1;
+            for (i = 0; i < nc; ++i) {
+                const feasctrl_real *ci = C + i * nz;
+                feasctrl_real cz = 0;
+                int side, k;
+                if (!(side_exists(2 * i, l, u) && !in[2 * i]) && !(side_exists(2 * i + 1, l, u) && !in[2 * i + 1]))
+                    continue;
+                for (j = 0; j < nz; ++j) cz += ci[j] * w->z[j];
+                for (k = 0; k < 2; ++k) {
+                    feasctrl_real v, mag;
+                    side = 2 * i + k;
+                    if (!side_exists(side, l, u) || in[side]) continue;
+                    v = sgn(side) * cz - side_bound(side, l, u);
+                    if (!(v > 0)) continue;
+                    mag = 1 + absval(side_bound(side, l, u));
+                    for (j = 0; j < nz; ++j) mag += absval(ci[j] * w->z[j]);
+                    if (v > TOL * mag && v / mag > vbest) { vbest = v / mag; best = side; }
+                }
             }
             if (best < 0) break; /* primal and dual feasible: the optimum */
             pending = best;
@@ -222,11 +246,9 @@ int feasctrl_qp_refine(int nz, int nc, const feasctrl_real *C, const feasctrl_re
         if (it >= max_iter) return FEASCTRL_REFINE_CAP;
         ++it;
         nd = directions(nz, C, pending, w);
-        {
-            feasctrl_real nn = 0;
-            for (j = 0; j < nz; ++j) nn += C[(pending / 2) * nz + j] * C[(pending / 2) * nz + j];
-            t1 = nd > DEP_TOL * DEP_TOL * nn ? (side_value(nz, C, pending, w->z) - side_bound(pending, l, u)) / nd : -1;
-        }
+        t1 = nd > DEP_TOL * DEP_TOL * nn2[pending / 2]
+                 ? (side_value(nz, C, pending, w->z) - side_bound(pending, l, u)) / nd
+                 : -1;
         t2 = -1;
         for (a = 0; a < w->na; ++a) {
             if (w->r[a] > 0) {
@@ -244,14 +266,14 @@ int feasctrl_qp_refine(int nz, int nc, const feasctrl_real *C, const feasctrl_re
         if (full) {
             w->act[w->na++] = pending;
             pending = -1;
-            if (append_active(nz, C, w) != 0) return FEASCTRL_REFINE_NUMERICAL;
+            if (append_active(nz, C, nn2, w) != 0) return FEASCTRL_REFINE_NUMERICAL;
             /* Recompute the point from the new set: no drift from the steps. */
             solve_active(nz, l, u, w);
             for (a = 0; a < w->na; ++a)
                 if (w->lam[a] < 0) w->lam[a] = 0;
         } else {
             drop(w, k_drop);
-            if (factor_active(nz, C, w) != 0) return FEASCTRL_REFINE_NUMERICAL;
+            if (refactor_from(nz, C, nn2, w, k_drop) != 0) return FEASCTRL_REFINE_NUMERICAL;
         }
         (void)lam_p;
     }
