@@ -99,7 +99,12 @@ int feasctrl_step(feasctrl_t *c, feasctrl_real t, const feasctrl_real *x, feasct
     } else if (c->enable_reset && width <= c->omega_star) {
         feasctrl_real w_in = feasctrl_i_input_margin(c, &flags), target = 0;
         guard = 1;
-        if (!feasctrl_i_sqp_solver_intact(c)) return fail(NULL, FEASCTRL_ERR_CORRUPTED, u, info);
+        /* The SQP's OSQP workspace is checked before OSQP runs on it: here for the immediate reset,
+         * which runs on it at once; an anytime reset checks it in the subproblem before each OSQP
+         * call (feasctrl_i_reset_advance), so its guard tick, whose set-up does not touch it,
+         * skips the digest (on biped3d 302 k of the set-up tick's 930 k x86 instructions). */
+        if (c->reset_budget == 0 && !feasctrl_i_sqp_solver_intact(c))
+            return fail(NULL, FEASCTRL_ERR_CORRUPTED, u, info);
         if (!feasctrl_i_reset_target(c, w_in, &target)) {
             /* The torque and contact rows alone cap the width at or below
              * omega*: no alpha lifts it above the guard's threshold (alpha
