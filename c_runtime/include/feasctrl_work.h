@@ -76,6 +76,7 @@ typedef struct {
     feasctrl_real hshift, hdmax;     /* the Hessian's choice: the next shift, the diagonal's max (stage 2) */
     int it, phase, ls, status;      /* iterations done, next phase, line-search trial, status (RUNNING) */
     int hstage, hk;                 /* the Hessian's choice: which candidate, which shift */
+    int qrow;                       /* the subproblem's unit form: its rows done (split over phases) */
     int phases;                     /* phases run since the set-up */
     int active;
 } feasctrl_sqp_run_t;
@@ -92,7 +93,9 @@ typedef struct {
     feasctrl_real Hc[FEASCTRL_SQP_NZ * FEASCTRL_SQP_NZ];        /* its convexified form */
     feasctrl_real Huse[FEASCTRL_SQP_NZ * FEASCTRL_SQP_NZ];      /* the one the subproblem uses */
     feasctrl_real lam[FEASCTRL_SQP_NG];
-    feasctrl_real A[FEASCTRL_SQP_NG * FEASCTRL_SQP_NZ];         /* the subproblem's rows, row-major */
+    feasctrl_real A[FEASCTRL_SQP_NG * FEASCTRL_SQP_NZ];         /* the subproblem's rows, row-major, then
+                                                                   their unit form C = A L^-T in place */
+    feasctrl_real unit_l[FEASCTRL_SQP_NG], unit_u[FEASCTRL_SQP_NG]; /* the unit form's bounds */
     feasctrl_real qp_Px[FEASCTRL_QP_SQP_NNZ_P], qp_Ax[FEASCTRL_QP_SQP_NNZ_A];
     feasctrl_real qp_l[FEASCTRL_QP_SQP_NC], qp_u[FEASCTRL_QP_SQP_NC];
     feasctrl_real v[FEASCTRL_SQP_NZ], y[FEASCTRL_SQP_NG];

@@ -293,17 +293,23 @@ void feasctrl_qp_unit_diag(int nz, int nc, const feasctrl_real *p, const feasctr
     }
 }
 
-void feasctrl_qp_unit_dense(int nz, int nc, const feasctrl_real *L, const feasctrl_real *q, const feasctrl_real *A,
-                            const feasctrl_real *l, const feasctrl_real *u, feasctrl_real *C, feasctrl_real *v,
-                            feasctrl_real *lt, feasctrl_real *ut) {
-    int i, j, k;
-    /* v = L^-1 q; row i of C solves L c = A_i' (forward substitution). */
+void feasctrl_qp_unit_shift(int nz, const feasctrl_real *L, const feasctrl_real *q, feasctrl_real *v) {
+    int j, k;
+    /* v = L^-1 q (forward substitution) */
     for (k = 0; k < nz; ++k) {
         feasctrl_real s = q[k];
         for (j = 0; j < k; ++j) s -= L[k + j * nz] * v[j];
         v[k] = s / L[k + k * nz];
     }
-    for (i = 0; i < nc; ++i) {
+}
+
+void feasctrl_qp_unit_rows(int nz, int i0, int i1, const feasctrl_real *L, const feasctrl_real *v,
+                           const feasctrl_real *A, const feasctrl_real *l, const feasctrl_real *u, feasctrl_real *C,
+                           feasctrl_real *lt, feasctrl_real *ut) {
+    int i, j, k;
+    /* row i of C solves L c = A_i' (forward substitution; A_ik is read before c_k is written, so
+     * C may be A) */
+    for (i = i0; i < i1; ++i) {
         feasctrl_real *c = C + i * nz, cv = 0;
         for (k = 0; k < nz; ++k) {
             feasctrl_real s = A[i * nz + k];
@@ -314,4 +320,11 @@ void feasctrl_qp_unit_dense(int nz, int nc, const feasctrl_real *L, const feasct
         lt[i] = l[i] > -BOUND_INF ? l[i] + cv : l[i];
         ut[i] = u[i] < BOUND_INF ? u[i] + cv : u[i];
     }
+}
+
+void feasctrl_qp_unit_dense(int nz, int nc, const feasctrl_real *L, const feasctrl_real *q, const feasctrl_real *A,
+                            const feasctrl_real *l, const feasctrl_real *u, feasctrl_real *C, feasctrl_real *v,
+                            feasctrl_real *lt, feasctrl_real *ut) {
+    feasctrl_qp_unit_shift(nz, L, q, v);
+    feasctrl_qp_unit_rows(nz, 0, nc, L, v, A, l, u, C, lt, ut);
 }

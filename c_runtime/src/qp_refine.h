@@ -48,4 +48,12 @@ void feasctrl_qp_unit_dense(int nz, int nc, const feasctrl_real *L, const feasct
                             const feasctrl_real *l, const feasctrl_real *u, feasctrl_real *C, feasctrl_real *v,
                             feasctrl_real *lt, feasctrl_real *ut);
 
+/* feasctrl_qp_unit_dense in pieces, to the same bits: v = L^-1 q (feasctrl_qp_unit_shift), then
+ * rows i0 <= i < i1 of C, lt, ut (feasctrl_qp_unit_rows; C may be A itself: row i is formed in
+ * place), so the unit form of a large QP can be spread over calls. */
+void feasctrl_qp_unit_shift(int nz, const feasctrl_real *L, const feasctrl_real *q, feasctrl_real *v);
+void feasctrl_qp_unit_rows(int nz, int i0, int i1, const feasctrl_real *L, const feasctrl_real *v,
+                           const feasctrl_real *A, const feasctrl_real *l, const feasctrl_real *u, feasctrl_real *C,
+                           feasctrl_real *lt, feasctrl_real *ut);
+
 #endif /* FEASCTRL_QP_REFINE_H */

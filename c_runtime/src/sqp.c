@@ -9,7 +9,7 @@
 #define NG FEASCTRL_SQP_NG
 
 /* The subproblem's pattern (feasctrl_robot_layout.h, generated from codegen/records.py
- * SqpQpLayout, the pattern the embedded OSQP was set up with): what subproblem()'s fill
+ * SqpQpLayout, the pattern the embedded OSQP was set up with): what subproblem_form()'s fill
  * assumes of it is checked here, at compile time. OSQP's sizes are the QCQP's; P's dense
  * columns, then the diagonal; A's dense rows in every column, then the target row (the only
  * other row, after them) in one column, so its value lands at FEASCTRL_QP_SQP_AX_TARGET. */
@@ -108,19 +108,33 @@ static feasctrl_real merit(feasctrl_real f, const feasctrl_real *g, feasctrl_rea
     return f + nu * s;
 }
 
+/* The Cholesky factorisation of a candidate in w->H, unless its diagonal already shows it is not
+ * definite: a diagonal entry <= 0 (or NaN) fails feasctrl_chol_factor for certain (its pivot there
+ * is that entry less squares), so it is not run (*tried stays 0). A failed candidate's w->H is
+ * overwritten by the next one before anything reads it, so the iterates are the same either way.
+ * On biped3d the exact Hessian's v block is 0: this was a whole factorisation (and an anytime
+ * phase) per iteration to learn what its diagonal says. Returns 1 when w->H holds the factor. */
+static int try_factor(feasctrl_real *H, int *tried) {
+    int i;
+    for (i = 0; i < NZ; ++i)
+        if (!(H[i + i * NZ] > 0)) return 0;
+    *tried = 1;
+    return feasctrl_chol_factor(NZ, H) == 0;
+}
+
 /* The Hessian the subproblem uses, factorised in w->H: the exact one when it
  * is positive definite; else (reset_input "free" only) the exact one with a shift on the auxiliary
  * variables only (z's entries from FEASCTRL_SQP_NTRAJ on: the law's input v and
  * the margin w, which the cost does not price and the CLF row couples to
  * alpha* bilinearly, so the exact Hessian's v block is 0), the least of
  * 1e-8 (1 + dmax) 10^k that makes it definite; else the convexified one,
- * shifted until it is. One Cholesky factorisation per call (each a phase of
- * the anytime reset: on biped3d a factorisation is ~80 % of a Hessian's
- * cost): returns 0 when w->H holds the factor, 1 when the next call must try
+ * shifted until it is. One candidate per call, at most one Cholesky factorisation
+ * (try_factor; choose_hessian_step calls it again for the ones it rules out
+ * without one): returns 0 when w->H holds the factor, 1 when the next call must try
  * the next candidate, -1 when none is definite. Where the candidates stand
  * is in w->run (hstage 0: the exact one, 1: shifted on the auxiliary block,
  * 2: the convexified one; hk the shift's index). */
-static int choose_hessian_step(feasctrl_sqp_work_t *w, feasctrl_real *Huse) {
+static int hessian_candidate(feasctrl_sqp_work_t *w, feasctrl_real *Huse, int *tried) {
     feasctrl_sqp_run_t *r = &w->run;
     int i;
     if (r->hstage == 0) {
@@ -128,7 +142,7 @@ static int choose_hessian_step(feasctrl_sqp_work_t *w, feasctrl_real *Huse) {
         memcpy(Huse, w->H, sizeof(w->H));
         for (i = 0; i < NZ; ++i)
             if (absval(w->H[i + i * NZ]) > dmax) dmax = absval(w->H[i + i * NZ]);
-        if (feasctrl_chol_factor(NZ, w->H) == 0) return 0;
+        if (try_factor(w->H, tried)) return 0;
         r->hk = 0;
         r->hshift = R_(1e-8) * (1 + dmax);
         r->hstage = FEASCTRL_QCQP_FREE_INPUT && AUX_SHIFTS > 0 ? 1 : 2;
@@ -139,7 +153,7 @@ static int choose_hessian_step(feasctrl_sqp_work_t *w, feasctrl_real *Huse) {
         feasctrl_real shift = r->hshift;
         for (i = FEASCTRL_SQP_NTRAJ; i < NZ; ++i) Huse[i + i * NZ] += r->hk == 0 ? shift : shift - shift / 10;
         memcpy(w->H, Huse, sizeof(w->H));
-        if (feasctrl_chol_factor(NZ, w->H) == 0) return 0;
+        if (try_factor(w->H, tried)) return 0;
         ++r->hk;
         r->hshift = shift * 10;
         if (r->hk >= AUX_SHIFTS) r->hstage = 2;
@@ -160,11 +174,20 @@ static int choose_hessian_step(feasctrl_sqp_work_t *w, feasctrl_real *Huse) {
         memcpy(Huse, w->Hc, sizeof(w->Hc));
         for (i = 0; i < NZ; ++i) Huse[i + i * NZ] += shift;
         memcpy(w->H, Huse, sizeof(w->H));
-        if (feasctrl_chol_factor(NZ, w->H) == 0) return 0;
+        if (try_factor(w->H, tried)) return 0;
         r->hshift = shift == 0 ? R_(1e-8) * (1 + r->hdmax) : 10 * shift;
         return ++r->hk >= 20 ? -1 : 1;
     }
     return -1; /* out of range: the state was overwritten */
+}
+
+/* The candidates in order until one is factorised (one factorisation per call: a phase), or is
+ * definite, or none is left; the candidates whose diagonal rules them out cost no phase. */
+static int choose_hessian_step(feasctrl_sqp_work_t *w, feasctrl_real *Huse) {
+    for (;;) {
+        int tried = 0, h = hessian_candidate(w, Huse, &tried);
+        if (h != 1 || tried) return h;
+    }
 }
 
 /* d = L^-T (z' - v), from the unit form's answer in w->z_try. */
@@ -178,32 +201,43 @@ static void unit_to_step(feasctrl_sqp_work_t *w) {
     }
 }
 
-/* The QP subproblem at w->z: its step in w->d and multipliers in w->y. */
-static int subproblem(feasctrl_sqp_work_t *w, feasctrl_qp_sqp_ws_t *qp, feasctrl_refine_work_t *rw,
-                      const feasctrl_real *Huse, const unsigned long *digest) {
+/* The subproblem's unit form (H = L L', L in w->H): C = A L^-T in w->A itself, its bounds in
+ * w->unit_l/u, v = L^-1 grad in w->v. Rows i0 <= i < i1: the first call (i0 = 0) also fills OSQP's
+ * values and the rows A = Jg; later calls go on with the next rows (the anytime reset spreads the
+ * form over SQP_FORM_PHASES phases, the same arithmetic as one call). */
+static void subproblem_form(feasctrl_sqp_work_t *w, const feasctrl_real *Huse, int i0, int i1) {
+    int i, j, k;
+    if (i0 == 0) {
+        /* OSQP's values in its pattern (FEASCTRL_QP_SQP_*), column by column. P: the upper triangle
+         * of the dense columns, the diagonal of the others; A: the dense rows, then the target row in
+         * its column. */
+        for (k = 0, j = 0; j < NZ; ++j)
+            for (i = (j < SQP_PD ? 0 : j); i <= j; ++i) w->qp_Px[k++] = Huse[i + j * NZ];
+        for (k = 0, j = 0; j < NZ; ++j) {
+            for (i = 0; i < SQP_AD; ++i) w->qp_Ax[k++] = w->Jg[i + j * NG];
+            if (j == FEASCTRL_QP_SQP_COL_TARGET) w->qp_Ax[k++] = w->Jg[FEASCTRL_QP_SQP_ROW_TARGET + j * NG];
+        }
+        for (i = 0; i < NG; ++i) {
+            w->qp_l[i] = -OSQP_INFTY;
+            w->qp_u[i] = -w->g[i];
+            for (j = 0; j < NZ; ++j) w->A[i * NZ + j] = w->Jg[i + j * NG];
+        }
+        feasctrl_qp_unit_shift(NZ, w->H, w->grad, w->v);
+    }
+    feasctrl_qp_unit_rows(NZ, i0, i1, w->H, w->v, w->A, w->qp_l, w->qp_u, w->A, w->unit_l, w->unit_u);
+}
+
+/* The QP subproblem at w->z from its unit form (subproblem_form): its step in w->d and multipliers
+ * in w->y. rw is scratch only (the tick's QP uses it between the anytime reset's phases). */
+static int subproblem_solve(feasctrl_sqp_work_t *w, feasctrl_qp_sqp_ws_t *qp, feasctrl_refine_work_t *rw,
+                            const unsigned long *digest) {
     OSQPSolver *s = &qp->ws_solver;
     int i, j, k, st, rit = 0, rst;
-    /* OSQP's values in its pattern (FEASCTRL_QP_SQP_*), column by column. P: the upper triangle of
-     * the dense columns, the diagonal of the others; A: the dense rows, then the target row in its
-     * column. */
-    for (k = 0, j = 0; j < NZ; ++j)
-        for (i = (j < SQP_PD ? 0 : j); i <= j; ++i) w->qp_Px[k++] = Huse[i + j * NZ];
-    for (k = 0, j = 0; j < NZ; ++j) {
-        for (i = 0; i < SQP_AD; ++i) w->qp_Ax[k++] = w->Jg[i + j * NG];
-        if (j == FEASCTRL_QP_SQP_COL_TARGET) w->qp_Ax[k++] = w->Jg[FEASCTRL_QP_SQP_ROW_TARGET + j * NG];
-    }
-    for (i = 0; i < NG; ++i) {
-        w->qp_l[i] = -OSQP_INFTY;
-        w->qp_u[i] = -w->g[i];
-        for (j = 0; j < NZ; ++j) w->A[i * NZ + j] = w->Jg[i + j * NG];
-    }
-    /* Unit form with H = L L' (L in w->H). */
-    feasctrl_qp_unit_dense(NZ, NG, w->H, w->grad, w->A, w->qp_l, w->qp_u, rw->C, w->v, rw->l, rw->u);
     if (FEASCTRL_QP_WARM_ACTIVE_SET) {
         /* The active-set method from the previous subproblem's active set
          * (none at the first iteration: it is exact from any start). */
         for (i = 0; i < NZ; ++i) w->z_try[i] = w->v[i];   /* d = 0 */
-        rst = feasctrl_qp_refine(NZ, NG, rw->C, rw->l, rw->u, w->z_try, w->y, 4 * NG, &rit, rw);
+        rst = feasctrl_qp_refine(NZ, NG, w->A, w->unit_l, w->unit_u, w->z_try, w->y, 4 * NG, &rit, rw);
         if (rst == FEASCTRL_REFINE_OK) {
             unit_to_step(w);
             return 0;
@@ -230,7 +264,7 @@ static int subproblem(feasctrl_sqp_work_t *w, feasctrl_qp_sqp_ws_t *qp, feasctrl
         for (k = i; k < NZ; ++k) acc += w->H[k + i * NZ] * w->d[k];
         w->z_try[i] = acc;
     }
-    rst = feasctrl_qp_refine(NZ, NG, rw->C, rw->l, rw->u, w->z_try, w->y, 4 * NG, &rit, rw);
+    rst = feasctrl_qp_refine(NZ, NG, w->A, w->unit_l, w->unit_u, w->z_try, w->y, 4 * NG, &rit, rw);
     if (rst == FEASCTRL_REFINE_OK) {
         unit_to_step(w);
         return 0;
@@ -243,7 +277,18 @@ static int subproblem(feasctrl_sqp_work_t *w, feasctrl_qp_sqp_ws_t *qp, feasctrl
 /* The SQP as a sequence of phases (sqp.h): each call of a phase does what one
  * stretch of the plain loop did, in the same order on the same data, so the
  * iterates do not depend on how the phases are spread over calls. */
-enum { PH_HESS = 0, PH_QP = 1, PH_LS = 2, PH_HCHOOSE = 3 };
+enum { PH_HESS = 0, PH_QP = 1, PH_LS = 2, PH_HCHOOSE = 3, PH_QPFORM = 4 };
+
+/* The subproblem's unit form, O(NG NZ^2 / 2) multiply-adds, is its own phases where it exceeds
+ * FEASCTRL_SQP_FORM_WORK of them (biped3d: 31 rows x 1 326 = 41 k, 2 phases of 16 and 15 rows; the
+ * form was 71 % of its subproblem's phase, 312 k of 437 k x86 instructions); else it stays in the
+ * subproblem's phase (biped2d: 4.2 k, one phase as before). */
+#ifndef FEASCTRL_SQP_FORM_WORK
+#define FEASCTRL_SQP_FORM_WORK 24000
+#endif
+#define SQP_FORM_ROW_WORK (NZ * (NZ + 1) / 2)
+#define SQP_FORM_PHASES ((NG * SQP_FORM_ROW_WORK + FEASCTRL_SQP_FORM_WORK - 1) / FEASCTRL_SQP_FORM_WORK)
+#define SQP_FORM_ROWS ((NG + SQP_FORM_PHASES - 1) / SQP_FORM_PHASES)
 
 void feasctrl_sqp_begin(feasctrl_sqp_work_t *w, int *iw, feasctrl_real *cw) {
     feasctrl_sqp_run_t *r = &w->run;
@@ -258,6 +303,7 @@ void feasctrl_sqp_begin(feasctrl_sqp_work_t *w, int *iw, feasctrl_real *cw) {
     r->phi0 = r->D = 0;
     r->status = FEASCTRL_SQP_RUNNING;
     r->phases = 0;
+    r->qrow = 0;
 }
 
 /* One phase; returns FEASCTRL_SQP_RUNNING or the final status. */
@@ -277,12 +323,28 @@ static int sqp_phase(feasctrl_sqp_work_t *w, feasctrl_qp_sqp_ws_t *qp, feasctrl_
         /* the Hessian's evaluation and its first factorisation are one phase, every other factorisation one */
         int h = choose_hessian_step(w, w->Huse);
         if (h < 0) return FEASCTRL_RESET_NUMERICAL;
-        if (h == 0) r->phase = PH_QP;
+        if (h == 0) {
+            r->phase = SQP_FORM_PHASES > 1 ? PH_QPFORM : PH_QP;
+            r->qrow = 0;
+        }
+        return FEASCTRL_SQP_RUNNING;
+    }
+    if (r->phase == PH_QPFORM) {
+        /* SQP_FORM_ROWS rows of the subproblem's unit form */
+        int i1 = r->qrow + SQP_FORM_ROWS;
+        if (r->qrow < 0 || r->qrow >= NG) return FEASCTRL_RESET_NUMERICAL; /* overwritten state */
+        if (i1 > NG) i1 = NG;
+        subproblem_form(w, w->Huse, r->qrow, i1);
+        r->qrow = i1;
+        if (i1 == NG) r->phase = PH_QP;
         return FEASCTRL_SQP_RUNNING;
     }
     if (r->phase == PH_QP) {
         feasctrl_real dmax = 0, zmax = 0, ymax = 0, pred;
-        int sp = subproblem(w, qp, rw, w->Huse, digest);
+        int sp;
+        if (SQP_FORM_PHASES <= 1) subproblem_form(w, w->Huse, 0, NG);
+        else if (r->qrow != NG) return FEASCTRL_RESET_NUMERICAL; /* the form not done: overwritten state */
+        sp = subproblem_solve(w, qp, rw, digest);
         if (sp == -2) return FEASCTRL_SQP_CORRUPTED;
         if (sp != 0) return FEASCTRL_RESET_QP_FAILED;
         for (i = 0; i < NZ; ++i) {

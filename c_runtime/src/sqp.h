@@ -33,9 +33,11 @@ int feasctrl_sqp_solve(feasctrl_sqp_work_t *w, feasctrl_qp_sqp_ws_t *qp, feasctr
 
 /* The same SQP in phases, for the anytime reset (a bounded amount of work per
  * call). A phase is one of: the Hessian (its evaluation and the choice of a
- * definite one, with its Cholesky factor), the QP subproblem with the
- * convergence test, one trial of the line search (one evaluation of the
- * QCQP). feasctrl_sqp_begin starts from w->z with parameters w->p (the
+ * definite one, with its Cholesky factor; each further factorisation its own
+ * phase), a share of the rows of the QP subproblem's unit form (where that
+ * form exceeds FEASCTRL_SQP_FORM_WORK multiply-adds; else it is part of the
+ * next phase), the QP subproblem with the convergence test, one trial of the
+ * line search (one evaluation of the QCQP). feasctrl_sqp_begin starts from w->z with parameters w->p (the
  * multipliers zeroed, the QCQP evaluated at w->z); feasctrl_sqp_advance runs
  * at most max_phases phases (<= 0: to the end) and returns
  * FEASCTRL_SQP_RUNNING while the SQP is not done, else the status
