@@ -42,4 +42,10 @@ unsigned long plat_timer_calibrate(unsigned long *n_insn);
 /* The stack region the measurement can see, in bytes (0: not measured). */
 unsigned long plat_stack_size(void);
 
+/* A free-running timer count for the library's per-phase profile (a PROFILE=1
+ * build's feasctrl_profile_clock): SysTick counts made monotonic (the 24-bit
+ * counter's wraps are added up, so two reads must be fewer than 2^24 counts
+ * apart: 671 M instructions under QEMU); 0 where there is no timer. */
+unsigned long long plat_clock(void);
+
 #endif /* FEASCTRL_FW_PLATFORM_H */

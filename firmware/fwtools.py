@@ -9,6 +9,9 @@ instruction-count reports behind ``make firmware`` and ``make icount``.
                                                   (replay on both boards, compare with the host; B: the
                                                    budget the samples were recorded with)
     python firmware/fwtools.py footprint ROBOT                   (after the builds; writes the footprint json files)
+    python firmware/fwtools.py profile ROBOT [--budget B] SAMPLES...
+                                                  (the M7 replay of the PROFILE=1 library: instructions per
+                                                   tick and phase, make firmware-profile)
     python firmware/fwtools.py icount ROBOT REPLAY_EXE SAMPLES... (the host replay under callgrind)
 
 Nothing here is imported by the library's harness; tests/test_firmware.py
@@ -89,6 +92,7 @@ class Run:
     sqp: np.ndarray | None = None    # per tick: info.sqp_status, info.sqp_iter
     alphas: dict = field(default_factory=dict)  # tick -> alpha after that tick's reset
     header: dict = field(default_factory=dict)
+    prof: np.ndarray | None = None   # per tick: timer counts of feasctrl_step's 6 phases (a PROFILE=1 library)
 
 
 def record(robot: str, hybrid: bool = False, budget: int | None = None):
@@ -155,7 +159,7 @@ def parse_replay(path: Path) -> Run:
         raise ValueError(f"{path}: no replay header (output: {lines[:3]})")
     header = _kv(lines[0])
     nu, na = header["nu"], header["nalpha"]
-    calib, config, done, rows, alphas = {}, {}, None, [], {}
+    calib, config, done, rows, alphas, prof = {}, {}, None, [], {}, {}
     for line in lines[1:]:
         if line.startswith("calib "):
             calib = _kv(line)
@@ -175,6 +179,9 @@ def parse_replay(path: Path) -> Run:
             if len(p) != 2 + na:
                 raise ValueError(f"{path}: bad alpha line {line[:80]!r}")
             alphas[int(p[1])] = np.array([_hex_real(v) for v in p[2:]])
+        elif line.startswith("prof "):
+            p = line.split()
+            prof[int(p[1])] = [int(v) for v in p[2:]]
         elif line.startswith("done "):
             done = _kv(line)
     if done is None or done["ticks"] != len(rows) or len(rows) != header["n"]:
@@ -183,10 +190,13 @@ def parse_replay(path: Path) -> Run:
     ex = np.array([r[6] for r in rows], dtype=int).reshape(-1, 4)
     if sorted(alphas) != [k for k in range(len(rows)) if ex[k, 0]]:
         raise ValueError(f"{path}: alpha lines {sorted(alphas)} are not the reset ticks")
+    if prof and sorted(prof) != list(range(len(rows))):
+        raise ValueError(f"{path}: prof lines for {len(prof)} of {len(rows)} ticks")
     return Run(u=np.array([r[2] for r in rows]), status=np.array([r[0] for r in rows]),
                width=np.array([r[1] for r in rows]), reset=ex[:, 0], guard=ex[:, 1],
                stack=np.array([r[3] for r in rows]), counts=np.array([r[4] for r in rows]),
-               iters=np.array([r[5] for r in rows]).reshape(-1, 3), sqp=ex[:, 2:4], alphas=alphas, header=header)
+               iters=np.array([r[5] for r in rows]).reshape(-1, 3), sqp=ex[:, 2:4], alphas=alphas, header=header,
+               prof=np.array([prof[k] for k in range(len(rows))]) if prof else None)
 
 
 def run_qemu(elf: Path, machine: str, samples: Path, workdir: Path, timeout: float = 120.0,
@@ -695,6 +705,65 @@ def scenario_dir(cfg: ReplayConfig, budget: int | None = None) -> str:
     return cfg.name if budget is None else f"{cfg.name}-b{int(budget)}"
 
 
+# The phases of feasctrl_step a PROFILE=1 library times (feasctrl.h, feasctrl_profile_read).
+PROFILE_PHASES = ("model", "rows", "width", "reset", "qp", "rest")
+
+
+def profile_report(run: Run, top: int = 12) -> dict:
+    """Where a profiled replay's instructions go: per tick and phase (QEMU guest instructions, from the
+    timer counts; the resolution is one count), the dearest ticks after tick 0 and each phase's worst."""
+    cal = run.header["calib"]
+    ipc = cal["insn"] / cal["counts"]
+    ph = run.prof * ipc
+    tot = insn_per_tick(run)
+    order = [int(k) for k in 1 + np.argsort(-tot[1:], kind="stable")[:top]]
+
+    def tick(k):
+        return dict(tick=k, insn=float(tot[k]), phases={n: float(ph[k, i]) for i, n in enumerate(PROFILE_PHASES)},
+                    status=int(run.status[k]), qp_iter=int(run.iters[k, 0]), lp_iter=int(run.iters[k, 1]),
+                    refine_iter=int(run.iters[k, 2]), sqp_status=int(run.sqp[k, 0]), guard=int(run.guard[k]),
+                    reset=int(run.reset[k]))
+    return dict(instructions_per_count=ipc, ticks=int(len(tot)), config=run.header.get("config", {}),
+                median={n: float(np.median(ph[1:, i])) for i, n in enumerate(PROFILE_PHASES)},
+                worst_per_phase={n: dict(tick=int(1 + np.argmax(ph[1:, i])), insn=float(ph[1:, i].max()))
+                                 for i, n in enumerate(PROFILE_PHASES)},
+                dearest=[tick(k) for k in order],
+                ticks_above_400k=int(np.sum(tot[1:] > 400e3)),
+                ticks_above_400k_without_reset_work=int(np.sum((tot[1:] > 400e3) & (run.sqp[1:, 0] == -1))),
+                per_tick=[[float(v) for v in row] for row in ph])
+
+
+def print_profile(name: str, rep: dict) -> None:
+    print(f"[{name}] M7 profile (QEMU instructions, k): median per phase "
+          + ", ".join(f"{n} {v / 1e3:.1f}" for n, v in rep["median"].items()))
+    print(f"  ticks after tick 0 above 400 k: {rep['ticks_above_400k']} "
+          f"({rep['ticks_above_400k_without_reset_work']} with no reset work)")
+    print("  worst per phase: " + ", ".join(f"{n} {v['insn'] / 1e3:.0f} (tick {v['tick']})"
+                                            for n, v in rep["worst_per_phase"].items()))
+    print("  tick    total | " + " ".join(f"{n:>6}" for n in PROFILE_PHASES) + " | lp ref sqp")
+    for t in rep["dearest"]:
+        print(f"  {t['tick']:4d} {t['insn'] / 1e3:8.0f} | " + " ".join(f"{v / 1e3:6.0f}" for v in t["phases"].values())
+              + f" | {t['lp_iter']:2d} {t['refine_iter']:3d} {t['sqp_status']:3d}")
+
+
+def qemu_profile(robot: str, samples: list[Path], budget: int | None = None) -> dict:
+    """Replay each samples file under QEMU on the M7 with the PROFILE=1 library
+    (build/<robot>-m7-prof, make firmware-profile): instructions per tick and phase, written to
+    build/<robot>-m7-prof/firmware/qemu/<scenario>[-b<B>]/profile.json."""
+    b = ROOT / "build" / f"{robot}-m7-prof" / "firmware"
+    out = {}
+    for path in samples:
+        cfg = read_samples(path)[2]
+        d = b / "qemu" / scenario_dir(cfg, budget)
+        run = run_qemu(b / "replay.elf", TARGETS["m7"]["machine"], path, d, budget=budget)
+        if run.prof is None:
+            raise SystemExit(f"{b / 'replay.elf'}: no prof lines (not a PROFILE=1 library?)")
+        rep = profile_report(run)
+        (d / "profile.json").write_text(json.dumps(rep, indent=1) + "\n")
+        out[scenario_dir(cfg, budget)] = rep
+    return out
+
+
 def qemu_replays(robot: str, samples: list[Path], budget: int | None = None) -> dict:
     """Replay each samples file on the host library (cffi, fresh context) and under QEMU on both boards;
     write build/<robot>-<target>/firmware/qemu/<scenario>[-b<B>]/accuracy.json (budget: the reset_budget
@@ -750,6 +819,10 @@ def main(argv: list[str]) -> int:
             if c.get("insn_median") is not None:
                 print(f"      instructions per tick: median {c['insn_median'] / 1e3:.1f} k, worst after tick 0 "
                       f"{c['insn_max_after_first'] / 1e3:.0f} k (tick {c['insn_worst_tick_after_first']})")
+        return 0
+    if len(argv) >= 3 and argv[0] == "profile":
+        for name, rep in qemu_profile(argv[1], [Path(p) for p in argv[2:]], budget).items():
+            print_profile(name, rep)
         return 0
     if len(argv) in (3, 4) and argv[0] == "record" and (len(argv) == 3 or argv[3] == "--hybrid"):
         trace, s, cfg = record(argv[1], hybrid=len(argv) == 4, budget=budget)

@@ -75,3 +75,5 @@ unsigned long plat_timer_calibrate(unsigned long *n_insn) {
 }
 
 unsigned long plat_stack_size(void) { return 0; }
+
+unsigned long long plat_clock(void) { return 0; }

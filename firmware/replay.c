@@ -17,6 +17,8 @@
  *   calib insn=I counts=C stack_region=S
  *   tick K STATUS WIDTH U0 .. U{NU-1} STACK COUNTS QP_ITER LP_ITER REFINE_ITER RESET GUARD SQP_STATUS SQP_ITER
  *   alpha K A0 .. A{NA-1}            (after every tick K that reset alpha)
+ *   prof K P0 .. P5                  (a PROFILE=1 library only: the timer counts of tick K's
+ *                                     phases, feasctrl_profile_read; 0 without a timer)
  *   done ticks=N stack_max=B counts_max=C
  * where WIDTH, U, A and the config's reals are feasctrl_real bit patterns in
  * hex (exact), STACK the bytes of stack feasctrl_step used (0 where not
@@ -38,6 +40,11 @@
 #include "fw_platform.h"
 
 static feasctrl_t ctrl; /* caller-owned storage, as firmware would keep it */
+
+#ifdef FEASCTRL_PROFILE
+/* The clock a profiling library reads (feasctrl.h): the platform's timer counts, not ns. */
+unsigned long long feasctrl_profile_clock(void) { return plat_clock(); }
+#endif
 
 /* ---- tiny formatting (no printf: none on the target) ------------------ */
 
@@ -288,6 +295,19 @@ int replay_main(void) {
         put_str(&l, " ");
         put_dec(&l, info.sqp_iter);
         if (emit(out, &l) != 0) return fail("replay: write failed");
+#ifdef FEASCTRL_PROFILE
+        {
+            unsigned long long prof[FEASCTRL_PROF_PHASES];
+            feasctrl_profile_read(&ctrl, prof, 1);
+            put_str(&l, "prof ");
+            put_udec(&l, k);
+            for (i = 0; i < FEASCTRL_PROF_PHASES; ++i) {
+                put_str(&l, " ");
+                put_udec(&l, (unsigned long)prof[i]);
+            }
+            if (emit(out, &l) != 0) return fail("replay: write failed");
+        }
+#endif
         if (info.reset) {
             feasctrl_get_alpha(&ctrl, alpha);
             put_str(&l, "alpha ");

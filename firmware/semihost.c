@@ -133,6 +133,18 @@ void plat_tick_end(plat_tick_cost_t *cost) {
     cost->stack_bytes = (unsigned long)(tick_sp - (uint32_t)(uintptr_t)p);
 }
 
+static uint32_t clock_last;       /* SysTick at the last plat_clock() */
+static unsigned long long clock_sum; /* counts up to then */
+
+unsigned long long plat_clock(void) {
+    uint32_t now;
+    systick_start();
+    now = SYST_CVR & SYST_MASK;
+    clock_sum += (clock_last - now) & SYST_MASK; /* SysTick counts down */
+    clock_last = now;
+    return clock_sum;
+}
+
 unsigned long plat_stack_size(void) {
     return (unsigned long)((uintptr_t)__StackTop - (uintptr_t)__StackLimit);
 }

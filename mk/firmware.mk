@@ -13,6 +13,11 @@
 #                                the hybrid run recorded on the host with each anytime budget
 #                                (feasctrl_config_t.reset_budget, overriding the spec's) and replayed
 #                                with it on both boards: build/r-*/firmware/qemu/hybrid-b<B>/
+#   make firmware-profile ROBOT=r [FW_BUDGETS="1 2 4"]
+#                                the M7 library built with PROFILE=1 (build/r-m7-prof/, its
+#                                feasctrl_profile_clock the replay's SysTick), the hybrid runs (b = 0
+#                                and FW_BUDGETS) replayed: QEMU instructions per tick and per phase of
+#                                feasctrl_step (model, rows, width, reset, QP, rest), profile.json
 #
 # Targets (firmware/targets.mk: their flags, boards and scalars, which firmware/fwtools.py reads too):
 #   build/<robot>-m7/   Cortex-M7, FPv5 double-precision FPU, double build  (QEMU mps2-an500)
@@ -53,20 +58,20 @@ FW_LDFLAGS := -nostartfiles --specs=nano.specs -T firmware/mps2.ld -Wl,--gc-sect
 FW_HOSTCC ?= cc
 FW_CALLGRIND := $(if $(wildcard /usr/include/valgrind/callgrind.h),-DFEASCTRL_FW_CALLGRIND)
 
-.PHONY: firmware firmware-libs firmware-images firmware-tools icount firmware-anytime
+.PHONY: firmware firmware-libs firmware-images firmware-tools icount firmware-anytime firmware-profile
 
 firmware-tools: $(VENV)/.installed
 	@$(SYSDEPS) firmware
 	@$(PY) firmware/fwtools.py check-tools
 
 # One cross build: $(1) build dir, $(2) FLOAT, $(3) compiler flags, $(4) extra
-# flags for OSQP's objects only. The object rules do not depend on flags, so a
-# change of flags starts afresh.
+# flags for OSQP's objects only, $(5) PROFILE (empty: 0). The object rules do not
+# depend on flags, so a change of flags starts afresh.
 define fw_static_lib
-	@f='$(strip $(3) $(FW_OPT) $(FW_STACK_INFO))$(if $(strip $(4)), osqp: $(strip $(4)))'; \
+	@f='$(strip $(3) $(FW_OPT) $(FW_STACK_INFO))$(if $(strip $(4)), osqp: $(strip $(4)))$(if $(strip $(5)), profile)'; \
 	if [ -f $(1)/cflags.txt ] && [ "$$(cat $(1)/cflags.txt)" != "$$f" ]; then rm -rf $(1)/obj $(1)/lib; fi; \
 	mkdir -p $(1) && printf '%s\n' "$$f" > $(1)/cflags.txt
-	$(MAKE) --no-print-directory build-static ROBOT=$(ROBOT) BUILD=$(1) FLOAT=$(2) \
+	$(MAKE) --no-print-directory build-static ROBOT=$(ROBOT) BUILD=$(1) FLOAT=$(2) PROFILE=$(or $(strip $(5)),0) \
 	  CC=$(FW_CROSS)gcc AR=$(FW_CROSS)ar LD=$(FW_CROSS)ld OBJCOPY=$(FW_CROSS)objcopy PIC= OPT=$(FW_OPT) \
 	  EXTRA_CFLAGS="$(strip $(3) $(FW_STACK_INFO))" FW_OSQP_CFLAGS="$(strip $(4))"
 endef
@@ -83,9 +88,10 @@ firmware-libs: firmware-tools
 	$(call fw_static_lib,$(FW_M4F),$(FW_M4F_FLOAT),$(FW_M4F_ARCH),$(FW_M4F_OSQP_FLAGS))
 
 # The replay program: bare metal for each board, and hosted (x86) against build/<robot>/.
-$(FW_M7)/firmware/replay.elf: FW_ARCH = $(FW_M7_ARCH)
+FW_M7P := build/$(ROBOT)-m7-prof
+$(FW_M7)/firmware/replay.elf $(FW_M7P)/firmware/replay.elf: FW_ARCH = $(FW_M7_ARCH)
 $(FW_M4F)/firmware/replay.elf: FW_ARCH = $(FW_M4F_ARCH)
-$(FW_M7)/firmware/replay.elf $(FW_M4F)/firmware/replay.elf: build/%/firmware/replay.elf: \
+$(FW_M7)/firmware/replay.elf $(FW_M4F)/firmware/replay.elf $(FW_M7P)/firmware/replay.elf: build/%/firmware/replay.elf: \
     $(FW_SRCS) $(FW_HDRS) firmware/mps2.ld build/%/lib/libfeasctrl.a
 	@mkdir -p $(dir $@)
 	$(FW_CROSS)gcc $(FW_ARCH) $(FW_CFLAGS) -Ibuild/$*/include $(FW_LDFLAGS) -Wl,-Map=$(@:.elf=.map) \
@@ -126,6 +132,16 @@ $(FW_HOSTB)/firmware/samples-hybrid-b%.bin: $(FW_HOSTB)/lib/libfeasctrl.so firmw
 firmware-anytime: firmware-images
 	$(MAKE) --no-print-directory $(foreach b,$(FW_BUDGETS),$(FW_HOSTB)/firmware/samples-hybrid-b$(b).bin)
 	$(foreach b,$(FW_BUDGETS),$(PY) firmware/fwtools.py qemu $(ROBOT) --budget $(b) $(FW_HOSTB)/firmware/samples-hybrid-b$(b).bin &&) true
+
+# The M7 library with PROFILE=1: feasctrl_step times its phases with the replay's SysTick (its
+# own object files: a profiling build is not the measured library, the counts agree to the
+# clock calls' ~100 instructions per tick).
+firmware-profile: firmware-images
+	$(call fw_static_lib,$(FW_M7P),$(FW_M7_FLOAT),$(FW_M7_ARCH),,1)
+	$(MAKE) --no-print-directory $(FW_M7P)/firmware/replay.elf $(FW_SAMPLES_HYBRID) \
+	  $(foreach b,$(FW_BUDGETS),$(FW_HOSTB)/firmware/samples-hybrid-b$(b).bin)
+	$(PY) firmware/fwtools.py profile $(ROBOT) $(FW_SAMPLES_HYBRID)
+	$(foreach b,$(FW_BUDGETS),$(PY) firmware/fwtools.py profile $(ROBOT) --budget $(b) $(FW_HOSTB)/firmware/samples-hybrid-b$(b).bin &&) true
 
 icount: $(VENV)/.installed
 	@$(SYSDEPS) memcheck

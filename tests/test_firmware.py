@@ -420,6 +420,30 @@ def test_qemu_counts_instructions_and_the_reset_tick_is_the_dearest(get, robot):
     assert insn[resets].max() == insn[1:].max() > 2 * np.median(insn)
 
 
+def test_the_profile_lines_give_instructions_per_phase(tmp_path):
+    """A PROFILE=1 library's replay (make firmware-profile) adds per tick `prof K P0..P5`, the timer counts
+    of feasctrl_step's phases: parsed per tick, converted with the run's calibration, and refused when a
+    tick lacks its line."""
+    real = "0" * 16
+    head = ["feasctrl-replay robot=r real=double sizeof_ctx=1 nx=2 nu=1 nalpha=1 n=3",
+            "config enable_reset=1 omega_star=default u_max=default reset_budget=1",
+            "calib insn=40000 counts=1000 stack_region=0"]
+    ticks = []
+    for k, (counts, sqp) in enumerate([(500, -1), (30, 5), (12, -1)]):
+        ticks.append(f"tick {k} 0 {real} {real} 0 {counts} 0 1 2 0 0 {sqp} 0")
+        ticks.append(f"prof {k} 1 2 {counts - 10} 4 3 0" if k != 1 else f"prof {k} 1 2 3 20 4 0")
+    (tmp_path / "r.txt").write_text("\n".join(head + ticks + ["done ticks=3 stack_max=0 counts_max=500"]) + "\n")
+    run = fw.parse_replay(tmp_path / "r.txt")
+    assert run.prof.shape == (3, len(fw.PROFILE_PHASES))
+    rep = fw.profile_report(run)
+    assert rep["dearest"][0]["tick"] == 1 and rep["dearest"][0]["phases"]["reset"] == 20 * 40
+    assert rep["worst_per_phase"]["width"] == dict(tick=1, insn=3 * 40)   # tick 0 (490 counts) left out
+    assert rep["ticks_above_400k"] == 0
+    (tmp_path / "r.txt").write_text("\n".join(head + ticks[:-1] + ["done ticks=3 stack_max=0 counts_max=500"]) + "\n")
+    with pytest.raises(ValueError, match="prof lines"):
+        fw.parse_replay(tmp_path / "r.txt")
+
+
 # Undefined symbols the cross libraries may have: the C library's memory functions and the
 # libm functions of their own precision (the float build takes no double function).
 UNDEF_M7 = {"memcpy", "memmove", "memset", "atan2", "cos", "sin", "sincos", "sqrt", "fmax", "fmin", "fabs"}
