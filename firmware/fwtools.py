@@ -2,9 +2,16 @@
 program, QEMU), read the replay program's output, and the footprint and
 instruction-count reports behind ``make firmware`` and ``make icount``.
 
-    python firmware/fwtools.py record ROBOT SAMPLES [--hybrid]   (plain: enable_reset=0; hybrid: 1, scenario u_max)
-    python firmware/fwtools.py qemu ROBOT SAMPLES...             (replay on both boards, compare with the host)
+    python firmware/fwtools.py record ROBOT SAMPLES [--hybrid] [--budget B]
+                                                  (plain: enable_reset=0; hybrid: 1, scenario u_max;
+                                                   B: feasctrl_config_t.reset_budget, else the spec's)
+    python firmware/fwtools.py qemu ROBOT [--budget B] SAMPLES...
+                                                  (replay on both boards, compare with the host; B: the
+                                                   budget the samples were recorded with)
     python firmware/fwtools.py footprint ROBOT                   (after the builds; writes the footprint json files)
+    python firmware/fwtools.py profile ROBOT [--budget B] SAMPLES...
+                                                  (the M7 replay of the PROFILE=1 library: instructions per
+                                                   tick and phase, make firmware-profile)
     python firmware/fwtools.py icount ROBOT REPLAY_EXE SAMPLES... (the host replay under callgrind)
 
 Nothing here is imported by the library's harness; tests/test_firmware.py
@@ -61,12 +68,13 @@ def missing_tools() -> list[str]:
 
 # ---- samples -------------------------------------------------------------------
 
-def replay_controller(cfg: ReplayConfig, lib):
-    """A fresh CController as feasctrl_init is given it for a replay of cfg (alpha0: the nominal alpha)."""
+def replay_controller(cfg: ReplayConfig, lib, budget: int | None = None):
+    """A fresh CController as feasctrl_init is given it for a replay of cfg (alpha0: the nominal alpha;
+    budget: feasctrl_config_t.reset_budget, None: the spec's, as feasctrl_default_config gives it)."""
     from sim_harness.library import CController
 
     return CController(lib, enable_reset=cfg.enable_reset, omega_star=cfg.omega_star,
-                       u_max=None if cfg.u_max is None else np.array(cfg.u_max))
+                       u_max=None if cfg.u_max is None else np.array(cfg.u_max), reset_budget=budget)
 
 
 @dataclass
@@ -84,14 +92,17 @@ class Run:
     sqp: np.ndarray | None = None    # per tick: info.sqp_status, info.sqp_iter
     alphas: dict = field(default_factory=dict)  # tick -> alpha after that tick's reset
     header: dict = field(default_factory=dict)
+    prof: np.ndarray | None = None   # per tick: timer counts of feasctrl_step's 6 phases (a PROFILE=1 library)
 
 
-def record(robot: str, hybrid: bool = False):
+def record(robot: str, hybrid: bool = False, budget: int | None = None):
     """A host closed-loop run with the C controller: (Trace, Setup, ReplayConfig).
 
     Plain: enable_reset = 0 and the robot's omega* and torque bounds. Hybrid: enable_reset = 1
     and the scenario's torque bounds (scenario.toml's controller.u_max), under
-    which the guard fires mid-step and alpha is reset."""
+    which the guard fires mid-step and alpha is reset. budget: the anytime reset's
+    feasctrl_config_t.reset_budget (None: the spec's); the samples file does not carry it, so
+    a replay must be given the same value (replay's BUDGET argument, ``budget=`` below)."""
     from sim_harness.closed_loop import run_step
     from sim_harness.experiments import setup
 
@@ -102,12 +113,13 @@ def record(robot: str, hybrid: bool = False):
         cfg = ReplayConfig(enable_reset=1, u_max=tuple(float(v) for v in s.scenario.u_max))
     else:
         cfg = ReplayConfig(enable_reset=0)
-    return run_step(replay_controller(cfg, s.lib), s.robot, s.scenario, s.x0), s, cfg
+    return run_step(replay_controller(cfg, s.lib, budget), s.robot, s.scenario, s.x0), s, cfg
 
 
-def replay_cffi(lib, t: np.ndarray, x: np.ndarray, cfg: ReplayConfig = ReplayConfig()) -> Run:
+def replay_cffi(lib, t: np.ndarray, x: np.ndarray, cfg: ReplayConfig = ReplayConfig(),
+                budget: int | None = None) -> Run:
     """Replay (t, x) in order through one fresh context of the host library (cffi)."""
-    ctrl = replay_controller(cfg, lib)
+    ctrl = replay_controller(cfg, lib, budget)
     us, st, w, rs, gd, sq, al = [], [], [], [], [], [], {}
     for k, (tk, xk) in enumerate(zip(t, x)):
         u, info = ctrl.step(float(tk), xk)
@@ -147,7 +159,7 @@ def parse_replay(path: Path) -> Run:
         raise ValueError(f"{path}: no replay header (output: {lines[:3]})")
     header = _kv(lines[0])
     nu, na = header["nu"], header["nalpha"]
-    calib, config, done, rows, alphas = {}, {}, None, [], {}
+    calib, config, done, rows, alphas, prof = {}, {}, None, [], {}, {}
     for line in lines[1:]:
         if line.startswith("calib "):
             calib = _kv(line)
@@ -167,6 +179,9 @@ def parse_replay(path: Path) -> Run:
             if len(p) != 2 + na:
                 raise ValueError(f"{path}: bad alpha line {line[:80]!r}")
             alphas[int(p[1])] = np.array([_hex_real(v) for v in p[2:]])
+        elif line.startswith("prof "):
+            p = line.split()
+            prof[int(p[1])] = [int(v) for v in p[2:]]
         elif line.startswith("done "):
             done = _kv(line)
     if done is None or done["ticks"] != len(rows) or len(rows) != header["n"]:
@@ -175,14 +190,19 @@ def parse_replay(path: Path) -> Run:
     ex = np.array([r[6] for r in rows], dtype=int).reshape(-1, 4)
     if sorted(alphas) != [k for k in range(len(rows)) if ex[k, 0]]:
         raise ValueError(f"{path}: alpha lines {sorted(alphas)} are not the reset ticks")
+    if prof and sorted(prof) != list(range(len(rows))):
+        raise ValueError(f"{path}: prof lines for {len(prof)} of {len(rows)} ticks")
     return Run(u=np.array([r[2] for r in rows]), status=np.array([r[0] for r in rows]),
                width=np.array([r[1] for r in rows]), reset=ex[:, 0], guard=ex[:, 1],
                stack=np.array([r[3] for r in rows]), counts=np.array([r[4] for r in rows]),
-               iters=np.array([r[5] for r in rows]).reshape(-1, 3), sqp=ex[:, 2:4], alphas=alphas, header=header)
+               iters=np.array([r[5] for r in rows]).reshape(-1, 3), sqp=ex[:, 2:4], alphas=alphas, header=header,
+               prof=np.array([prof[k] for k in range(len(rows))]) if prof else None)
 
 
-def run_qemu(elf: Path, machine: str, samples: Path, workdir: Path, timeout: float = 120.0) -> Run:
-    """Run the replay ELF on a QEMU MPS2 board; -icount shift=0 makes SysTick count instructions."""
+def run_qemu(elf: Path, machine: str, samples: Path, workdir: Path, timeout: float = 120.0,
+             budget: int | None = None) -> Run:
+    """Run the replay ELF on a QEMU MPS2 board; -icount shift=0 makes SysTick count instructions.
+    budget: the replay's BUDGET argument (reset_budget; None: the spec's)."""
     workdir = Path(workdir)
     workdir.mkdir(parents=True, exist_ok=True)
     shutil.copyfile(samples, workdir / "samples.bin")
@@ -190,7 +210,8 @@ def run_qemu(elf: Path, machine: str, samples: Path, workdir: Path, timeout: flo
     if out.exists():
         out.unlink()
     cmd = ["qemu-system-arm", "-M", machine, "-nodefaults", "-display", "none", "-net", "none", "-icount", "shift=0",
-           "-semihosting-config", "enable=on,target=native,arg=replay,arg=samples.bin,arg=replay.txt",
+           "-semihosting-config", "enable=on,target=native,arg=replay,arg=samples.bin,arg=replay.txt"
+           + ("" if budget is None else f",arg={int(budget)}"),
            "-kernel", str(Path(elf).resolve())]
     r = subprocess.run(cmd, cwd=workdir, capture_output=True, text=True, timeout=timeout)
     if r.returncode != 0 or not out.is_file():
@@ -198,11 +219,12 @@ def run_qemu(elf: Path, machine: str, samples: Path, workdir: Path, timeout: flo
     return parse_replay(out)
 
 
-def run_host(exe: Path, samples: Path, workdir: Path) -> Run:
+def run_host(exe: Path, samples: Path, workdir: Path, budget: int | None = None) -> Run:
     workdir = Path(workdir)
     workdir.mkdir(parents=True, exist_ok=True)
     out = workdir / "replay.txt"
-    r = subprocess.run([str(exe), str(samples), str(out)], capture_output=True, text=True, timeout=120)
+    r = subprocess.run([str(exe), str(samples), str(out), *([] if budget is None else [str(int(budget))])],
+                       capture_output=True, text=True, timeout=120)
     if r.returncode != 0:
         raise RuntimeError(f"{exe}: exit {r.returncode}\n{r.stdout}\n{r.stderr}")
     return parse_replay(out)
@@ -678,24 +700,94 @@ def icount(robot: str, exe: Path, samples: Path, outdir: Path) -> dict:
     return res
 
 
-def qemu_replays(robot: str, samples: list[Path]) -> dict:
+def scenario_dir(cfg: ReplayConfig, budget: int | None = None) -> str:
+    """The replay's directory under build/<robot>-<target>/firmware/qemu/: the scenario, -b<B> with a budget."""
+    return cfg.name if budget is None else f"{cfg.name}-b{int(budget)}"
+
+
+# The phases of feasctrl_step a PROFILE=1 library times (feasctrl.h, feasctrl_profile_read).
+PROFILE_PHASES = ("model", "rows", "width", "reset", "qp", "rest")
+
+
+def profile_report(run: Run, top: int = 12) -> dict:
+    """Where a profiled replay's instructions go: per tick and phase (QEMU guest instructions, from the
+    timer counts; the resolution is one count), the dearest ticks after tick 0 and each phase's worst."""
+    cal = run.header["calib"]
+    ipc = cal["insn"] / cal["counts"]
+    ph = run.prof * ipc
+    tot = insn_per_tick(run)
+    order = [int(k) for k in 1 + np.argsort(-tot[1:], kind="stable")[:top]]
+
+    def tick(k):
+        return dict(tick=k, insn=float(tot[k]), phases={n: float(ph[k, i]) for i, n in enumerate(PROFILE_PHASES)},
+                    status=int(run.status[k]), qp_iter=int(run.iters[k, 0]), lp_iter=int(run.iters[k, 1]),
+                    refine_iter=int(run.iters[k, 2]), sqp_status=int(run.sqp[k, 0]), guard=int(run.guard[k]),
+                    reset=int(run.reset[k]))
+    return dict(instructions_per_count=ipc, ticks=int(len(tot)), config=run.header.get("config", {}),
+                median={n: float(np.median(ph[1:, i])) for i, n in enumerate(PROFILE_PHASES)},
+                worst_per_phase={n: dict(tick=int(1 + np.argmax(ph[1:, i])), insn=float(ph[1:, i].max()))
+                                 for i, n in enumerate(PROFILE_PHASES)},
+                dearest=[tick(k) for k in order],
+                ticks_above_400k=int(np.sum(tot[1:] > 400e3)),
+                ticks_above_400k_without_reset_work=int(np.sum((tot[1:] > 400e3) & (run.sqp[1:, 0] == -1))),
+                per_tick=[[float(v) for v in row] for row in ph])
+
+
+def print_profile(name: str, rep: dict) -> None:
+    print(f"[{name}] M7 profile (QEMU instructions, k): median per phase "
+          + ", ".join(f"{n} {v / 1e3:.1f}" for n, v in rep["median"].items()))
+    print(f"  ticks after tick 0 above 400 k: {rep['ticks_above_400k']} "
+          f"({rep['ticks_above_400k_without_reset_work']} with no reset work)")
+    print("  worst per phase: " + ", ".join(f"{n} {v['insn'] / 1e3:.0f} (tick {v['tick']})"
+                                            for n, v in rep["worst_per_phase"].items()))
+    print("  tick    total | " + " ".join(f"{n:>6}" for n in PROFILE_PHASES) + " | lp ref sqp")
+    for t in rep["dearest"]:
+        print(f"  {t['tick']:4d} {t['insn'] / 1e3:8.0f} | " + " ".join(f"{v / 1e3:6.0f}" for v in t["phases"].values())
+              + f" | {t['lp_iter']:2d} {t['refine_iter']:3d} {t['sqp_status']:3d}")
+
+
+def qemu_profile(robot: str, samples: list[Path], budget: int | None = None) -> dict:
+    """Replay each samples file under QEMU on the M7 with the PROFILE=1 library
+    (build/<robot>-m7-prof, make firmware-profile): instructions per tick and phase, written to
+    build/<robot>-m7-prof/firmware/qemu/<scenario>[-b<B>]/profile.json."""
+    b = ROOT / "build" / f"{robot}-m7-prof" / "firmware"
+    out = {}
+    for path in samples:
+        cfg = read_samples(path)[2]
+        d = b / "qemu" / scenario_dir(cfg, budget)
+        run = run_qemu(b / "replay.elf", TARGETS["m7"]["machine"], path, d, budget=budget)
+        if run.prof is None:
+            raise SystemExit(f"{b / 'replay.elf'}: no prof lines (not a PROFILE=1 library?)")
+        rep = profile_report(run)
+        (d / "profile.json").write_text(json.dumps(rep, indent=1) + "\n")
+        out[scenario_dir(cfg, budget)] = rep
+    return out
+
+
+def qemu_replays(robot: str, samples: list[Path], budget: int | None = None) -> dict:
     """Replay each samples file on the host library (cffi, fresh context) and under QEMU on both boards;
-    write build/<robot>-<target>/firmware/qemu/<scenario>/accuracy.json."""
+    write build/<robot>-<target>/firmware/qemu/<scenario>[-b<B>]/accuracy.json (budget: the reset_budget
+    the samples were recorded with, given to both replays; None: the spec's)."""
     from sim_harness.library import load_library
 
     lib = load_library(robot)
     out = {}
     for path in samples:
         t, x, cfg = read_samples(path)
-        ref = replay_cffi(lib, t, x, cfg)
+        ref = replay_cffi(lib, t, x, cfg, budget)
         for name, tgt in TARGETS.items():
             b = ROOT / "build" / f"{robot}-{name}" / "firmware"
-            run = run_qemu(b / "replay.elf", tgt["machine"], path, b / "qemu" / cfg.name)
+            run = run_qemu(b / "replay.elf", tgt["machine"], path, b / "qemu" / scenario_dir(cfg, budget),
+                           budget=budget)
             c = compare(run, ref, cfg.bounds(lib))
             insn = insn_per_tick(run)
             c["insn_reset_ticks"] = {str(k): float(insn[k]) for k in np.flatnonzero(run.reset)} if insn is not None else {}
-            out[(cfg.name, name)] = c
-            (b / "qemu" / cfg.name / "accuracy.json").write_text(json.dumps(c, indent=2) + "\n")
+            if insn is not None:
+                c["insn_median"] = float(np.median(insn))
+                c["insn_max_after_first"] = float(insn[1:].max()) if len(insn) > 1 else None
+                c["insn_worst_tick_after_first"] = int(1 + np.argmax(insn[1:])) if len(insn) > 1 else None
+            out[(scenario_dir(cfg, budget), name)] = c
+            (b / "qemu" / scenario_dir(cfg, budget) / "accuracy.json").write_text(json.dumps(c, indent=2) + "\n")
     return out
 
 
@@ -706,8 +798,16 @@ def main(argv: list[str]) -> int:
             print("firmware: missing " + "; ".join(miss), file=sys.stderr)
             return 1
         return 0
+    budget = None
+    if "--budget" in argv:
+        i = argv.index("--budget")
+        if i + 1 >= len(argv) or not argv[i + 1].isdigit():
+            print("--budget needs a decimal integer >= 0", file=sys.stderr)
+            return 2
+        budget = int(argv[i + 1])
+        argv = argv[:i] + argv[i + 2:]
     if len(argv) >= 3 and argv[0] == "qemu":
-        for (scen, name), c in qemu_replays(argv[1], [Path(p) for p in argv[2:]]).items():
+        for (scen, name), c in qemu_replays(argv[1], [Path(p) for p in argv[2:]], budget).items():
             print(f"[{scen}] {name} under QEMU {TARGETS[name]['machine']} vs host double, {c['ticks']} ticks: "
                   f"max |du|/u_max {c['max_du_rel']:.3g}, max |dwidth| {c['max_dwidth']:.3g} "
                   f"(relative {c['max_dwidth_rel']:.3g}), status agrees on {c['status_agree']}/{c['ticks']}"
@@ -716,12 +816,20 @@ def main(argv: list[str]) -> int:
                 print(f"      guard ticks {c['guard_ticks']} (host {c['ref_guard_ticks']}), resets at "
                       f"{c['reset_ticks']} (host {c['ref_reset_ticks']}), max |dalpha| rel {c['max_dalpha_rel']}, "
                       f"reset-tick instructions {c['insn_reset_ticks']}")
+            if c.get("insn_median") is not None:
+                print(f"      instructions per tick: median {c['insn_median'] / 1e3:.1f} k, worst after tick 0 "
+                      f"{c['insn_max_after_first'] / 1e3:.0f} k (tick {c['insn_worst_tick_after_first']})")
+        return 0
+    if len(argv) >= 3 and argv[0] == "profile":
+        for name, rep in qemu_profile(argv[1], [Path(p) for p in argv[2:]], budget).items():
+            print_profile(name, rep)
         return 0
     if len(argv) in (3, 4) and argv[0] == "record" and (len(argv) == 3 or argv[3] == "--hybrid"):
-        trace, s, cfg = record(argv[1], hybrid=len(argv) == 4)
+        trace, s, cfg = record(argv[1], hybrid=len(argv) == 4, budget=budget)
         write_samples(Path(argv[2]), trace.t, trace.x, s.lib.nu, cfg)
         print(f"recorded {len(trace.t)} ticks of {argv[1]} ({cfg.name}: enable_reset={cfg.enable_reset}, "
-              f"u_max={'robot' if cfg.u_max is None else cfg.u_max[0]}; {trace.end_reason}, resets at t = "
+              f"u_max={'robot' if cfg.u_max is None else cfg.u_max[0]}"
+              f"{'' if budget is None else f', reset_budget={budget}'}; {trace.end_reason}, resets at t = "
               f"{[round(float(v), 4) for v in trace.t[trace.reset == 1]]}) to {argv[2]}")
         return 0
     if len(argv) == 2 and argv[0] == "footprint":
