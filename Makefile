@@ -57,6 +57,10 @@ ROBOT_DIR := codegen/robots/$(ROBOT)
 CSTD := -std=c99
 WARN := -Wall -Wextra -Werror -pedantic
 OPT ?= -O2
+# Objects compile in parallel (the CasADi functions, one file each, are most of a build's time), unless
+# the caller's make already runs jobs (-j, or a jobserver it hands down).
+JOBS ?= $(shell nproc 2>/dev/null || echo 1)
+PAR = $(if $(filter -j% --jobserver%,$(MAKEFLAGS)),,-j$(JOBS))
 LDFLAGS ?=
 PIC ?= -fPIC
 CFLAGS_ALL := $(CSTD) $(WARN) $(OPT) $(PIC) -ffunction-sections -fdata-sections $(EXTRA_CFLAGS)
@@ -187,7 +191,7 @@ build:
 	@n=$$($(MAKE) -n --no-print-directory libs 2>/dev/null | grep -c -- ' -c '); \
 	  $(PY) mk/progress.py --unit object --desc 'build $(BUILD)' --count ' -c ' --total $$n \
 	    --done '$(BUILD)/: lib/libfeasctrl.a, lib/libfeasctrl.so, include/, lib/pkgconfig/feasctrl.pc, lib/cmake/feasctrl/' \
-	    -- $(MAKE) --no-print-directory libs
+	    -- $(MAKE) --no-print-directory $(PAR) libs
 
 # pkg-config and CMake descriptions of the tree (mk/linkconfig.sh; README: Linking into firmware).
 VERSION := $(shell sed -n 's/^version = "\(.*\)"/\1/p' pyproject.toml)
@@ -200,7 +204,7 @@ libs: $(BUILD)/lib/libfeasctrl.a $(BUILD)/lib/libfeasctrl.so $(BUILD)/lib/libfea
 # The static library alone (cross builds: override CC, AR, LD, OBJCOPY, PIC=, EXTRA_CFLAGS, BUILD).
 build-static: $(VENV)/.installed
 	$(MAKE) --no-print-directory $(GEN)/MANIFEST.json
-	$(MAKE) --no-print-directory $(BUILD)/lib/libfeasctrl.a
+	$(MAKE) --no-print-directory $(PAR) $(BUILD)/lib/libfeasctrl.a
 
 # ---- runs -------------------------------------------------------------------
 # STEPS: the walk's number of steps (empty: the robot's scenario.toml [walking].steps).

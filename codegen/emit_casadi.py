@@ -1,4 +1,6 @@
-"""Emit CasADi functions as C: one file per robot, CSE on, scalar and int types explicit.
+"""Emit CasADi functions as C: one source file per function (so that ``make -j`` compiles the
+model and the QCQP's functions in parallel: they are most of a build's time), one header for them all,
+CSE on, scalar and int types explicit.
 
 The generated functions take their inputs and outputs as dense arrays,
 matrices column-major (CasADi's layout); the C runtime sizes the work
@@ -24,7 +26,7 @@ _LIBM = ("sin", "cos", "tan", "asin", "acos", "atan", "atan2", "sinh", "cosh", "
 
 @dataclass
 class EmittedFunctions:
-    source: str
+    sources: dict[str, str]          # file name -> C source, one per function
     header: str
     work_sizes: dict[str, dict[str, int]]
 
@@ -35,21 +37,31 @@ def dense_function(name: str, inputs: list[tuple[str, ca.SX]], outputs: list[tup
                        [n for n, _ in inputs], [n for n, _ in outputs], {"cse": True})
 
 
-def emit_functions(file_stem: str, functions: list[ca.Function], banner: str) -> EmittedFunctions:
-    """Generate ``<file_stem>.c`` and a header declaring the functions and their work sizes."""
+def _function_source(stem: str, f: ca.Function, prelude: str) -> str:
     opts = {"with_header": False, "casadi_real": "feasctrl_real", "casadi_int": "int", "verbose": False}
-    cg = ca.CodeGenerator(f"{file_stem}.c", opts)
-    for f in functions:
-        cg.add(f)
+    cg = ca.CodeGenerator(f"{stem}.c", opts)
+    cg.add(f)
     with tempfile.TemporaryDirectory() as tmp:
         cg.generate(tmp + "/")
-        body = (Path(tmp) / f"{file_stem}.c").read_text()
+        return prelude + (Path(tmp) / f"{stem}.c").read_text()
+
+
+def emit_functions(file_stem: str, functions: list[ca.Function], banner: str) -> EmittedFunctions:
+    """Generate ``<file_stem>_<function>.c`` per function and ``<file_stem>.h`` declaring them all and
+    their work sizes. ``function`` is the function's name less the robot's prefix (``file_stem`` up to
+    its last ``_casadi``), so biped3d's model is ``feasctrl_biped3d_casadi_model.c``."""
     # casadi_real is feasctrl_real: the one scalar switch. In the float build
     # the libm calls CasADi emits become their C99 float forms (sinf, ...),
     # so an FPU without double precision never sees a double operation.
     float_math = "\n".join(f"#define {f}(...) {f}f(__VA_ARGS__)" for f in _LIBM)
     prelude = render("casadi_prelude.c.in", banner=banner, float_math=float_math)
-    source = prelude + body
+    prefix = file_stem[: file_stem.rindex("_casadi")] + "_"
+    sources = {}
+    for f in functions:
+        if not f.name().startswith(prefix):
+            raise ValueError(f"CasADi function {f.name()!r} lacks the robot's prefix {prefix!r}")
+        stem = f"{file_stem}_{f.name()[len(prefix):]}"
+        sources[f"{stem}.c"] = _function_source(stem, f, prelude)
     guard = file_stem.upper() + "_H"
     sizes, decls = {}, []
     for f in functions:
@@ -62,4 +74,4 @@ def emit_functions(file_stem: str, functions: list[ca.Function], banner: str) ->
             sz_arg=sizes[nm]["arg"], sz_res=sizes[nm]["res"], sz_iw=max(1, sizes[nm]["iw"]),
             sz_w=max(1, sizes[nm]["w"])))
     header = render("casadi.h.in", banner=banner, guard=guard, functions="".join(decls))
-    return EmittedFunctions(source=source, header=header, work_sizes=sizes)
+    return EmittedFunctions(sources=sources, header=header, work_sizes=sizes)

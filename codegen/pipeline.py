@@ -219,7 +219,7 @@ def generate_into(spec: RobotSpec, folder: Path) -> tuple[str, dict[str, str]]:
         stage("the C of the CasADi functions")
         stem = f"feasctrl_{spec.name}_casadi"
         emitted = emit_functions(stem, functions, ban)
-        texts[f"{stem}.c"] = emitted.source
+        texts.update(emitted.sources)
         texts[f"{stem}.h"] = emitted.header
         pb.update()
 

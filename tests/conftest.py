@@ -6,6 +6,7 @@ build is an error here, never a skip.
 
 from __future__ import annotations
 
+import os
 import shutil
 import subprocess
 from pathlib import Path
@@ -34,12 +35,13 @@ def robot_variant(tmp: Path, name: str, edit: Callable[[str], str], source: str 
     return folder
 
 
-def build_variant(folder: Path, tmp: Path, generate: Callable | None = None, jobs: int = 1):
+def build_variant(folder: Path, tmp: Path, generate: Callable | None = None, jobs: int | None = None):
     """Generate ``folder`` into tmp/generated and build its libraries into tmp/build (make libs); returns the
     loaded library. ``generate`` replaces codegen.pipeline.generate (e.g. one with a check patched out)."""
     if generate is None:
         from codegen.pipeline import generate
     name = folder.name
+    jobs = jobs or os.cpu_count() or 1
     gen_root = tmp / "generated"
     generate(folder, gen_root)
     build = tmp / "build"

@@ -150,7 +150,7 @@ def asym(tmp_path_factory):
 
     tmp = tmp_path_factory.mktemp("perleg")
     folder = variant(tmp, "asymwalk", "per_leg", HEAVIER)
-    lib = build_variant(folder, tmp, jobs=2)
+    lib = build_variant(folder, tmp)
     gen_root = tmp / "generated"
     robot = load_robot(load_spec(folder))
     sc = load_scenario(robot)
