@@ -92,7 +92,7 @@ def ensure_built(robot: str) -> None:
 def run(robot: str, steps: int | None, out: Path, animation: bool = True,
         experiments: tuple[str, ...] = EXPERIMENTS, params: PlantParams = PlantParams()) -> dict:
     from .experiments import setup
-    from .walk_demo import Gait
+    from .walk_demo import Gait, not_configured
 
     t_start = time.time()
     name = plant_robot(robot)
@@ -140,10 +140,13 @@ def run(robot: str, steps: int | None, out: Path, animation: bool = True,
             ground_source = own
 
     summaries: dict[str, dict[str, dict]] = {}
+    skipped = {} if g is None else not_configured(push_source, ground_source)
     for exp in experiments:
         if exp != "step" and g is None:
             continue
         if exp == "tight" and sc.u_max is None:
+            continue
+        if exp in skipped:
             continue
         for label, er, policy in CONTROLLERS:
             if exp == "step":
@@ -184,6 +187,7 @@ def run(robot: str, steps: int | None, out: Path, animation: bool = True,
                    "ground": {"from": ground_source is g.ws and name or robot,
                               "height_m": ground_source.ground_height, "step": ground_source.ground_step},
                    "tight_u_max": [float(v) for v in tight], "tight_walk_u_max": [float(v) for v in tight_walk]},
+               "not_run": {e: why for e, why in skipped.items() if e in experiments},
                "runs": summaries, "animation": anim, "wall_time_s": time.time() - t_start}
     p = out / "summary.json"
     p.write_text(json.dumps(summary, indent=2) + "\n")
@@ -226,6 +230,8 @@ def table(summary: dict) -> str:
                         f"{f(r['max_V'], '9.3g')} {f(r['rms_tracking_error'], '8.4f')} "
                         f"{f(r['max_torque_rate'], '11.3f')} {f(r['min_zmp_margin'], '9.4f')} "
                         f"{f(r['max_friction_ratio'], '11.3f')} {f(r['min_width'], '9.2f')} {r['resets']:>6d}")
+    for exp, why in (summary.get("not_run") or {}).items():
+        rows.append(f"{exp:10s} not run: {why}")
     return "\n".join(rows)
 
 

@@ -123,6 +123,17 @@ def walk_summary(walk: Walk, steps: int) -> dict:
     }
 
 
+def not_configured(push_from, ground_from) -> dict[str, str]:
+    """The walks the scenarios (``[walking]`` sections) leave out, and why: a push of 0 N or a ground step
+    of 0 m would be the flat walk again under another name, so the demos do not run it and say so."""
+    why = {}
+    if not np.any(push_from.push_force):
+        why["push"] = "not configured: [walking.push] has no force"
+    if ground_from.ground_height == 0:
+        why["ground"] = "not configured: [walking.ground] has height 0"
+    return why
+
+
 def run(robot: str, steps: int | None, out: Path, animation: bool = True) -> dict:
     t_start = time.time()
     s = setup(robot)
@@ -132,7 +143,9 @@ def run(robot: str, steps: int | None, out: Path, animation: bool = True) -> dic
     out.mkdir(parents=True, exist_ok=True)
     runs: dict[str, dict[str, Walk]] = {}
 
-    names = ["flat", "push", "ground"] + (["tight"] if s.scenario.u_max is not None else [])
+    skipped = not_configured(g.ws, g.ws)
+    names = [n for n in ("flat", "push", "ground") if n not in skipped] + \
+        (["tight"] if s.scenario.u_max is not None else [])
     jobs = bar(total=2 * len(names) + 3, desc=f"walk {robot}", unit="job")
 
     def both(name, **kw):
@@ -144,9 +157,11 @@ def run(robot: str, steps: int | None, out: Path, animation: bool = True) -> dic
             jobs.update()
 
     both("flat")
-    both("push", pushes=g.pushes())
+    if "push" in names:
+        both("push", pushes=g.pushes())
     terrain, edge = g.terrain(runs["flat"]["hybrid"])
-    both("ground", terrain=terrain)
+    if "ground" in names:
+        both("ground", terrain=terrain)
     if s.scenario.u_max is not None:
         both("tight", u_max=tight_walk_bounds(s.robot, s.scenario.u_max))
 
@@ -197,6 +212,7 @@ def run(robot: str, steps: int | None, out: Path, animation: bool = True) -> dic
             "tight": None if s.scenario.u_max is None else {
                 "u_max": [float(v) for v in tight_walk_bounds(s.robot, s.scenario.u_max)]},
         },
+        "not_run": skipped,
         "runs": {name: {label: walk_summary(w, steps) for label, w in pair.items()} for name, pair in runs.items()},
         "periodic_orbit": None if orbit is None else orbit_summary(orbit),
         "animation_frames": frames,
@@ -247,6 +263,8 @@ def closing_lines(s: dict, out: Path) -> str:
             txt += f", {r['average_speed']:.3f} m/s, max |u|/u_max {r['max_u_ratio']:.2f}"
             parts.append(txt)
         lines.append(f"  {name:7s} " + "; ".join(parts))
+    for name, why in s.get("not_run", {}).items():
+        lines.append(f"  {name:7s} not run: {why}")
     lines.append(orbit_line(s["periodic_orbit"]))
     files = ["summary.json", "steps.json", "walk_width.png"]
     files += [f"walk_width_{n}.png" for n in ("push", "ground", "tight") if n in s["runs"]]

@@ -91,3 +91,25 @@ def test_walk_demo_writes_its_summary_plots_and_animation(tmp_path, lib2d):
             drawn[part] = rows
         legs = np.r_[drawn["stance"], drawn["swing"]]
         assert np.ptp(legs) > px.shape[0] / 3, (k, np.ptp(legs), px.shape)
+
+
+def test_a_push_of_0_n_or_a_ground_step_of_0_m_is_not_run_and_the_demos_say_so():
+    """The scaffold's scenarios (G1, Talos) have no push and no ground step: the demos must not report the
+    flat walk again as a "push" or "ground" walk."""
+    from types import SimpleNamespace
+
+    from sim_harness.mujoco_demo import table
+    from sim_harness.walk_demo import closing_lines, not_configured
+
+    none = SimpleNamespace(push_force=np.zeros(3), ground_height=0.0)
+    some = SimpleNamespace(push_force=np.array([0.0, 150.0, 0.0]), ground_height=-0.02)
+    assert not_configured(some, some) == {}
+    assert set(not_configured(none, some)) == {"push"}
+    assert set(not_configured(some, none)) == {"ground"}
+    why = not_configured(none, none)
+    assert set(why) == {"push", "ground"}
+    lines = closing_lines({"robot": "r", "steps": 10, "wall_time_s": 1.0, "runs": {}, "not_run": why,
+                           "periodic_orbit": None, "animation_frames": 0}, Path("/tmp/x"))
+    assert "push    not run: not configured: [walking.push] has no force" in lines
+    assert "ground  not run: not configured: [walking.ground] has height 0" in lines
+    assert "ground     not run" in table({"runs": {}, "not_run": why})
