@@ -138,6 +138,23 @@ class ContactSpec:
 
 
 @dataclass(frozen=True)
+class PlacementSpec:
+    """[walking.placement]: capture-point (LIPM) foot placement at each step's start (feasctrl_begin_step).
+
+    ``pairs``: (COM output, swing-foot position output) on one axis, by name. At a step's start the COM's
+    deviation from the gait's start (dc0, dv0) is propagated over the step on a linear inverted pendulum of
+    ``height`` (omega = sqrt(9.81 / height)); the COM output's end conditions become the gait's plus that
+    deviation (dc_T, dv_T, omega^2 dc_T), and the swing foot's end position the gait's plus
+    ``gain`` (dc_T + dv_T / omega) (the capture point's deviation; gain 1 is deadbeat), clamped to
+    +-``max_shift`` (one per pair; robot/trajectory.py placement_end_shift; c_runtime/src/walking.c)."""
+
+    pairs: tuple[tuple[str, str], ...]
+    height: float
+    gain: float
+    max_shift: tuple[float, ...]
+
+
+@dataclass(frozen=True)
 class WalkingSpec:
     """The leg swap at touchdown of ``swing_frame``: the post-impact state in
     the new stance leg's coordinates is (R q, R qdot), R = ``relabel`` (rows:
@@ -153,6 +170,7 @@ class WalkingSpec:
     mirror: bool = False
     stance_models: str = "mirror"
     relabel_tolerance: float = 1e-8
+    placement: PlacementSpec | None = None
 
 
 @dataclass(frozen=True)
@@ -594,7 +612,8 @@ def load_spec(robot_or_path: str | Path) -> RobotSpec:
                               relabel=tuple(tuple(float(v) for v in r) for r in rel),
                               mirror=_boolean(wr, "mirror", False),
                               stance_models=wr.string("stance_models", "mirror", choices=STANCE_MODELS),
-                              relabel_tolerance=wr.number("relabel_tolerance", 1e-8, lo=0.0, lo_open=True, hi=1e-3))
+                              relabel_tolerance=wr.number("relabel_tolerance", 1e-8, lo=0.0, lo_open=True, hi=1e-3),
+                              placement=_read_placement(spec_path, wr, outputs))
         wr.reject_unknown()
         if degree < 4:
             raise SpecError(spec_path, "[walking]", "re-fitting each step's trajectory needs [trajectory].degree >= 4")
@@ -611,6 +630,49 @@ def load_spec(robot_or_path: str | Path) -> RobotSpec:
         reset_input=reset_input, reset_step_end_max=reset_step_end_max,
         reset_keep=reset_keep, reset_regularization=reset_regularization, solver=solver, model=model, contact=contact, walking=walking,
     )
+
+
+def _read_placement(spec_path: Path, wr: TomlReader, outputs: tuple[OutputSpec, ...]) -> PlacementSpec | None:
+    """[walking.placement] (optional): see PlacementSpec."""
+    if wr.get("placement", None) is None:
+        return None
+    pr = TomlReader(spec_path, wr.table_of("placement"), "walking.placement")
+    swing = wr.table.get("swing_frame")
+    by_name = {o.name: o for o in outputs}
+    pairs_v = pr.get("pairs")
+    if (not isinstance(pairs_v, list) or not pairs_v
+            or any(not isinstance(p, list) or len(p) != 2 or not all(isinstance(e, str) for e in p) for p in pairs_v)):
+        pr.fail("pairs", 'must be a non-empty list of [COM output, swing foot output] name pairs, '
+                         f'e.g. [["com_x", "swing_foot_x"]]; got {pairs_v!r}')
+    seen: set[str] = set()
+    for c, f in pairs_v:
+        for name in (c, f):
+            if name not in by_name:
+                pr.fail("pairs", f"{name!r} is not an output (outputs: {', '.join(by_name)})")
+            if name in seen:
+                pr.fail("pairs", f"{name!r} is in more than one pair")
+            seen.add(name)
+        oc, of = by_name[c], by_name[f]
+        if oc.kind != "com" or oc.axis not in ("x", "y"):
+            pr.fail("pairs", f"{c!r} must be a COM output on x or y (a pendulum's horizontal axis); "
+                             f"it is kind {oc.kind!r}, axis {oc.axis!r}")
+        if of.kind != "frame_position" or of.frame != swing or of.axis != oc.axis:
+            pr.fail("pairs", f"{f!r} must be the swing frame {swing!r}'s position on {c!r}'s axis {oc.axis!r}; "
+                             f"it is kind {of.kind!r}, frame {of.frame!r}, axis {of.axis!r}")
+    # max_shift: one bound for every pair, or one per pair (e.g. a lateral one that keeps the soles apart)
+    ms = pr.get("max_shift")
+    if isinstance(ms, list):
+        max_shift = pr.numbers("max_shift", length=len(pairs_v))
+        if any(v < 0 for v in max_shift):
+            pr.fail("max_shift", f"entries must be >= 0, got {list(max_shift)}")
+    else:
+        max_shift = (pr.number("max_shift", lo=0.0),) * len(pairs_v)
+    placement = PlacementSpec(pairs=tuple((c, f) for c, f in pairs_v),
+                              height=pr.number("height", lo=0.0, lo_open=True),
+                              gain=pr.number("gain", 1.0, lo=0.0, hi=2.0),
+                              max_shift=max_shift)
+    pr.reject_unknown()
+    return placement
 
 
 def _resolve_urdf(robot: TomlReader, folder: Path, source: str) -> Path:

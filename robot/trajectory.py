@@ -75,14 +75,16 @@ def desired_outputs(t: ca.SX, alpha: ca.SX, m: int, degree: int) -> tuple[ca.SX,
     return yd, yd_dot, yd_ddot
 
 
-def refit_alpha(alpha_ref: np.ndarray, y0: np.ndarray, yd0: np.ndarray, T: float, degree: int) -> np.ndarray:
+def refit_alpha(alpha_ref: np.ndarray, y0: np.ndarray, yd0: np.ndarray, T: float, degree: int,
+                end_shift: np.ndarray | None = None) -> np.ndarray:
     """The trajectory of a new step: it starts at the post-impact outputs and ends as the gait's does.
 
     Per output, alpha_{i,0} = y_i(x+), alpha_{i,1} = ydot_i(x+) (so eta = 0
     right after the impact and the CLF starts at zero), the middle
     coefficients alpha_{i,2..deg-3} are the gait's, and the top three solve
-    y^d, ydot^d, yddot^d (T) = those of the gait alpha_ref at T. Needs
-    degree >= 4; the C library's feasctrl_begin_step does the same.
+    y^d, ydot^d, yddot^d (T) = those of the gait alpha_ref at T, plus
+    ``end_shift`` (m x 3, [walking.placement]: placement_end_shift) if given.
+    Needs degree >= 4; the C library's feasctrl_begin_step does the same.
     """
     if degree < 4:
         raise ValueError("re-fitting a step's trajectory needs polynomials of degree >= 4")
@@ -95,8 +97,62 @@ def refit_alpha(alpha_ref: np.ndarray, y0: np.ndarray, yd0: np.ndarray, T: float
     a[:, 0], a[:, 1] = y0, yd0
     a[:, top] = 0.0
     target = a_ref @ rows.T - a @ rows.T        # what the top three must add at T
+    if end_shift is not None:
+        target = target + np.asarray(end_shift, float).reshape(-1, 3)
     a[:, top] = np.linalg.solve(rows[:, top], target.T).T
     return a.reshape(-1)
+
+
+PLACEMENT_GRAVITY = 9.81   # m/s^2, the LIPM's (as the "pendulum" nominal shape's)
+
+
+def placement_constants(spec: RobotSpec) -> dict | None:
+    """[walking.placement] as numbers: output index pairs (COM, swing foot), omega, cosh(omega T), sinh(omega T),
+    the gain and max_shift per pair (what codegen emits as FEASCTRL_PLACEMENT_*); None without the section."""
+    pl = spec.walking.placement if spec.walking is not None else None
+    if pl is None:
+        return None
+    names = [o.name for o in spec.outputs]
+    w = float(np.sqrt(PLACEMENT_GRAVITY / pl.height))
+    return {"pairs": [(names.index(c), names.index(f)) for c, f in pl.pairs], "omega": w,
+            "cosh": float(np.cosh(w * spec.duration)), "sinh": float(np.sinh(w * spec.duration)),
+            "gain": pl.gain, "max_shift": list(pl.max_shift)}
+
+
+def placement_end_shift(spec: RobotSpec, alpha_ref: np.ndarray, y0: np.ndarray, yd0: np.ndarray) -> np.ndarray | None:
+    """The change of the step-end conditions (m x 3: y^d, ydot^d, yddot^d at T) that [walking.placement] asks for.
+
+    Per pair (COM output c, swing foot output f on its axis), on the linear inverted pendulum
+    (omega = sqrt(g / height), ch, sh = cosh, sinh (omega T), e = exp(omega T)), in deviations from the
+    gait, so no ZMP needs to be known: the COM's deviation at the step's start, dc0 = y_c - y^d_c(0;
+    alpha_ref), dv0 = ydot_c - ydot^d_c(0; alpha_ref), is the capture point's xi0 = dc0 + dv0 / omega,
+    which grows to e xi0 at T. The swing foot lands at the gait's footfall plus
+    s = clamp(gain e xi0, +-max_shift) (its end velocity and acceleration the gait's): with gain 1 and no
+    clamp, deadbeat on the capture point. What the step does not absorb the ankle does: a constant ZMP
+    offset dp = (e xi0 - s) / (e - 1) (0 with gain 1 unclamped), which brings the capture point's deviation
+    at T to s, and the COM ends on that pendulum, at the gait's end plus (dc_T, dv_T, omega^2 (dc_T - dp)),
+    dc_T = dp + (dc0 - dp) ch + dv0 sh / omega, dv_T = (dc0 - dp) omega sh + dv0 ch. (gain 0: s = 0, the
+    ankle returns the capture point to the gait's, the COM's convergent part left free.) None without the
+    section (refit_alpha's end_shift: no change). The C library's feasctrl_begin_step does the same."""
+    pc = placement_constants(spec)
+    if pc is None:
+        return None
+    shift = np.zeros((spec.n_outputs, 3))
+    k = spec.degree + 1
+    a_ref = np.asarray(alpha_ref, float).reshape(-1, k)
+    w, ch, sh = pc["omega"], pc["cosh"], pc["sinh"]
+    e = ch + sh                                  # exp(omega T): the capture point's growth over the step
+    for (c, f), lim in zip(pc["pairs"], pc["max_shift"]):
+        dc0 = float(y0[c]) - a_ref[c, 0]
+        dv0 = float(yd0[c]) - a_ref[c, 1]
+        xi0 = dc0 + dv0 / w
+        s = min(max(pc["gain"] * e * xi0, -lim), lim)
+        dp = (e * xi0 - s) / (e - 1.0)
+        dc = dp + (dc0 - dp) * ch + dv0 / w * sh
+        dv = (dc0 - dp) * w * sh + dv0 * ch
+        shift[c] = (dc, dv, w * w * (dc - dp))
+        shift[f, 0] = s
+    return shift
 
 
 def end_condition_rows(T: float, degree: int) -> np.ndarray:

@@ -21,7 +21,7 @@ import scipy.sparse as sp
 
 from feasctrl_tools.capi import public_header
 from robot.robot_model import RobotModel
-from robot.trajectory import nominal_alpha, refit_alpha
+from robot.trajectory import nominal_alpha, placement_end_shift, refit_alpha
 
 from .pin_numerics import PinNumerics
 from .reference_qcqp import ReferenceQcqp
@@ -223,11 +223,14 @@ class ReferenceController:
 
     def begin_step(self, x: np.ndarray) -> int:
         """A new step from the (relabelled) post-impact state: the stance leg swapped (with [walking]), alpha
-        re-fitted on its model (codegen/trajectory.refit_alpha)."""
+        re-fitted on its model (robot/trajectory.refit_alpha), its end conditions moved by [walking.placement]
+        (robot/trajectory.placement_end_shift) if the spec has it."""
         if self.spec.walking is not None:
             self.set_stance(self.leg ^ 1)
         o = self.pin.outputs(x[: self.n], x[self.n:])
-        self.alpha = refit_alpha(self.alpha_gait, o.y, o.J @ x[self.n:], self.spec.duration, self.spec.degree)
+        yd = o.J @ x[self.n:]
+        self.alpha = refit_alpha(self.alpha_gait, o.y, yd, self.spec.duration, self.spec.degree,
+                                 placement_end_shift(self.spec, self.alpha_gait, o.y, yd))
         # The last torque in the new labels, R u_last (a signed permutation: R^-T = R), for the slew-rate
         # rows across the leg swap; no torque-rate cost on the step's first tick (the C library's have_u_last 1).
         w = self.spec.walking
