@@ -13,7 +13,7 @@ from .clf import ResClf
 from .records import RobotConstants
 from robot.contact import contact_rows
 from robot.robot_model import RobotModel
-from robot.trajectory import step_end_basis
+from robot.trajectory import placement_constants, step_end_basis
 
 
 def state_abs_max(robot: RobotModel) -> np.ndarray:
@@ -54,4 +54,4 @@ def robot_constants(robot: RobotModel, clf: ResClf, alpha_nominal: np.ndarray,
         sqp_iter_cap=sol.sqp_max_iter, reset_budget=sol.reset_budget, free_input=spec.reset_input == "free", sqp_tol=sol.sqp_tol,
         reset_step_end_max=spec.reset_step_end_max,
         reset_keep_basis=step_end_basis(spec.duration, spec.degree) if spec.reset_keep == "step_end" else None,
-        stance_models=1 if robot.mirrored is None else 2)
+        stance_models=1 if robot.mirrored is None else 2, placement=placement_constants(spec))

@@ -90,6 +90,13 @@ def emit_robot_files(rc: RobotConstants, banner: str, work_sizes: dict, qps: dic
         relabel_decl = render("robot_relabel.h.in", pre=pre)
     if rc.stance_models > 1:
         relabel_decl += render("robot_stance.h.in", pre=pre, stance_models=rc.stance_models)
+    if rc.placement is not None:
+        pl = rc.placement
+        relabel_decl += render("robot_placement.h.in", npairs=len(pl["pairs"]),
+                               pairs=", ".join(f"{c}, {f}" for c, f in pl["pairs"]),
+                               names=", ".join(f"({c}, {f})" for c, f in pl["pairs"]),
+                               omega=c_real(pl["omega"]), cosh=c_real(pl["cosh"]), sinh=c_real(pl["sinh"]),
+                               gain=c_real(pl["gain"]), max_shift=", ".join(c_real(v) for v in pl["max_shift"]))
 
     keep_table, keep_decl = "", ""
     if rc.reset_keep_basis is not None:

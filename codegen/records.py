@@ -317,3 +317,4 @@ class RobotConstants:
     reset_step_end_max: float
     reset_keep_basis: np.ndarray | None = None   # Z_b of [feasibility].reset_keep = "step_end", or None
     stance_models: int = 1            # 2: [walking].stance_models = "per_leg", the generated model_1 for the other leg
+    placement: dict | None = None     # [walking.placement] as numbers (robot/trajectory.placement_constants), or None

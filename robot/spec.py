@@ -142,11 +142,11 @@ class PlacementSpec:
     """[walking.placement]: capture-point (LIPM) foot placement at each step's start (feasctrl_begin_step).
 
     ``pairs``: (COM output, swing-foot position output) on one axis, by name. At a step's start the COM's
-    deviation from the gait's start (dc0, dv0) is propagated over the step on a linear inverted pendulum of
-    ``height`` (omega = sqrt(9.81 / height)); the COM output's end conditions become the gait's plus that
-    deviation (dc_T, dv_T, omega^2 dc_T), and the swing foot's end position the gait's plus
-    ``gain`` (dc_T + dv_T / omega) (the capture point's deviation; gain 1 is deadbeat), clamped to
-    +-``max_shift`` (one per pair; robot/trajectory.py placement_end_shift; c_runtime/src/walking.c)."""
+    deviation from the gait's start gives the capture point's deviation xi0 on a linear inverted pendulum of
+    ``height`` (omega = sqrt(9.81 / height)), exp(omega T) xi0 at T; the swing foot's end position becomes
+    the gait's plus ``gain`` exp(omega T) xi0 (gain 1: deadbeat), clamped to +-``max_shift`` (one per pair),
+    a constant ZMP offset takes the rest, and the COM output's end conditions follow that pendulum
+    (robot/trajectory.py placement_end_shift says it in full; c_runtime/src/walking.c)."""
 
     pairs: tuple[tuple[str, str], ...]
     height: float

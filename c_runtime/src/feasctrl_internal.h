@@ -33,6 +33,11 @@
 #define FEASCTRL_STANCE_MODELS 1
 #endif
 
+/* [walking.placement] (capture-point foot placement in feasctrl_begin_step): emitted only with the section. */
+#ifndef FEASCTRL_HAS_PLACEMENT
+#define FEASCTRL_HAS_PLACEMENT 0
+#endif
+
 #define NQ FEASCTRL_NQ
 #define NU FEASCTRL_NU
 #define NY FEASCTRL_NY

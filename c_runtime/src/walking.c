@@ -34,10 +34,47 @@ int feasctrl_desired(const feasctrl_t *c, feasctrl_real t, feasctrl_real *yd, fe
     return FEASCTRL_OK;
 }
 
+#if FEASCTRL_HAS_PLACEMENT
+/* [walking.placement]: the change of the step-end conditions (dend[3 i + r]: the r-th derivative of output
+ * i at T). Per pair (COM output c, swing foot output f), in deviations from the gait on the linear inverted
+ * pendulum: the capture point's deviation xi0 at the step's start grows to e xi0 at T; the swing foot
+ * lands s = GAIN e xi0 (clamped to +-MAX_SHIFT) from the gait's footfall, a constant ZMP offset dp takes
+ * the rest (0 with GAIN 1 unclamped), and the COM ends on that pendulum (robot/trajectory.py
+ * placement_end_shift is the same rule in numpy and says it in full). */
+static void placement_end_shift(const feasctrl_real *gait, const feasctrl_work_t *w, const feasctrl_real *x,
+                                feasctrl_real *dend) {
+    const int pairs[2 * FEASCTRL_PLACEMENT_NPAIRS] = FEASCTRL_PLACEMENT_PAIRS;
+    const feasctrl_real om = FEASCTRL_PLACEMENT_OMEGA, ch = FEASCTRL_PLACEMENT_COSH, sh = FEASCTRL_PLACEMENT_SINH;
+    const feasctrl_real e = ch + sh; /* exp(OMEGA T): the capture point's growth over the step */
+    const feasctrl_real lim[FEASCTRL_PLACEMENT_NPAIRS] = FEASCTRL_PLACEMENT_MAX_SHIFT;
+    int p, j;
+    for (j = 0; j < 3 * NY; ++j) dend[j] = 0;
+    for (p = 0; p < FEASCTRL_PLACEMENT_NPAIRS; ++p) {
+        const int ic = pairs[2 * p], jf = pairs[2 * p + 1];
+        const feasctrl_real *g = gait + ic * (FEASCTRL_DEGREE + 1);
+        feasctrl_real v = 0, dc0, dv0, xi0, dp, dc, dv, s;
+        for (j = 0; j < NQ; ++j) v += w->J[ic + j * NY] * x[NQ + j];
+        dc0 = w->y[ic] - g[0];
+        dv0 = v - g[1];
+        xi0 = dc0 + dv0 / om;
+        s = FEASCTRL_PLACEMENT_GAIN * e * xi0;
+        if (s > lim[p]) s = lim[p];
+        if (s < -lim[p]) s = -lim[p];
+        dp = (e * xi0 - s) / (e - 1);
+        dc = dp + (dc0 - dp) * ch + dv0 / om * sh;
+        dv = (dc0 - dp) * om * sh + dv0 * ch;
+        dend[3 * ic] = dc;
+        dend[3 * ic + 1] = dv;
+        dend[3 * ic + 2] = om * om * (dc - dp);
+        dend[3 * jf] = s;
+    }
+}
+#endif
+
 /* Per output i: alpha_{i,0}, alpha_{i,1} from the post-impact outputs, the
  * middle coefficients the gait's, and the top three solving a 3 x 3 system
- * so that y^d, ydot^d, yddot^d (T) equal the gait's (robot/trajectory.py
- * refit_alpha is the same rule in numpy). */
+ * so that y^d, ydot^d, yddot^d (T) equal the gait's, moved by [walking.placement]
+ * if the spec has it (robot/trajectory.py refit_alpha is the same rule in numpy). */
 int feasctrl_begin_step(feasctrl_t *c, const feasctrl_real *x) {
 #define K_ (FEASCTRL_DEGREE + 1)
     feasctrl_work_t *w;
@@ -57,6 +94,10 @@ int feasctrl_begin_step(feasctrl_t *c, const feasctrl_real *x) {
     leg = c->stance;
     if (FEASCTRL_HAS_RELABEL) c->stance = leg ^ 1;
     feasctrl_i_eval_model(c, x);
+#if FEASCTRL_HAS_PLACEMENT
+    feasctrl_real dend[3 * NY];
+    placement_end_shift(c->alpha_gait, w, x, dend);
+#endif
     /* M (column-major): row r is the r-th derivative at T of the top three monomials. */
     for (j = 0; j < 3; ++j) {
         int p = K_ - 3 + j;
@@ -97,6 +138,9 @@ int feasctrl_begin_step(feasctrl_t *c, const feasctrl_real *x) {
                 ref[0] += e;
             }
         }
+#if FEASCTRL_HAS_PLACEMENT
+        for (j = 0; j < 3; ++j) ref[j] += dend[3 * i + j];
+#endif
         feasctrl_lu_solve(3, M, piv, ref);
         for (j = 0; j < 3; ++j) a[K_ - 3 + j] = ref[j];
     }
