@@ -96,7 +96,9 @@ def emit_robot_files(rc: RobotConstants, banner: str, work_sizes: dict, qps: dic
                                pairs=", ".join(f"{c}, {f}" for c, f in pl["pairs"]),
                                names=", ".join(f"({c}, {f})" for c, f in pl["pairs"]),
                                omega=c_real(pl["omega"]), cosh=c_real(pl["cosh"]), sinh=c_real(pl["sinh"]),
-                               gain=c_real(pl["gain"]), max_shift=", ".join(c_real(v) for v in pl["max_shift"]))
+                               gain=c_real(pl["gain"]), max_shift=", ".join(c_real(v) for v in pl["max_shift"]),
+                               min_shift=", ".join(c_real(v) for v in pl["min_shift"]),
+                               velocity_weight=c_real(pl["velocity_weight"]))
 
     keep_table, keep_decl = "", ""
     if rc.reset_keep_basis is not None:

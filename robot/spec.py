@@ -145,13 +145,17 @@ class PlacementSpec:
     deviation from the gait's start gives the capture point's deviation xi0 on a linear inverted pendulum of
     ``height`` (omega = sqrt(9.81 / height)), exp(omega T) xi0 at T; the swing foot's end position becomes
     the gait's plus ``gain`` exp(omega T) xi0 (gain 1: deadbeat), clamped to +-``max_shift`` (one per pair),
-    a constant ZMP offset takes the rest, and the COM output's end conditions follow that pendulum
-    (robot/trajectory.py placement_end_shift says it in full; c_runtime/src/walking.c)."""
+    (and to >= ``min_shift``, -max_shift unless given), a constant ZMP offset takes the rest, and the COM
+    output's end conditions follow that pendulum (robot/trajectory.py placement_end_shift says it in full;
+    c_runtime/src/walking.c). ``velocity_weight`` (0..1) scales the COM's velocity deviation at the step's
+    start: on a soft contact it is measured in the landing's transient."""
 
     pairs: tuple[tuple[str, str], ...]
     height: float
     gain: float
     max_shift: tuple[float, ...]
+    min_shift: tuple[float, ...]
+    velocity_weight: float = 1.0
 
 
 @dataclass(frozen=True)
@@ -667,10 +671,22 @@ def _read_placement(spec_path: Path, wr: TomlReader, outputs: tuple[OutputSpec, 
             pr.fail("max_shift", f"entries must be >= 0, got {list(max_shift)}")
     else:
         max_shift = (pr.number("max_shift", lo=0.0),) * len(pairs_v)
+    # min_shift: the lower bound (<= 0), -max_shift unless given: e.g. a lateral step that may widen more
+    # than it narrows (the swing sole must not reach the stance sole)
+    mn = pr.get("min_shift", None)
+    if mn is None:
+        min_shift = tuple(-v for v in max_shift)
+    elif isinstance(mn, list):
+        min_shift = pr.numbers("min_shift", length=len(pairs_v))
+    else:
+        min_shift = (pr.number("min_shift", hi=0.0),) * len(pairs_v)
+    if any(v > 0 for v in min_shift):
+        pr.fail("min_shift", f"entries must be <= 0 (a lower bound of the foot's shift), got {list(min_shift)}")
     placement = PlacementSpec(pairs=tuple((c, f) for c, f in pairs_v),
                               height=pr.number("height", lo=0.0, lo_open=True),
                               gain=pr.number("gain", 1.0, lo=0.0, hi=2.0),
-                              max_shift=max_shift)
+                              max_shift=max_shift, min_shift=min_shift,
+                              velocity_weight=pr.number("velocity_weight", 1.0, lo=0.0, hi=1.0))
     pr.reject_unknown()
     return placement
 

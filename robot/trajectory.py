@@ -108,7 +108,7 @@ PLACEMENT_GRAVITY = 9.81   # m/s^2, the LIPM's (as the "pendulum" nominal shape'
 
 def placement_constants(spec: RobotSpec) -> dict | None:
     """[walking.placement] as numbers: output index pairs (COM, swing foot), omega, cosh(omega T), sinh(omega T),
-    the gain and max_shift per pair (what codegen emits as FEASCTRL_PLACEMENT_*); None without the section."""
+    the gain, max_shift and min_shift per pair, velocity_weight (what codegen emits as FEASCTRL_PLACEMENT_*); None without the section."""
     pl = spec.walking.placement if spec.walking is not None else None
     if pl is None:
         return None
@@ -116,7 +116,8 @@ def placement_constants(spec: RobotSpec) -> dict | None:
     w = float(np.sqrt(PLACEMENT_GRAVITY / pl.height))
     return {"pairs": [(names.index(c), names.index(f)) for c, f in pl.pairs], "omega": w,
             "cosh": float(np.cosh(w * spec.duration)), "sinh": float(np.sinh(w * spec.duration)),
-            "gain": pl.gain, "max_shift": list(pl.max_shift)}
+            "gain": pl.gain, "max_shift": list(pl.max_shift), "min_shift": list(pl.min_shift),
+            "velocity_weight": pl.velocity_weight}
 
 
 def placement_end_shift(spec: RobotSpec, alpha_ref: np.ndarray, y0: np.ndarray, yd0: np.ndarray) -> np.ndarray | None:
@@ -125,9 +126,10 @@ def placement_end_shift(spec: RobotSpec, alpha_ref: np.ndarray, y0: np.ndarray, 
     Per pair (COM output c, swing foot output f on its axis), on the linear inverted pendulum
     (omega = sqrt(g / height), ch, sh = cosh, sinh (omega T), e = exp(omega T)), in deviations from the
     gait, so no ZMP needs to be known: the COM's deviation at the step's start, dc0 = y_c - y^d_c(0;
-    alpha_ref), dv0 = ydot_c - ydot^d_c(0; alpha_ref), is the capture point's xi0 = dc0 + dv0 / omega,
+    alpha_ref), dv0 = velocity_weight (ydot_c - ydot^d_c(0; alpha_ref)) (the weight < 1 discounts a
+    velocity measured in the landing's transient), is the capture point's xi0 = dc0 + dv0 / omega,
     which grows to e xi0 at T. The swing foot lands at the gait's footfall plus
-    s = clamp(gain e xi0, +-max_shift) (its end velocity and acceleration the gait's): with gain 1 and no
+    s = clamp(gain e xi0, min_shift, max_shift) (its end velocity and acceleration the gait's): with gain 1 and no
     clamp, deadbeat on the capture point. What the step does not absorb the ankle does: a constant ZMP
     offset dp = (e xi0 - s) / (e - 1) (0 with gain 1 unclamped), which brings the capture point's deviation
     at T to s, and the COM ends on that pendulum, at the gait's end plus (dc_T, dv_T, omega^2 (dc_T - dp)),
@@ -142,11 +144,11 @@ def placement_end_shift(spec: RobotSpec, alpha_ref: np.ndarray, y0: np.ndarray, 
     a_ref = np.asarray(alpha_ref, float).reshape(-1, k)
     w, ch, sh = pc["omega"], pc["cosh"], pc["sinh"]
     e = ch + sh                                  # exp(omega T): the capture point's growth over the step
-    for (c, f), lim in zip(pc["pairs"], pc["max_shift"]):
+    for (c, f), lo, hi in zip(pc["pairs"], pc["min_shift"], pc["max_shift"]):
         dc0 = float(y0[c]) - a_ref[c, 0]
-        dv0 = float(yd0[c]) - a_ref[c, 1]
+        dv0 = pc["velocity_weight"] * (float(yd0[c]) - a_ref[c, 1])
         xi0 = dc0 + dv0 / w
-        s = min(max(pc["gain"] * e * xi0, -lim), lim)
+        s = min(max(pc["gain"] * e * xi0, lo), hi)
         dp = (e * xi0 - s) / (e - 1.0)
         dc = dp + (dc0 - dp) * ch + dv0 / w * sh
         dv = (dc0 - dp) * w * sh + dv0 * ch

@@ -1,7 +1,7 @@
 """Capture-point foot placement in feasctrl_begin_step ([walking.placement], robot/trajectory.py
 placement_end_shift): the COM's deviation from the gait's start runs on a linear inverted pendulum over the
 step, the COM ends on it and the swing foot lands gain x the capture point's deviation away from the gait's
-footfall, clamped to max_shift.
+footfall, clamped to [min_shift, max_shift].
 
 * the spec section is validated with the file and field named;
 * the C rule equals the numpy rule on random post-impact states, on both legs' models of an asymmetric
@@ -29,7 +29,9 @@ PLACEMENT = """
 pairs = [["com_x", "swing_foot_x"], ["com_y", "swing_foot_y"]]
 height = 0.88
 gain = 1.0
+velocity_weight = 0.7
 max_shift = [0.04, 0.02]
+min_shift = [-0.04, -0.01]
 """
 
 
@@ -49,6 +51,12 @@ def with_placement(folder, text: str = PLACEMENT):
     (("max_shift = [0.04, 0.02]", "max_shift = -0.01"), "[walking.placement].max_shift", "must be >= 0"),
     (("max_shift = [0.04, 0.02]", "max_shift = [0.04]"), "[walking.placement].max_shift", "must have 2 entries"),
     (("max_shift = [0.04, 0.02]", "max_shift = [0.04, -0.02]"), "[walking.placement].max_shift", "entries must be >= 0"),
+    (("min_shift = [-0.04, -0.01]", "min_shift = 0.01"), "[walking.placement].min_shift", "must be <= 0"),
+    (("min_shift = [-0.04, -0.01]", "min_shift = [-0.01, 0.01]"), "[walking.placement].min_shift",
+     "entries must be <= 0"),
+    (("min_shift = [-0.04, -0.01]", "min_shift = [-0.01]"), "[walking.placement].min_shift", "must have 2 entries"),
+    (("velocity_weight = 0.7", "velocity_weight = 1.5"), "[walking.placement].velocity_weight", "must be <= 1"),
+    (("velocity_weight = 0.7", "velocity_weight = -0.1"), "[walking.placement].velocity_weight", "must be >= 0"),
     (("gain = 1.0", "gains = 1.0"), "[walking.placement].gains", "did you mean 'gain'?"),
     (('["com_x", "swing_foot_x"]', '["com_x", "swing_foot_z"]'), "[walking.placement].pairs",
      "'swing_foot_z' must be the swing frame 'left_sole_link''s position on 'com_x''s axis 'x'"),
@@ -74,7 +82,11 @@ def test_the_placement_section_is_read(tmp_path):
     spec = load_spec(with_placement(variant(tmp_path, "good", None)))
     pl = spec.walking.placement
     assert pl.pairs == (("com_x", "swing_foot_x"), ("com_y", "swing_foot_y"))
-    assert (pl.height, pl.gain, pl.max_shift) == (0.88, 1.0, (0.04, 0.02))
+    assert (pl.height, pl.gain, pl.max_shift, pl.min_shift) == (0.88, 1.0, (0.04, 0.02), (-0.04, -0.01))
+    assert pl.velocity_weight == 0.7 and placement_constants(spec)["velocity_weight"] == 0.7
+    # min_shift absent: -max_shift
+    sym = load_spec(with_placement(variant(tmp_path, "sym", None), PLACEMENT.replace("min_shift = [-0.04, -0.01]\n", "")))
+    assert sym.walking.placement.min_shift == (-0.04, -0.02)
     pc = placement_constants(spec)
     names = [o.name for o in spec.outputs]
     assert pc["pairs"] == [(names.index("com_x"), names.index("swing_foot_x")),
@@ -145,12 +157,12 @@ def test_c_begin_step_places_the_foot_as_the_numpy_rule(placed):
         worst = max(worst, float(np.max(np.abs(a_c - a_np) / np.maximum(1.0, np.abs(a_np)))))
         plain = refit_alpha(g.alpha, o.y, yd, spec.duration, spec.degree)
         moved = max(moved, float(np.max(np.abs(a_c - plain))))
-        for (ic, jf), lim in zip(pc["pairs"], pc["max_shift"]):
+        for (ic, jf), lo, hi in zip(pc["pairs"], pc["min_shift"], pc["max_shift"]):
             # the foot's end position moved by the clamped shift, read back from the C alpha
             d = float((a_c.reshape(-1, k)[jf] - plain.reshape(-1, k)[jf]) @ E)
-            assert abs(d - shift[jf, 0]) < 1e-9 and abs(d) <= lim + 1e-12
-            clamped += abs(abs(d) - lim) < 1e-12
-            free += abs(d) < lim - 1e-4
+            assert abs(d - shift[jf, 0]) < 1e-9 and lo - 1e-12 <= d <= hi + 1e-12
+            clamped += min(abs(d - lo), abs(d - hi)) < 1e-12
+            free += lo + 1e-4 < d < hi - 1e-4
     assert worst < 1e-9, worst
     assert clamped >= 3 and free >= 3, (clamped, free)
     assert moved > 1e-3

@@ -38,7 +38,7 @@ int feasctrl_desired(const feasctrl_t *c, feasctrl_real t, feasctrl_real *yd, fe
 /* [walking.placement]: the change of the step-end conditions (dend[3 i + r]: the r-th derivative of output
  * i at T). Per pair (COM output c, swing foot output f), in deviations from the gait on the linear inverted
  * pendulum: the capture point's deviation xi0 at the step's start grows to e xi0 at T; the swing foot
- * lands s = GAIN e xi0 (clamped to +-MAX_SHIFT) from the gait's footfall, a constant ZMP offset dp takes
+ * lands s = GAIN e xi0 (clamped to [MIN_SHIFT, MAX_SHIFT]) from the gait's footfall, a constant ZMP offset dp takes
  * the rest (0 with GAIN 1 unclamped), and the COM ends on that pendulum (robot/trajectory.py
  * placement_end_shift is the same rule in numpy and says it in full). */
 static void placement_end_shift(const feasctrl_real *gait, const feasctrl_work_t *w, const feasctrl_real *x,
@@ -46,7 +46,8 @@ static void placement_end_shift(const feasctrl_real *gait, const feasctrl_work_t
     const int pairs[2 * FEASCTRL_PLACEMENT_NPAIRS] = FEASCTRL_PLACEMENT_PAIRS;
     const feasctrl_real om = FEASCTRL_PLACEMENT_OMEGA, ch = FEASCTRL_PLACEMENT_COSH, sh = FEASCTRL_PLACEMENT_SINH;
     const feasctrl_real e = ch + sh; /* exp(OMEGA T): the capture point's growth over the step */
-    const feasctrl_real lim[FEASCTRL_PLACEMENT_NPAIRS] = FEASCTRL_PLACEMENT_MAX_SHIFT;
+    const feasctrl_real hi[FEASCTRL_PLACEMENT_NPAIRS] = FEASCTRL_PLACEMENT_MAX_SHIFT;
+    const feasctrl_real lo[FEASCTRL_PLACEMENT_NPAIRS] = FEASCTRL_PLACEMENT_MIN_SHIFT;
     int p, j;
     for (j = 0; j < 3 * NY; ++j) dend[j] = 0;
     for (p = 0; p < FEASCTRL_PLACEMENT_NPAIRS; ++p) {
@@ -55,11 +56,11 @@ static void placement_end_shift(const feasctrl_real *gait, const feasctrl_work_t
         feasctrl_real v = 0, dc0, dv0, xi0, dp, dc, dv, s;
         for (j = 0; j < NQ; ++j) v += w->J[ic + j * NY] * x[NQ + j];
         dc0 = w->y[ic] - g[0];
-        dv0 = v - g[1];
+        dv0 = FEASCTRL_PLACEMENT_VELOCITY_WEIGHT * (v - g[1]);
         xi0 = dc0 + dv0 / om;
         s = FEASCTRL_PLACEMENT_GAIN * e * xi0;
-        if (s > lim[p]) s = lim[p];
-        if (s < -lim[p]) s = -lim[p];
+        if (s > hi[p]) s = hi[p];
+        if (s < lo[p]) s = lo[p];
         dp = (e * xi0 - s) / (e - 1);
         dc = dp + (dc0 - dp) * ch + dv0 / om * sh;
         dv = (dc0 - dp) * om * sh + dv0 * ch;
