@@ -113,3 +113,25 @@ def random_states(robot, x0, count, seed, dq=0.25, dqd=1.5):
         x = x0 + np.r_[rng.uniform(-dq, dq, n), rng.uniform(-dqd, dqd, n)]
         out.append((t, x))
     return out
+
+
+@pytest.fixture(scope="session")
+def asym_walker(tmp_path_factory):
+    """The asymmetric biped3d of test_per_leg.py ("per_leg": the left leg's links heavier) with
+    test_placement.py's [walking.placement], built once for both files (a biped3d build with two stance
+    models is the suite's dearest variant). Returns (Setup, feasctrl_robot.h's text)."""
+    from robot.scenario import load_scenario
+    from sim_harness.experiments import Setup
+    from sim_harness.initial_state import nominal_initial_state
+    from sim_harness.reference import ReferenceController
+    from test_per_leg import HEAVIER, variant
+    from test_placement import with_placement
+
+    tmp = tmp_path_factory.mktemp("asymwalk")
+    folder = with_placement(variant(tmp, "asymwalk", "per_leg", HEAVIER))
+    lib = build_variant(folder, tmp)
+    robot = load_robot(load_spec(folder))
+    sc = load_scenario(robot)
+    x0 = nominal_initial_state(robot, ReferenceController(robot).desired, sc.q_guess) + np.r_[sc.dq, sc.dqd]
+    header = (tmp / "generated" / "asymwalk" / "feasctrl_robot.h").read_text()
+    return Setup(robot=robot, scenario=sc, lib=lib, x0=x0), header

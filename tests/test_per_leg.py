@@ -19,7 +19,6 @@ import numpy as np
 import pytest
 
 from codegen.pipeline import derive_all
-from conftest import build_variant
 from robot.errors import SpecError
 from robot.relabel import relabel_error
 from robot.robot_model import load_robot
@@ -142,21 +141,10 @@ def test_the_relabel_tolerance_is_the_specs(tmp_path):
 # -- walking an asymmetric robot: C against the reference across the leg swaps ---------------------------
 
 @pytest.fixture(scope="module")
-def asym(tmp_path_factory):
-    from robot.scenario import load_scenario
-    from sim_harness.experiments import Setup
-    from sim_harness.initial_state import nominal_initial_state
-    from sim_harness.reference import ReferenceController
-
-    tmp = tmp_path_factory.mktemp("perleg")
-    folder = variant(tmp, "asymwalk", "per_leg", HEAVIER)
-    lib = build_variant(folder, tmp)
-    gen_root = tmp / "generated"
-    robot = load_robot(load_spec(folder))
-    sc = load_scenario(robot)
-    x0 = nominal_initial_state(robot, ReferenceController(robot).desired, sc.q_guess) + np.r_[sc.dq, sc.dqd]
-    header = (gen_root / "asymwalk" / "feasctrl_robot.h").read_text()
-    return Setup(robot=robot, scenario=sc, lib=lib, x0=x0), header
+def asym(asym_walker):
+    """The asymmetric robot, built (conftest.asym_walker: with [walking.placement] too, which moves the
+    footfalls but not which leg's model serves a step)."""
+    return asym_walker
 
 
 def test_the_per_leg_header_names_the_second_model(asym):

@@ -17,7 +17,6 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-from conftest import build_variant
 from robot.errors import SpecError
 from robot.robot_model import load_robot
 from robot.spec import load_spec
@@ -102,22 +101,10 @@ def test_the_placement_section_is_read(tmp_path):
 # -- the C rule against numpy; the welded walk ---------------------------------------------------------------
 
 @pytest.fixture(scope="module")
-def placed(tmp_path_factory):
+def placed(asym_walker):
     """The asymmetric biped3d of tests/test_per_leg.py ("per_leg": leg 1's model is the mirror image), with
-    [walking.placement], built."""
-    from robot.scenario import load_scenario
-    from sim_harness.experiments import Setup
-    from sim_harness.initial_state import nominal_initial_state
-    from sim_harness.reference import ReferenceController
-
-    tmp = tmp_path_factory.mktemp("placement")
-    folder = with_placement(variant(tmp, "plwalk", "per_leg", HEAVIER))
-    lib = build_variant(folder, tmp, jobs=2)
-    robot = load_robot(load_spec(folder))
-    sc = load_scenario(robot)
-    x0 = nominal_initial_state(robot, ReferenceController(robot).desired, sc.q_guess) + np.r_[sc.dq, sc.dqd]
-    header = (tmp / "generated" / "plwalk" / "feasctrl_robot.h").read_text()
-    return Setup(robot=robot, scenario=sc, lib=lib, x0=x0), header
+    [walking.placement], built (conftest.asym_walker)."""
+    return asym_walker
 
 
 def test_the_header_carries_the_placement_constants(placed):
