@@ -386,6 +386,8 @@ def scaffold(name: str, urdf: Path, stance: str, swing: str, lock: dict[str, flo
         (draft / "scenario.toml").write_text(scenario_toml)
         for attempt in (0, 1):
             robot_toml = body + _walking_toml(soles[1].name, R, no_mirror, stance_models)
+            if R is not None:
+                robot_toml += _placement_hint(COM_HEIGHT_FRACTION * com0[2], swing_y, rect)
             (draft / "robot.toml").write_text(robot_toml.replace(f'urdf = "{ref}"', f'urdf = "{ref_draft}"'))
             try:
                 robot = load_robot(load_spec(draft))
@@ -525,6 +527,21 @@ def _walking_toml(swing_sole: str, R, missing: list[str], stance_models: str) ->
         "# the sign from the two axes in the sagittal mirror. " + why + ".",
         "[walking]", f'swing_frame = "{swing_sole}"', "mirror = true", f'stance_models = "{stance_models}"',
         f"relabel = [{rows}]", ""])
+
+
+def _placement_hint(com_z: float, swing_y: float, rect) -> str:
+    """[walking.placement], commented out: measured to help one published robot and not another."""
+    y_room = max(0.0, min(0.05, swing_y - (rect[3] - rect[2]) - 0.01))  # the soles stay 1 cm apart
+    return "\n".join([
+        "# Capture-point foot placement (README \"Walking\", New step), off. CHECK: measured on MuJoCo to help",
+        "# Talos (flat walk 10/10 in 7 of 8 runs instead of 0 of 8) and not G1; turn it on only once measured",
+        "# for this robot. max_shift's y keeps the soles 1 cm apart.",
+        "# [walking.placement]",
+        '# pairs = [["com_x", "swing_foot_x"], ["com_y", "swing_foot_y"]]',
+        f"# height = {_fmt(com_z)}",
+        "# gain = 0.35",
+        "# velocity_weight = 0.5",
+        f"# max_shift = [0.05, {_fmt(y_room)}]", ""])
 
 
 def _walking_scenario(L: float, swing_y: float, com_z: float, zmp_y: float) -> str:

@@ -72,6 +72,15 @@ def test_the_leg_swap_is_biped3ds_and_mirroring_serves_a_symmetric_robot(tmp_pat
     w = load_spec(folder).walking
     assert w.relabel == load_spec("biped3d").walking.relabel and w.mirror and w.stance_models == "mirror"
     assert "[walking]" in (folder / "scenario.toml").read_text()
+    # [walking.placement] comes commented out (off), and uncommented it is a valid section.
+    text = (folder / "robot.toml").read_text()
+    assert "# [walking.placement]" in text and w.placement is None
+    keys = r"\[walking\.placement\]|pairs =|height =|gain =|velocity_weight =|max_shift ="
+    (folder / "robot.toml").write_text(re.sub(rf"^# ({keys})", r"\1", text, flags=re.M))
+    on = load_spec(folder).walking.placement
+    assert on is not None and on.pairs == (("com_x", "swing_foot_x"), ("com_y", "swing_foot_y"))
+    assert on.gain == 0.35 and 0.0 <= on.max_shift[1] <= 0.05
+    (folder / "robot.toml").write_text(text)
     urdf = _feet(tmp_path, BOX)
     thigh = '<link name="leg_left_3_link">\n    <inertial>\n      <origin xyz="0.00658 0.06563 -0.17278" rpy="0 0 0"/>\n      <mass value="6.82734"/>'
     assert thigh in urdf.read_text()
