@@ -10,6 +10,7 @@ allocated.
 
 from __future__ import annotations
 
+import re
 import tempfile
 from dataclasses import dataclass
 from pathlib import Path
@@ -37,13 +38,30 @@ def dense_function(name: str, inputs: list[tuple[str, ca.SX]], outputs: list[tup
                        [n for n, _ in inputs], [n for n, _ in outputs], {"cse": True})
 
 
+# CasADi's scalar helpers (casadi_sq, casadi_fmax, ...) and the function's locals: the function's
+# arithmetic, FEASCTRL_CASADI_W (casadi_prelude.c.in), where the pointers to its inputs and outputs
+# keep casadi_real. In a double build and in a float build without the option both are feasctrl_real.
+_HELPER = re.compile(r"^casadi_real (casadi_\w+\(.*)$", re.M)
+_LOCALS = re.compile(r"^  casadi_real (a\w+(?:, a\w+)*;)$", re.M)
+
+
 def _function_source(stem: str, f: ca.Function, prelude: str) -> str:
     opts = {"with_header": False, "casadi_real": "feasctrl_real", "casadi_int": "int", "verbose": False}
     cg = ca.CodeGenerator(f"{stem}.c", opts)
     cg.add(f)
     with tempfile.TemporaryDirectory() as tmp:
         cg.generate(tmp + "/")
-        return prelude + (Path(tmp) / f"{stem}.c").read_text()
+        text = (Path(tmp) / f"{stem}.c").read_text()
+    text = _HELPER.sub(lambda m: "FEASCTRL_CASADI_W " + m.group(1).replace("casadi_real", "FEASCTRL_CASADI_W"), text)
+    text, n = _LOCALS.subn(r"  FEASCTRL_CASADI_W \1", text)
+    if n == 0 and f.n_out() and "casadi_real a" in text:
+        raise ValueError(f"{stem}: CasADi's locals not recognised (its code layout changed?)")
+    return prelude + text
+
+
+def double_macro(fn: str) -> str:
+    """The macro that makes a float build compute function ``fn`` (``clf``, ``model``, ...) in double."""
+    return "FEASCTRL_CASADI_DOUBLE_" + fn.upper()
 
 
 def emit_functions(file_stem: str, functions: list[ca.Function], banner: str) -> EmittedFunctions:
@@ -54,13 +72,15 @@ def emit_functions(file_stem: str, functions: list[ca.Function], banner: str) ->
     # the libm calls CasADi emits become their C99 float forms (sinf, ...),
     # so an FPU without double precision never sees a double operation.
     float_math = "\n".join(f"#define {f}(...) {f}f(__VA_ARGS__)" for f in _LIBM)
-    prelude = render("casadi_prelude.c.in", banner=banner, float_math=float_math)
     prefix = file_stem[: file_stem.rindex("_casadi")] + "_"
     sources = {}
     for f in functions:
         if not f.name().startswith(prefix):
             raise ValueError(f"CasADi function {f.name()!r} lacks the robot's prefix {prefix!r}")
-        stem = f"{file_stem}_{f.name()[len(prefix):]}"
+        fn = f.name()[len(prefix):]
+        stem = f"{file_stem}_{fn}"
+        prelude = render("casadi_prelude.c.in", banner=banner, float_math=float_math, fn=fn,
+                         double_macro=double_macro(fn))
         sources[f"{stem}.c"] = _function_source(stem, f, prelude)
     guard = file_stem.upper() + "_H"
     sizes, decls = {}, []
