@@ -16,4 +16,16 @@ typedef float feasctrl_real;
 typedef double feasctrl_real;
 #endif
 
+/*
+ * The wide scalar of the few sums a float build may take in double
+ * (FEASCTRL_WIDE_ETA: the tracking error eta, tick_rows.c): double in a
+ * float build that defines it (make FLOAT=1 FLOAT_WIDE_ETA=1), else
+ * feasctrl_real, so a double build computes exactly what it did.
+ */
+#if defined(FEASCTRL_USE_FLOAT) && defined(FEASCTRL_WIDE_ETA)
+typedef double feasctrl_wide;
+#else
+typedef feasctrl_real feasctrl_wide;
+#endif
+
 #endif /* FEASCTRL_REAL_H */

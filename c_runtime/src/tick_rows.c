@@ -114,10 +114,12 @@ static void input_rows(feasctrl_t *c) {
 static void errors_for_alpha(feasctrl_work_t *w, const feasctrl_real *qd) {
     int i, j;
     for (i = 0; i < NY; ++i) {
-        feasctrl_real s = 0;
-        for (j = 0; j < NQ; ++j) s += w->J[i + j * NY] * qd[j];
+        /* feasctrl_wide: J qdot - ydot^d in double where a float build asks for it (feasctrl_real.h):
+         * |J qdot| is up to 1e3 times |eta|, so its float sum's rounding is eta's largest error */
+        feasctrl_wide s = 0;
+        for (j = 0; j < NQ; ++j) s += (feasctrl_wide)w->J[i + j * NY] * qd[j];
         w->eta[i] = w->y[i] - w->yd[i];
-        w->eta[NY + i] = s - w->yd_dot[i];
+        w->eta[NY + i] = (feasctrl_real)(s - w->yd_dot[i]);
     }
     for (i = 0; i < NU; ++i) {
         feasctrl_real s = w->c0[i];
