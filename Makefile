@@ -50,6 +50,13 @@ else
 BUILD ?= build/$(ROBOT)
 REAL_DEF :=
 endif
+# Mixed precision in a float build (firmware/README.md, "Mixed precision in the float build"):
+# FLOAT_DOUBLE_FNS names generated CasADi functions (model, model_1, traj, clf, qcqp_eval, qcqp_hess)
+# computed in double, their inputs and outputs still float; FLOAT_WIDE_ETA=1 sums eta's J qdot in
+# double. A single-precision FPU does that double in software: both off by default; ignored at FLOAT=0.
+FLOAT_DOUBLE_FNS ?=
+FLOAT_WIDE_ETA ?= 0
+MIXED := $(if $(REAL_DEF),$(strip $(FLOAT_DOUBLE_FNS) $(if $(filter 1,$(FLOAT_WIDE_ETA)),wide_eta)))
 GEN := generated/$(ROBOT)
 ROBOT_DIR := codegen/robots/$(ROBOT)
 
@@ -127,7 +134,7 @@ OBJS = $(patsubst c_runtime/src/%.c,$(BUILD)/obj/rt_%.o,$(RUNTIME_SRCS)) \
 
 # The build's configuration, rewritten only when it changes: a build directory
 # reused with other flags (FLOAT, PROFILE, CC, ...) is re-staged and rebuilt.
-BUILD_CONFIG := FLOAT=$(FLOAT) PROFILE=$(PROFILE) CC=$(CC) OPT=$(OPT) PIC=$(PIC) EXTRA_CFLAGS=$(EXTRA_CFLAGS)
+BUILD_CONFIG := FLOAT=$(FLOAT) PROFILE=$(PROFILE) CC=$(CC) OPT=$(OPT) PIC=$(PIC) EXTRA_CFLAGS=$(EXTRA_CFLAGS)$(if $(MIXED), MIXED=$(MIXED))
 $(BUILD)/.config: FORCE
 	@mkdir -p $(BUILD)
 	@if [ "$$(cat $@ 2>/dev/null)" != '$(BUILD_CONFIG)' ]; then printf '%s\n' '$(BUILD_CONFIG)' > $@; fi
@@ -140,9 +147,12 @@ $(BUILD)/include/.staged: $(GEN)/MANIFEST.json $(RUNTIME_HDRS) $(BUILD)/.config
 	mkdir -p $(BUILD)/include/feasctrl_osqp
 	cp c_runtime/include/*.h $(GEN)/*.h $(BUILD)/include/
 	cp $(GEN)/feasctrl_osqp/*.h $(BUILD)/include/feasctrl_osqp/
-	printf '/* Written by the build: how libfeasctrl was built. */\n#ifndef FEASCTRL_BUILD_CONFIG_H\n#define FEASCTRL_BUILD_CONFIG_H\n%s\n%s\n#endif\n' \
+	{ printf '/* Written by the build: how libfeasctrl was built. */\n#ifndef FEASCTRL_BUILD_CONFIG_H\n#define FEASCTRL_BUILD_CONFIG_H\n%s\n%s\n' \
 	  "$(if $(REAL_DEF),#define FEASCTRL_USE_FLOAT 1,/* double */)" \
-	  "$(if $(filter 1,$(PROFILE)),#define FEASCTRL_PROFILE 1,/* no profiling */)" > $(BUILD)/include/feasctrl_build_config.h
+	  "$(if $(filter 1,$(PROFILE)),#define FEASCTRL_PROFILE 1,/* no profiling */)"; \
+	  for f in $(MIXED); do if [ $$f = wide_eta ]; then echo '#define FEASCTRL_WIDE_ETA 1'; \
+	  else echo "#define FEASCTRL_CASADI_DOUBLE_$$(echo $$f | tr a-z A-Z) 1"; fi; done; \
+	  printf '#endif\n'; } > $(BUILD)/include/feasctrl_build_config.h
 	touch $@
 
 INC := -I$(BUILD)/include -Ic_runtime/src
