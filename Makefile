@@ -50,10 +50,13 @@ else
 BUILD ?= build/$(ROBOT)
 REAL_DEF :=
 endif
-# Mixed precision in a float build (firmware/README.md, "Mixed precision in the float build"):
-# FLOAT_DOUBLE_FNS names generated CasADi functions (model, model_1, traj, clf, qcqp_eval, qcqp_hess)
-# computed in double, their inputs and outputs still float; FLOAT_WIDE_ETA=1 sums eta's J qdot in
-# double. A single-precision FPU does that double in software: both off by default; ignored at FLOAT=0.
+# Mixed precision in a float build: FLOAT_DOUBLE_FNS names generated CasADi functions (model, model_1,
+# traj, clf, qcqp_eval, qcqp_hess) computed in double, their inputs and outputs still float
+# (codegen/templates/casadi_prelude.c.in); FLOAT_WIDE_ETA=1 sums eta's J qdot in double (tick_rows.c).
+# Ignored at FLOAT=0. Off by default: a single-precision FPU does that double in software (biped3d on
+# the M4F, measured: "model traj clf" + FLOAT_WIDE_ETA 152 k -> 970 k instructions a median tick; "qcqp_eval
+# qcqp_hess" only the reset ticks, 7.5-8.0 M -> 14.9-33.1 M), and no choice of them brings biped3d's
+# hybrid run within the firmware tests' torque bound of 2e-4 u_max.
 FLOAT_DOUBLE_FNS ?=
 FLOAT_WIDE_ETA ?= 0
 MIXED := $(if $(REAL_DEF),$(strip $(FLOAT_DOUBLE_FNS) $(if $(filter 1,$(FLOAT_WIDE_ETA)),wide_eta)))
