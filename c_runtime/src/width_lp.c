@@ -17,6 +17,8 @@
 #endif
 
 #define LP_STRIDE (FEASCTRL_LP_COLS + 1)
+/* simplex()'s rule for a warm start's repair (below): Dantzig's entering column, Harris's leaving row */
+#define LP_RULE_DANTZIG 2
 #define T_(r, j) (w->T[(r) * LP_STRIDE + (j)])
 
 static feasctrl_real absval(feasctrl_real v) { return v < 0 ? -v : v; }
@@ -48,13 +50,22 @@ static void pivot(feasctrl_lp_work_t *w, int R, int C, int r, int j) {
  * keeps this degenerate dual from cycling. Leaving row: Harris's two-pass
  * ratio test, which among the rows that block within a feasibility
  * tolerance takes the largest pivot: tiny pivots are what ruin a tableau.
- * Returns 0 optimal, 1 unbounded, -1 cap. */
+ * strict = 1: Bland's leaving rule too; strict = LP_RULE_DANTZIG: the most negative reduced cost
+ * enters instead (no guarantee against cycling: only the warm start's repair uses it, within
+ * its cap, and a repair at its cap solves cold). Returns 0 optimal, 1 unbounded, -1 cap. */
 static int simplex(feasctrl_lp_work_t *w, int R, int C, int n_enter, int *iters, int max_iter, int strict) {
     for (;;) {
         int j, r, enter = -1, leave = -1;
         feasctrl_real theta = 0, big = 0;
-        for (j = 0; j < n_enter; ++j) {
-            if (w->obj[j] < -LP_TOL_COST) { enter = j; break; }
+        if (strict == LP_RULE_DANTZIG) {
+            /* Dantzig's rule: the most negative reduced cost */
+            feasctrl_real dmin = -LP_TOL_COST;
+            for (j = 0; j < n_enter; ++j)
+                if (w->obj[j] < dmin) { dmin = w->obj[j]; enter = j; }
+        } else {
+            for (j = 0; j < n_enter; ++j) {
+                if (w->obj[j] < -LP_TOL_COST) { enter = j; break; }
+            }
         }
         if (enter < 0) return 0;
         if (*iters >= max_iter) return -1;
@@ -67,7 +78,7 @@ static int simplex(feasctrl_lp_work_t *w, int R, int C, int n_enter, int *iters,
         }
         if (leave < 0) return 1;
         leave = -1;
-        if (strict) {
+        if (strict == 1) {
             /* Bland's leaving rule: the least ratio, ties to the lowest basic index (terminates). */
             for (r = 0; r < R; ++r) {
                 feasctrl_real a = T_(r, enter);
@@ -368,11 +379,48 @@ static feasctrl_real warm_y(const feasctrl_lp_work_t *w, int n, int r) {
     return (FEASCTRL_LP_WARM_SCALED_Y && k < n) ? w->obj[r] / w->scale[k] : w->obj[r];
 }
 
+/* A phase 1 from the tableau of a basis that is neither feasible (some basic y < 0) nor dual
+ * feasible, instead of a cold start's two phases from the artificial basis: between two ticks the
+ * optimal basis changes by a few columns, so a few pivots from the last one repair it. One
+ * artificial column q, B^-1 q = -1 on the rows with y < 0 (q = -sum of those basic columns), enters
+ * at the most negative row: every basic value is then >= 0 (the single-artificial method), and the
+ * simplex minimises its value t over the structural columns. t = 0 (q out of the basis, pivoted out
+ * if it stays at 0) is a feasible basis for phase 2. The column q takes artificial 0's place in the
+ * tableau, which only a basis holding an artificial needs: such a basis is refused, as are a phase 1
+ * at its cap or with t > 0 (those solve cold). Returns 0 feasible, 1 refused. */
+static int repair_phase1(feasctrl_lp_work_t *w, int R, int n, int *iters, int max_iter) {
+    const int C = n + R, q = n;
+    int r, j, leave = -1;
+    feasctrl_real most = 0, big = 0;
+    for (r = 0; r < R; ++r) {
+        if (w->basis[r] >= n) return 1;
+        if (T_(r, C) < most) { most = T_(r, C); leave = r; }
+    }
+    if (leave < 0) return 0;
+    for (r = 0; r < R; ++r) T_(r, q) = T_(r, C) < 0 ? -1 : 0;
+    for (j = 0; j <= C; ++j) w->obj[j] = 0;
+    w->obj[q] = 1;
+    pivot(w, R, C, leave, q);
+    for (r = 0; r < R; ++r)
+        if (T_(r, C) < 0) T_(r, C) = 0;
+    if (simplex(w, R, C, n, iters, max_iter, LP_RULE_DANTZIG) != 0 || -w->obj[C] > LP_TOL_FEAS) return 1;
+    for (r = 0; r < R && w->basis[r] != q; ++r) {}
+    if (r < R) {
+        /* q basic at 0: out on the largest pivot of its row */
+        leave = -1;
+        for (j = 0; j < n; ++j)
+            if (absval(T_(r, j)) > big) { big = absval(T_(r, j)); leave = j; }
+        if (!(big > LP_TOL_PIVOT)) return 1;
+        pivot(w, R, C, r, leave);
+    }
+    return 0;
+}
+
 /* Returns a status, or -100 when the warm start does not apply (then solve cold). */
 static int solve_warm(int nr, int m, const feasctrl_real *A, const feasctrl_real *b, const feasctrl_real *scales,
                       int max_iter, feasctrl_lp_work_t *w, feasctrl_real *width, feasctrl_real *mu, int *iters) {
     const int R = m + 1, cap = 3 * (nr + m + 1) < max_iter ? 3 * (nr + m + 1) : max_iter;
-    int n, r, j, st, it = 0, feasible = 1;
+    int n, r, j, st, it = 0, feasible = 1, rule = 0;
     feasctrl_real lower, ymax = 0;
     n = setup_rows(nr, m, A, b, scales, w, &lower);
     if (n < 0 || !warm_basis_usable(w, n, m)) return -100;
@@ -408,15 +456,20 @@ static int solve_warm(int nr, int m, const feasctrl_real *A, const feasctrl_real
     }
     if (!feasible) {
         /* y_B < 0 somewhere: the dual simplex if every row holds at the basis' point (reduced costs >= 0) */
+        int dual_feasible = 1;
         phase2_costs(n, m, w);
         for (j = 0; j < n; ++j)
-            if (w->obj[j] < -LP_TOL_COST * (1 + absval(w->obj[n + R]))) return -100;
-        if (dual_simplex(w, R, n + R, n, &it, cap) != 0) return -100;
+            if (w->obj[j] < -LP_TOL_COST * (1 + absval(w->obj[n + R]))) dual_feasible = 0;
+        /* else (or where the dual simplex stops short) a phase 1 from this basis */
+        if (!dual_feasible || dual_simplex(w, R, n + R, n, &it, cap) != 0) {
+            if (repair_phase1(w, R, n, &it, cap) != 0) return -100;
+            rule = LP_RULE_DANTZIG;
+        }
     }
     /* Feasible: phase 2 from here (the primal simplex; none left after the dual simplex, to tolerance). */
     for (r = 0; r < R; ++r)
         if (w->basis[r] >= n || T_(r, n + R) < 0) T_(r, n + R) = 0; /* within the tolerances above */
-    st = phase2(n, m, lower, cap, w, width, mu, &it, 0);
+    st = phase2(n, m, lower, cap, w, width, mu, &it, rule);
     if (st != FEASCTRL_LP_OPTIMAL) return -100;
     if (iters) *iters = it;
     return st;

@@ -35,8 +35,9 @@ int feasctrl_width_lp(int nr, int m, const feasctrl_real *A, const feasctrl_real
                       int max_iter, feasctrl_lp_work_t *w, feasctrl_real *width, feasctrl_real *mu, int *iters);
 
 /* The same LP warm-started from the last optimal basis this function left in w (warm_basis):
- * checked first, phase 2 from it when it is feasible but not optimal, a cold solve
- * (feasctrl_width_lp) otherwise; its optimal basis is kept for the next call. For the tick's
+ * checked first, phase 2 from it when it is feasible but not optimal, the dual simplex when only
+ * its point is, else a phase 1 from it (one artificial column), then phase 2; a cold solve
+ * (feasctrl_width_lp) where none of these finishes within its cap; its optimal basis is kept for the next call. For the tick's
  * width LP, whose rows change little between ticks; ``iters`` is 0 when the basis was optimal. */
 int feasctrl_width_lp_warm(int nr, int m, const feasctrl_real *A, const feasctrl_real *b,
                            const feasctrl_real *scales, int max_iter, feasctrl_lp_work_t *w, feasctrl_real *width,
