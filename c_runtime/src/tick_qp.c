@@ -190,6 +190,17 @@ static void from_unit(const feasctrl_work_t *w, const feasctrl_real *zt, feasctr
     }
 }
 
+/* The warm path's two fall-backs before OSQP (both 1; 0 gives the earlier path): RETRY_COLD, a warm
+ * set that fails to factorise is followed by the active-set method from no set; NEXT_FROM_PROOF, a
+ * stage proven empty hands its last active set to the next stage's warm start. Either changes the
+ * path to the QP's unique solution, not the solution (to rounding). */
+#ifndef FEASCTRL_QP_RETRY_COLD
+#define FEASCTRL_QP_RETRY_COLD 1
+#endif
+#ifndef FEASCTRL_QP_NEXT_FROM_PROOF
+#define FEASCTRL_QP_NEXT_FROM_PROOF 1
+#endif
+
 /* Solve the tick QP exactly. Warm path: the active-set method started from
  * the previous tick's active set (for the same stage), which is what OSQP's
  * own warm start converges to but without ADMM's iterations. Cold path (the
@@ -224,12 +235,33 @@ int feasctrl_i_solve_qp(feasctrl_t *c, int stage, feasctrl_real width, int *iter
         memcpy(yt, w->qp_y, sizeof(yt));
         *refine_status = feasctrl_qp_refine(NZ, NC, rw->C, rw->l, rw->u, zt, yt, FEASCTRL_REFINE_MAX_ITER,
                                             refine_iters, rw);
+        if (FEASCTRL_QP_RETRY_COLD && *refine_status == FEASCTRL_REFINE_NUMERICAL) {
+            /* The warm set's factorisation failed (dependent sides): once more from the unit form's
+             * unconstrained minimum z = 0 with no multipliers, before OSQP's ADMM (200 iterations,
+             * 2.8 M M7 instructions on biped3d). */
+            for (i = 0; i < NZ; ++i) zt[i] = 0;
+            for (i = 0; i < NC; ++i) yt[i] = 0;
+            *refine_status = feasctrl_qp_refine(NZ, NC, rw->C, rw->l, rw->u, zt, yt, FEASCTRL_REFINE_MAX_ITER,
+                                                refine_iters, rw);
+        }
         if (*refine_status == FEASCTRL_REFINE_OK) {
             from_unit(w, zt, w->qp_z);
             memcpy(w->qp_y, yt, sizeof(yt));
             return OSQP_SOLVED;
         }
-        if (*refine_status == FEASCTRL_REFINE_INFEASIBLE) return OSQP_PRIMAL_INFEASIBLE;
+        if (*refine_status == FEASCTRL_REFINE_INFEASIBLE) {
+            if (FEASCTRL_QP_NEXT_FROM_PROOF) {
+                /* The next stage (the same cost and rows, a bound relaxed) starts from where this
+                 * stage's proof ended: its active sides and multipliers, its point. */
+                int a;
+                for (i = 0; i < NZ; ++i) zt[i] = rw->z[i];
+                from_unit(w, zt, w->qp_z);
+                for (i = 0; i < NC; ++i) w->qp_y[i] = 0;
+                for (a = 0; a < rw->na; ++a)
+                    w->qp_y[rw->act[a] / 2] += ((rw->act[a] & 1) ? -1 : 1) * rw->lam[a];
+            }
+            return OSQP_PRIMAL_INFEASIBLE;
+        }
         *refine_iters = 0;
     }
     if (!feasctrl_i_tick_solver_intact(c)) {
