@@ -420,7 +420,7 @@ static int repair_phase1(feasctrl_lp_work_t *w, int R, int n, int *iters, int ma
 static int solve_warm(int nr, int m, const feasctrl_real *A, const feasctrl_real *b, const feasctrl_real *scales,
                       int max_iter, feasctrl_lp_work_t *w, feasctrl_real *width, feasctrl_real *mu, int *iters) {
     const int R = m + 1, cap = 3 * (nr + m + 1) < max_iter ? 3 * (nr + m + 1) : max_iter;
-    int n, r, j, st, it = 0, feasible = 1, rule = 0;
+    int n, r, j, k, st, it = 0, feasible = 1, rule = 0;
     feasctrl_real lower, ymax = 0;
     n = setup_rows(nr, m, A, b, scales, w, &lower);
     if (n < 0 || !warm_basis_usable(w, n, m)) return -100;
@@ -449,11 +449,24 @@ static int solve_warm(int nr, int m, const feasctrl_real *A, const feasctrl_real
     for (r = 0; r < R; ++r)
         for (j = 0; j < R; ++j) w->B[r + j * R] = dual_col(w, n, m, w->basis[r], j, 1);
     if (!(feasctrl_lu_factor(R, w->B, w->piv) > LP_TOL_RATIO)) return -100;
-    for (j = 0; j <= n + R; ++j) {
-        for (r = 0; r < R; ++r) w->pi[r] = (j == n + R) ? (r == m ? 1 : 0) : dual_col(w, n, m, j, r, 1);
+    /* B^-1 by columns (the artificial columns' tableau; R solves), then the structural columns as
+     * B^-1 times each (R x R multiply-adds, not a solve's 2 R x R) and the rhs, B^-1's column m:
+     * 6.3 k multiply-adds instead of 10.4 k on biped3d (R = 11, n = 30) */
+    for (k = 0; k < R; ++k) {
+        for (r = 0; r < R; ++r) w->pi[r] = (r == k) ? 1 : 0;
         feasctrl_lu_solve_t(R, w->B, w->piv, w->pi);
-        for (r = 0; r < R; ++r) T_(r, j) = w->pi[r];
+        for (r = 0; r < R; ++r) T_(r, n + k) = w->pi[r];
     }
+    for (j = 0; j < n; ++j) {
+        const feasctrl_real *a = w->A + j * m;
+        for (r = 0; r < R; ++r) {
+            const feasctrl_real *x = &T_(r, n);
+            feasctrl_real acc = x[m];
+            for (k = 0; k < m; ++k) acc += x[k] * a[k];
+            T_(r, j) = acc * w->scale[j];
+        }
+    }
+    for (r = 0; r < R; ++r) T_(r, n + R) = T_(r, n + m);
     if (!feasible) {
         /* y_B < 0 somewhere: the dual simplex if every row holds at the basis' point (reduced costs >= 0) */
         int dual_feasible = 1;
