@@ -182,6 +182,10 @@ def test_warm_started_tick_width_equals_a_cold_solve(robot):
     # the total does not (warm / cold 2.0-2.4 % on biped3d, 0.03 % on biped2d; a cold solve's median 47 / 13).
     assert np.median(warm) == 0                         # the last basis still optimal on most ticks
     assert np.median(cold) > 5 and warm.sum() <= 0.05 * cold.sum(), (warm.sum(), cold.sum())
+    # No tick after the first is solved cold: a basis that is neither feasible nor dual feasible is
+    # repaired by a phase 1 from it (biped3d 2026-12-20: at most 25 pivots, where a cold solve takes a
+    # median 47; before the repair such ticks took a cold solve's 37-65, the M7's dearest widths).
+    assert warm.max() < np.median(cold), (int(np.argmax(warm)) + 1, warm.max(), np.median(cold))
 
 
 @pytest.mark.parametrize("robot", ["biped2d", "biped3d"])
