@@ -148,7 +148,7 @@ def test_negative_scales_are_refused(lib2d):
 
 @pytest.mark.parametrize("robot", ["biped2d", "biped3d"])
 def test_warm_started_tick_width_equals_a_cold_solve(robot):
-    """The tick's width LP starts from the last tick's optimal basis (width_lp.c feasctrl_width_lp_warm).
+    """The tick's width LP starts from the last tick's optimal basis (width_lp_warm.c feasctrl_width_lp_warm).
     On every tick of a closed-loop step under the scenario's bounds, its width equals a cold solve
     (feasctrl_width, two phases from scratch) of the same rows, scaled by the reference
     (ReferenceController.width_rows); and the warm start is really taken: no pivot on most ticks,
