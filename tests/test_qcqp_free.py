@@ -118,37 +118,41 @@ def test_c_sqp_against_ipopt(variant):
     lib, robot, sc = variant["lib"], variant["robot"], variant["scenario"]
     u_max = sc.u_max
     ref = ReferenceController(robot, u_max=u_max)
-    # The states come from the Python reference's loop, not the C's: under these bounds the loop is chaotic,
-    # so a rounding-level change of the C tick (an active-set path, m7b) moved the C loop's states and with
-    # them this sample (15 -> 22 of 80 not converged) without any change of the SQP under test.
-    tr = run_step(ReferenceController(robot, enable_reset=False, u_max=u_max), robot, sc, variant["x0"])
+    # The states come from 4 loops of the Python reference, x0 and 3 states x0 + 1e-6 N(0, I), 20 from
+    # each: under these bounds the loop is chaotic, and the share the SQP leaves at its cap depends on the
+    # sample (80 states of one loop: 10-23 of 80 over 8 loops 1e-6 apart, C's or the reference's). One C
+    # loop's 80 were the sample until a rounding-level change of the C tick (m7b) moved it from 15 to 22.
     rng = np.random.default_rng(8)
     ratio = robot.spec.reset_target / robot.spec.omega_star
     counts = {"instances": 0, "not_converged": 0, "clf_active": 0}
-    for i in rng.choice(len(tr.t), 80, replace=False):
-        t, x = float(tr.t[i]), tr.x[i]
-        target = rng.uniform(0.3, 0.9)
-        c = CController(lib, enable_reset=1, omega_star=target / ratio, u_max=u_max)
-        a_c, r = c.reset_solve(t, x)
-        ref.omega_star, ref.omega_target = target / ratio, target
-        q = ref.reset_qcqp(t, x)
-        ip = ref.qcqp.solve_ipopt(q)
-        counts["instances"] += 1
-        if r["status"] != 0:
-            counts["not_converged"] += 1
-            continue
-        kind = compare_with_ipopt(a_c, r, ref, q, ip, target)
-        counts[kind] = counts.get(kind, 0) + 1
-        if ip["success"] and ip["lam_g"][0] > 1e-9:
-            counts["clf_active"] += 1
-            counts[f"active_{kind}"] = counts.get(f"active_{kind}", 0) + 1
+    x0, draws = variant["x0"], np.random.default_rng(3)
+    starts = [x0] + [x0 + 1e-6 * draws.standard_normal(len(x0)) for _ in range(3)]
+    loops = [run_step(ReferenceController(robot, enable_reset=False, u_max=u_max), robot, sc, x) for x in starts]
+    for tr in loops:
+        for i in rng.choice(len(tr.t), 20, replace=False):
+            t, x = float(tr.t[i]), tr.x[i]
+            target = rng.uniform(0.3, 0.9)
+            c = CController(lib, enable_reset=1, omega_star=target / ratio, u_max=u_max)
+            a_c, r = c.reset_solve(t, x)
+            ref.omega_star, ref.omega_target = target / ratio, target
+            q = ref.reset_qcqp(t, x)
+            ip = ref.qcqp.solve_ipopt(q)
+            counts["instances"] += 1
+            if r["status"] != 0:
+                counts["not_converged"] += 1
+                continue
+            kind = compare_with_ipopt(a_c, r, ref, q, ip, target)
+            counts[kind] = counts.get(kind, 0) + 1
+            if ip["success"] and ip["lam_g"][0] > 1e-9:
+                counts["clf_active"] += 1
+                counts[f"active_{kind}"] = counts.get(f"active_{kind}", 0) + 1
     print(counts)
     n = counts["instances"]
     assert counts.get("infeasible", 0) == 0, counts      # a converged answer keeps the promise
     assert counts["clf_active"] >= 10, counts
-    # measured (the reference loop's states): 20 of 80 stop at the cap of 50, 40 of the 60 converged agree
-    # with Ipopt or are lower, 19 are KKT points Ipopt lowers (the SQP's modified Hessian hides the bilinear
-    # row's negative curvature), 1 another local minimum
+    # measured (4 reference loops x 20): 18 of 80 stop at the cap of 50; of the 62 converged 40 agree with
+    # Ipopt, 12 are lower, 10 are KKT points Ipopt lowers (the SQP's modified Hessian hides the bilinear
+    # row's negative curvature)
     assert counts["not_converged"] <= 0.25 * n, counts
     assert counts.get("agree", 0) + counts.get("c_lower", 0) >= 0.6 * (n - counts["not_converged"]), counts
     assert counts.get("not_a_minimum", 0) <= 0.25 * n, counts
