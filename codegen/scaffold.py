@@ -388,6 +388,7 @@ def scaffold(name: str, urdf: Path, stance: str, swing: str, lock: dict[str, flo
             robot_toml = body + _walking_toml(soles[1].name, R, no_mirror, stance_models)
             if R is not None:
                 robot_toml += _placement_hint(COM_HEIGHT_FRACTION * com0[2], swing_y, rect)
+            robot_toml += _SOLVER_TOML
             (draft / "robot.toml").write_text(robot_toml.replace(f'urdf = "{ref}"', f'urdf = "{ref_draft}"'))
             try:
                 robot = load_robot(load_spec(draft))
@@ -527,6 +528,15 @@ def _walking_toml(swing_sole: str, R, missing: list[str], stance_models: str) ->
         "# the sign from the two axes in the sagittal mirror. " + why + ".",
         "[walking]", f'swing_frame = "{swing_sole}"', "mirror = true", f'stance_models = "{stance_models}"',
         f"relabel = [{rows}]", ""])
+
+
+# The torque-rate weight both published robots walk on MuJoCo with (README "Robots", g1 and talos): the
+# default 1e4 is fully on wherever the width stays under torque_rate_full, and on G1 it lagged the torque
+# into a bounce of the stance leg on the soft contact.
+_SOLVER_TOML = "\n".join([
+    "", "# The tick QP's torque-rate weight (the slew-rate rows stay). CHECK: 10 is what G1 and Talos walk on",
+    "# MuJoCo with (README \"Robots\"); the default 1e4 made G1's stance leg bounce on the soft contact.",
+    "[solver]", "torque_rate_weight = 10.0", ""])
 
 
 def _placement_hint(com_z: float, swing_y: float, rect) -> str:

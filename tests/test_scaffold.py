@@ -80,6 +80,7 @@ def test_the_leg_swap_is_biped3ds_and_mirroring_serves_a_symmetric_robot(tmp_pat
     on = load_spec(folder).walking.placement
     assert on is not None and on.pairs == (("com_x", "swing_foot_x"), ("com_y", "swing_foot_y"))
     assert on.gain == 0.35 and 0.0 <= on.max_shift[1] <= 0.05
+    assert load_spec(folder).solver.torque_rate_weight == 10.0   # what the published robots walk with
     (folder / "robot.toml").write_text(text)
     urdf = _feet(tmp_path, BOX)
     thigh = '<link name="leg_left_3_link">\n    <inertial>\n      <origin xyz="0.00658 0.06563 -0.17278" rpy="0 0 0"/>\n      <mass value="6.82734"/>'
