@@ -1,7 +1,7 @@
 """Smoothness of the closed loop (README: "The width near eta = 0", "No chatter"), the C library on the welded plant.
 
     python -m sim_harness.smoothness ROBOT [fig] [walk] [tight] [probe] [mujoco] [repro] [parts] [divergence] [mujoco_walk]
-                                           [runs]
+                                           [runs] [jumps]
 
 fig: the scenario's step (Fig. 1 / Figs. 2-3) with and without the reset; walk / tight: 3 steps of the
 walk with the walk's / the scenario's torque bounds, with and without the reset. Per run: the width's
@@ -15,7 +15,8 @@ welded loop amplifies a 1e-6 perturbation of x0; mujoco_walk: 3 flat steps on Mu
 largest change per tick within each step; runs: the scenario's step from x0 and 7 states x0 + 1e-6 N(0, I)
 (seed 3, tests/test_physical.py's) on both plants (welded only for a point foot) with naive, relaxed and
 hybrid: outcomes, the first guard and reset, V, the width's largest change per tick and the reset's COM drift
-(counts over runs: the loops are chaotic, one run's ticks are not a property).
+(counts over runs: the loops are chaotic, one run's ticks are not a property); jumps: what makes the width
+jump without the reset (jump_causes).
 """
 import json
 import sys
@@ -219,6 +220,47 @@ def divergence(s, seed: int = 7, t_max: float | None = None) -> dict:
     return out
 
 
+def jump_causes(s, runs: int = 8, eps: float = 1e-6, seed: int = 3, top: int = 5) -> dict:
+    """What makes the width jump without the reset: on the relaxed welded step from x0 and runs - 1 states
+    x0 + eps N(0, I), the `top` largest per-tick changes of the width, each split by swapping rows
+    between the two ticks (the reference's scaled rows, HiGHS): the next tick's CLF row on this tick's
+    input rows gives the CLF row's share of the change, the rest is the input rows'. Also the CLF row's
+    turn (degrees) and the largest torque change per tick / u_max there."""
+    from .closed_loop import run_step
+    from .experiments import perturbed
+    from .library import CController
+    from .reference import ReferenceController, width_of
+    um = s.scenario.u_max
+    out = []
+    for run in perturbed(s, runs, eps, seed):
+        ctrl = CController(run.lib, enable_reset=0, u_max=um)
+        ref = ReferenceController(run.robot, u_max=um)
+        ticks = []
+
+        def tick(t, x, u, info):
+            ref.alpha = ctrl.alpha.copy()
+            A, b, d = ref.constraint_rows(t, x)
+            As, bs = ref.width_rows(A, b, d)
+            ticks.append((float(info.width), As, bs, np.array(u, float)))
+        run_step(ctrl, run.robot, run.scenario, run.x0, on_tick=tick)
+        w = np.array([k[0] for k in ticks])
+        med = abs(float(np.median(w)))
+        for i in np.argsort(np.abs(np.diff(w)))[::-1][:top]:
+            (w0, A0, b0, u0), (w1, A1, b1, u1) = ticks[i], ticks[i + 1]
+            clf_only = width_of(np.vstack([A1[:1], A0[1:]]), np.r_[b1[:1], b0[1:]]) - w0
+            turn = np.degrees(np.arccos(np.clip(A0[0] @ A1[0] / (np.linalg.norm(A0[0]) * np.linalg.norm(A1[0])),
+                                                -1.0, 1.0)))
+            out.append(dict(change_rel=float((w1 - w0) / med), clf_share=float(clf_only / (w1 - w0)),
+                            clf_turn_deg=float(turn), du_max=float(np.max(np.abs(u1 - u0) / um))))
+    share = np.array([o["clf_share"] for o in out])
+    return dict(jumps=len(out), clf_share_min=float(share.min()), clf_share_median=float(np.median(share)),
+                clf_turn_deg=[round(float(np.min([o["clf_turn_deg"] for o in out])), 2),
+                              round(float(np.max([o["clf_turn_deg"] for o in out])), 2)],
+                du_max_at_jumps=[round(float(np.min([o["du_max"] for o in out])), 4),
+                                 round(float(np.max([o["du_max"] for o in out])), 4)],
+                change_rel_max=float(np.max(np.abs([o["change_rel"] for o in out]))))
+
+
 if __name__ == "__main__":
     robot = sys.argv[1]
     what = sys.argv[2:] or ["fig", "walk"]
@@ -307,5 +349,7 @@ if __name__ == "__main__":
         out.update(scenario_runs(s))
     if "divergence" in what:
         out["divergence_welded"] = divergence(s)
+    if "jumps" in what:
+        out["jump_causes_welded_relaxed"] = jump_causes(s)
     for k, v in out.items():
         print(k, json.dumps(v))
