@@ -540,12 +540,14 @@ _SOLVER_TOML = "\n".join([
 
 
 def _placement_hint(com_z: float, swing_y: float, rect) -> str:
-    """[walking.placement], commented out: measured to help one published robot and not another."""
+    """[walking.placement], commented out: it helped one published robot and not another under the torque-rate
+    weight 1e4, and neither needs it under the weight 10 the scaffold writes (README "Adding a robot")."""
     y_room = max(0.0, min(0.05, swing_y - (rect[3] - rect[2]) - 0.01))  # the soles stay 1 cm apart
     return "\n".join([
-        "# Capture-point foot placement (README \"Walking\", New step), off. CHECK: measured on MuJoCo to help",
-        "# Talos (flat walk 10/10 in 7 of 8 runs instead of 0 of 8) and not G1; turn it on only once measured",
-        "# for this robot. max_shift's y keeps the soles 1 cm apart.",
+        "# Capture-point foot placement (README \"Walking\", New step), off. CHECK: with the torque-rate weight",
+        "# 1e4 it helped Talos on MuJoCo (flat walk 10/10 in 7 of 8 runs instead of 0 of 8) and not G1; with the",
+        "# weight 10 below, the scaffold's own G1 and Talos drafts walk 10/10 in 16 of 16 runs without it. Turn",
+        "# it on only once measured for this robot. max_shift's y keeps the soles 1 cm apart.",
         "# [walking.placement]",
         '# pairs = [["com_x", "swing_foot_x"], ["com_y", "swing_foot_y"]]',
         f"# height = {_fmt(com_z)}",
