@@ -2,12 +2,16 @@
 [feasibility].reset_keep changes (README "Walking on MuJoCo").
 
     python -m sim_harness.keep_study ROBOT CONTROLLER [--build DIR] [--runs N] [--eps E] [--experiments ...]
-        [--omega-star W] [--out FILE]
+        [--omega-star W] [--push-force FX FY FZ] [--push-step K] [--push-phase P] [--push-duration S]
+        [--ground-height H] [--tight-scale F | --tight-u-max U1 .. Un] [--start-run K]
 
 ROBOT is the asking robot of mujoco_demo (biped2d walks on biped2d_flat with biped2d's push); CONTROLLER
 relaxed or hybrid; --build a libfeasctrl build of the plant robot (default build/<plant>), e.g. one
 generated with reset_keep = "step_end". Runs 0 .. N-1: the walk's x0, then x0 + eps N(0, I) (seed 0), the
-experiments as mujoco_demo sets them up (push, ground, tight, flat). Prints one JSON line per run.
+experiments as mujoco_demo sets them up (push, ground, tight, flat), or with the push, the ground step or
+the tight walk's bounds changed by the scan options (issue 13's search, README "Walking on MuJoCo"). Prints
+one JSON line per run; "guards" counts the hybrid's guard ticks by outcome (sqp-1: no SQP, the torque and
+contact rows alone cap the width below the reset's target; sqpS/reset0|1: the SQP's status, alpha* applied).
 """
 
 from __future__ import annotations
@@ -25,6 +29,7 @@ from robot.scenario import tight_walk_bounds
 from .library import CController, load_library
 from .mujoco_demo import asking_walking, ground_step, plant_robot
 from .mujoco_loop import PushSpec, run_mujoco, run_summary
+from .mujoco_model import GroundStep
 
 
 def setup_with(name: str, build: Path | None):
@@ -53,6 +58,17 @@ def main(argv=None) -> int:
     ap.add_argument("--steps", type=int, default=None)
     ap.add_argument("--omega-star", type=float, default=None)
     ap.add_argument("--experiments", nargs="+", default=["push", "ground", "tight"])
+    # scan knobs (issue 13's search; each default: the scenario's value)
+    ap.add_argument("--push-force", type=float, nargs=3, default=None, metavar=("FX", "FY", "FZ"))
+    ap.add_argument("--push-step", type=int, default=None)
+    ap.add_argument("--push-phase", type=float, default=None)
+    ap.add_argument("--push-duration", type=float, default=None)
+    ap.add_argument("--ground-height", type=float, default=None)
+    ap.add_argument("--tight-scale", type=float, default=None,
+                    help="the tight walk's bounds times this factor (default 1: tight_walk_bounds as they are)")
+    ap.add_argument("--tight-u-max", type=float, nargs="+", default=None,
+                    help="the tight walk's bounds as given (one per joint, the physical motors'), instead")
+    ap.add_argument("--start-run", type=int, default=0, help="print runs start-run .. runs-1 only")
     a = ap.parse_args(argv)
     from .walk_demo import Gait
     name = plant_robot(a.robot)
@@ -61,7 +77,11 @@ def main(argv=None) -> int:
     sc = s.scenario
     steps = a.steps or g.ws.steps
     tight = sc.u_max if sc.u_max is not None else s.robot.u_max
-    tight_walk = tight_walk_bounds(s.robot, tight)
+    tight_walk = tight_walk_bounds(s.robot, tight) * (a.tight_scale or 1.0)
+    if a.tight_u_max is not None:
+        if len(a.tight_u_max) != s.robot.n:
+            ap.error(f"--tight-u-max: {s.robot.n} values for {name}")
+        tight_walk = np.array(a.tight_u_max, float)
     push_source = ground_source = g.ws
     if name != a.robot:
         own = asking_walking(a.robot)
@@ -76,22 +96,39 @@ def main(argv=None) -> int:
     ground = None
     for exp in a.experiments:
         for k, x0 in enumerate(x0s):
+            if k < a.start_run:
+                continue
             kw = dict(u_max=g.u_max if exp != "tight" else tight_walk)
             if exp == "push":
                 ws = push_source
-                kw["push"] = PushSpec(ws.push_frame, ws.push_force, ws.push_step, ws.push_phase, ws.push_duration)
+                kw["push"] = PushSpec(ws.push_frame,
+                                      ws.push_force if a.push_force is None else np.array(a.push_force),
+                                      ws.push_step if a.push_step is None else a.push_step,
+                                      ws.push_phase if a.push_phase is None else a.push_phase,
+                                      ws.push_duration if a.push_duration is None else a.push_duration)
             if exp == "ground":
                 if ground is None:   # the edge from the nominal flat walk (relaxed: the guard does not fire there)
                     flat = run_mujoco(CController(s.lib, alpha0=g.alpha, enable_reset=0, u_max=g.u_max), s.robot,
                                       g.x0, steps, u_max=g.u_max, control_dt=sc.control_dt,
                                       touchdown_after=sc.touchdown_after)
                     ground = ground_step(ground_source, flat, s.robot.spec.contact.x_min)
+                    if a.ground_height is not None:
+                        ground = GroundStep(edge=ground.edge, height=a.ground_height)
                 kw["ground"] = ground
             t0 = time.time()
             ctrl = CController(s.lib, alpha0=g.alpha, enable_reset=er, u_max=kw["u_max"], infeasible_policy=policy,
                                **({"omega_star": a.omega_star} if a.omega_star is not None else {}))
+            guards: dict[str, int] = {}
+
+            def tick(t, x, u, info, guards=guards):
+                # the guard ticks by outcome: sqp -1 = no SQP (the torque/contact rows alone cap the width
+                # below the target), else the SQP's status and whether alpha* was applied
+                if info.guard:
+                    key = f"sqp{info.sqp_status}/reset{info.reset}"
+                    guards[key] = guards.get(key, 0) + 1
+
             r = run_mujoco(ctrl, s.robot, x0, steps, control_dt=sc.control_dt, touchdown_after=sc.touchdown_after,
-                           **kw)
+                           on_tick=tick, **kw)
             summ = run_summary(r, a.controller, exp)
             tk = r.ticks
             rec = {"robot": a.robot, "plant": name, "experiment": exp, "controller": a.controller,
@@ -102,6 +139,7 @@ def main(argv=None) -> int:
             rec["status_counts"] = summ["status_counts"]
             om = a.omega_star if a.omega_star is not None else s.robot.spec.omega_star
             rec["guard_ticks"] = int(np.sum(tk["width"] <= om)) if er else 0
+            rec["guards"] = guards
             print(json.dumps(rec), flush=True)
     return 0
 
