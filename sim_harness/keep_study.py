@@ -140,6 +140,10 @@ def main(argv=None) -> int:
             om = a.omega_star if a.omega_star is not None else s.robot.spec.omega_star
             rec["guard_ticks"] = int(np.sum(tk["width"] <= om)) if er else 0
             rec["guards"] = guards
+            # where the QP (19) was empty: ticks with width < 0 (the CLF and input rows), and status-1 ticks
+            # with width >= 0, emptied by the slew-rate rows, which the width does not contain
+            rec["width_negative_ticks"] = int(np.sum(tk["width"] < 0))
+            rec["rate_emptied_ticks"] = int(np.sum((tk["status"] == 1) & (tk["width"] >= 0)))
             print(json.dumps(rec), flush=True)
     return 0
 
