@@ -218,3 +218,19 @@ def test_the_command_line_names_the_field_on_error(tmp_path):
                        cwd=ROOT, capture_output=True, text=True)
     assert r.returncode == 2 and re.search(r"feet\.urdf: --stance: no frame 'nope'", r.stderr)
     assert not (tmp_path / "x").exists()
+
+
+@pytest.mark.parametrize("name, urdf, stance, swing", [
+    ("g1", "robots/g1_description/urdf/g1_29dof_rev_1_0.urdf", "right_ankle_roll_link", "left_ankle_roll_link"),
+    ("talos", "robots/talos_data/robots/talos_full_v2.urdf", "right_sole_link", "left_sole_link"),
+])
+def test_the_committed_published_humanoids_are_the_scaffolds_output_unchanged(tmp_path, name, urdf, stance, swing):
+    """codegen/robots/g1 and talos are what README "Adding a robot"'s commands write, byte for byte: the walking
+    figures of README "Robots" are the scaffold's own output's, with no hand change."""
+    from robot.package_path import resolve
+
+    path, why = resolve("example-robot-data", urdf)
+    assert path is not None, why
+    folder = scaffold(name, path, stance, swing, {}, out_root=tmp_path)
+    for f in ("robot.toml", "scenario.toml"):
+        assert (folder / f).read_bytes() == (ROBOTS_DIR / name / f).read_bytes(), f"{name}/{f} differs from the scaffold's"
