@@ -9,6 +9,7 @@ from __future__ import annotations
 import os
 import shutil
 import subprocess
+import sys
 from pathlib import Path
 from typing import Callable
 
@@ -23,6 +24,55 @@ from robot.scenario import load_scenario
 from sim_harness.initial_state import nominal_initial_state
 
 ROOT = Path(__file__).resolve().parent.parent
+sys.path.insert(0, str(ROOT / "tests" / "c"))
+from pyhelpers import file_lock  # noqa: E402
+
+# ---- running in parallel (pytest-xdist, `make test`: -n TEST_JOBS --dist loadgroup) ----------------------------------
+# Every test module is one xdist group, so its module fixtures (a sanitizer build, the firmware images, the
+# recorded runs) are made once, by one worker, and the fixed build directories a module's make calls write
+# (build/<robot>-asan, -fuzz, -tests, -m7, -m4f, -prof, -torque-space, build/<robot>/firmware) are only ever
+# written by one worker. Modules that share a session fixture share a group (the fixture is built once).
+SHARED_GROUPS = {
+    "test_per_leg": "asym_walker", "test_placement": "asym_walker",   # conftest.asym_walker
+}
+# The dearest groups first (seconds, a serial run of c9313d2, pytest --durations=0: setup + call), so that
+# the two workers do not end on one long module: a scheduling hint only, no test depends on the order.
+DEAREST_FIRST = ("test_sanitizers", "test_firmware", "test_fuzz", "asym_walker", "test_width_lp", "test_campaign",
+                 "test_anytime_reset", "test_walking", "test_demo", "test_biped3d", "test_mujoco_walk")
+# The robots `make test` builds (TEST_ROBOTS): their cffi modules are compiled into build/<robot>/python/ on
+# first load; each worker loads them once at its start under a lock, so two never compile the same module.
+TEST_ROBOTS = ("biped2d", "biped3d", "jvrc1", "biped2d_flat")
+
+
+def _group(item) -> str:
+    name = item.module.__name__ if getattr(item, "module", None) else Path(str(item.fspath)).stem
+    return SHARED_GROUPS.get(name, name)
+
+
+@pytest.hookimpl(tryfirst=True)
+def pytest_collection_modifyitems(config, items):
+    if not getattr(config.option, "numprocesses", None):
+        return                          # a serial run keeps its order and needs no groups
+    for item in items:
+        if item.get_closest_marker("xdist_group") is None:
+            item.add_marker(pytest.mark.xdist_group(_group(item)))
+    rank = {g: i for i, g in enumerate(DEAREST_FIRST)}
+    first = {}
+    for i, item in enumerate(items):
+        first.setdefault(_group(item), i)
+    items.sort(key=lambda it: (rank.get(_group(it), len(rank)), first[_group(it)]))   # stable: order in a group kept
+
+
+def pytest_sessionstart(session):
+    if not os.environ.get("PYTEST_XDIST_WORKER"):
+        return
+    from sim_harness.library import LibraryNotBuilt
+    for robot in TEST_ROBOTS:
+        with file_lock(ROOT / "build" / f"{robot}.lock"):
+            try:
+                load_library(robot)
+            except LibraryNotBuilt:
+                pass                    # the tests that need it fail with the message
 
 
 def robot_variant(tmp: Path, name: str, edit: Callable[[str], str], source: str = "biped2d") -> Path:

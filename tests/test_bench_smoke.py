@@ -20,6 +20,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from conftest import file_lock
+
 ROOT = Path(__file__).resolve().parent.parent
 ROBOT = "biped2d"
 
@@ -36,8 +38,9 @@ def _load(name: str):
 @pytest.fixture(scope="module")
 def prepared():
     """make bench-prep: the peers in .venv, the profiling build and the C driver against both builds."""
-    r = subprocess.run(["make", "--no-print-directory", "bench-prep", f"ROBOT={ROBOT}"], cwd=ROOT,
-                       capture_output=True, text=True)
+    with file_lock(ROOT / "build" / f"{ROBOT}-bench.lock"):    # build/<robot>-prof, build/<robot>/bench
+        r = subprocess.run(["make", "--no-print-directory", "bench-prep", f"ROBOT={ROBOT}"], cwd=ROOT,
+                           capture_output=True, text=True)
     assert r.returncode == 0, r.stdout[-3000:] + r.stderr[-3000:]
     return _load("run")
 

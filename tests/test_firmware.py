@@ -26,6 +26,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from conftest import file_lock
 from feasctrl_tools.capi import public_header
 from sim_harness.library import load_library
 
@@ -117,8 +118,9 @@ def cached(key, make):
 def images(robot):
     """make firmware-images: both cross libraries, the two QEMU programs and the host replay program."""
     def make():
-        r = subprocess.run(["make", "--no-print-directory", "firmware-images", f"ROBOT={robot}"], cwd=ROOT,
-                           capture_output=True, text=True)
+        with file_lock(ROOT / "build" / f"{robot}-firmware.lock"):   # build/<robot>-m7, -m4f, build/<robot>/firmware
+            r = subprocess.run(["make", "--no-print-directory", "firmware-images", f"ROBOT={robot}"], cwd=ROOT,
+                               capture_output=True, text=True)
         assert r.returncode == 0, r.stdout[-3000:] + r.stderr[-3000:]
         out = {name: ROOT / "build" / f"{robot}-{name}" for name in fw.TARGETS}
         for b in out.values():

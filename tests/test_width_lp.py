@@ -209,8 +209,10 @@ def test_width_rows_in_normalised_torque_give_the_same_width(robot, tmp_path):
     spec.loader.exec_module(fw)
 
     build = f"build/{robot}-torque-space"
-    r = subprocess.run(["make", "--no-print-directory", "build", f"ROBOT={robot}", f"BUILD={build}",
-                        "EXTRA_CFLAGS=-DFEASCTRL_WIDTH_TORQUE_SPACE=1"], cwd=root, capture_output=True, text=True)
+    from conftest import file_lock
+    with file_lock(root / f"{build}.lock"):
+        r = subprocess.run(["make", "--no-print-directory", "build", f"ROBOT={robot}", f"BUILD={build}",
+                            "EXTRA_CFLAGS=-DFEASCTRL_WIDTH_TORQUE_SPACE=1"], cwd=root, capture_output=True, text=True)
     assert r.returncode == 0, r.stdout[-3000:] + r.stderr[-3000:]
     trace, s, cfg = fw.record(robot, hybrid=True)
     samples = tmp_path / "samples.bin"

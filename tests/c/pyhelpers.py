@@ -9,7 +9,10 @@ Loaded by path (tests/c is not a package):
 
 from __future__ import annotations
 
+import contextlib
+import fcntl
 import importlib.util
+import os
 import struct
 import subprocess
 from dataclasses import dataclass
@@ -20,6 +23,30 @@ import numpy as np
 from feasctrl_tools.capi import private_fields, public_header
 
 HERE = Path(__file__).resolve().parent
+ROOT = HERE.parents[1]
+
+
+@contextlib.contextmanager
+def file_lock(path: Path):
+    """An exclusive flock on ``path`` (created if missing) for the duration of the block.
+
+    The suite runs in parallel (pytest-xdist): work that writes into a fixed place in the tree
+    (a build directory, a cache file) holds the lock next to it, so a second worker, or a second
+    pytest, waits and then finds the work done (make: up to date) instead of racing the first."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    with open(path, "a") as f:
+        fcntl.flock(f, fcntl.LOCK_EX)
+        try:
+            yield
+        finally:
+            fcntl.flock(f, fcntl.LOCK_UN)
+
+
+# The build directory each make target of the sanitizer and fuzz tests writes (mk/sanitize.mk, mk/fuzz.mk),
+# by target: its lock is build/<robot>-<suffix>.lock.
+MAKE_LOCKS = {"sanitize": "asan", "memcheck": "tests", "driver": "tests", "driver-data": "tests",
+              "fuzz": "fuzz", "fuzz-build": "fuzz", "fuzz-runs": "fuzz", "fuzz-regress": "fuzz"}
 
 # feasctrl_info_t's scalar fields (ints, reals) and its status codes, from feasctrl.h itself
 # (feasctrl_tools.capi): a field or a status the header gains is here without an edit.
@@ -48,6 +75,11 @@ def layout(build: Path) -> dict[str, tuple[int, int]]:
     out = build / "tests" / "layout.txt"
     header = build / "include" / "feasctrl.h"
     fields = layout_fields(build)
+    with file_lock(build / "tests.lock"):     # the cache file is shared by the suite's workers
+        return _layout(build, out, header, fields)
+
+
+def _layout(build: Path, out: Path, header: Path, fields) -> dict[str, tuple[int, int]]:
     stale = not out.is_file() or out.stat().st_mtime < header.stat().st_mtime or \
         {line.split()[0] for line in out.read_text().splitlines()} != {"sizeof", *fields}
     if stale:
@@ -65,7 +97,9 @@ def layout(build: Path) -> dict[str, tuple[int, int]]:
             src.write_text("\n".join(lines) + "\n")
             subprocess.run(["cc", "-std=c99", f"-I{build / 'include'}", str(src), "-o", str(exe)], check=True)
             text = subprocess.run([str(exe)], check=True, capture_output=True, text=True).stdout
-        out.write_text(text)
+        tmp = out.with_name(f"{out.name}.{os.getpid()}")
+        tmp.write_text(text)
+        os.replace(tmp, out)
     return {k: (int(a), int(b)) for k, a, b in (line.split() for line in out.read_text().splitlines())}
 
 
@@ -293,5 +327,7 @@ def is_covered(cov: dict, off: int) -> bool:
 def make(robot: str, *args: str, timeout: float = 600) -> subprocess.CompletedProcess:
     """``make ARGS ROBOT=robot`` at the repository's top, output captured (the sanitizer and fuzz tests)."""
     root = Path(__file__).resolve().parents[2]
-    return subprocess.run(["make", "--no-print-directory", *args, f"ROBOT={robot}"], cwd=root, capture_output=True,
-                          text=True, timeout=timeout)
+    lock = root / "build" / f"{robot}-{MAKE_LOCKS.get(args[0], 'make')}.lock"
+    with file_lock(lock):
+        return subprocess.run(["make", "--no-print-directory", *args, f"ROBOT={robot}"], cwd=root, capture_output=True,
+                              text=True, timeout=timeout)
