@@ -237,12 +237,15 @@ hil: $(VENV)/.installed build
 
 # The suite runs against the robots' builds; it builds them first.
 TEST_ROBOTS ?= biped2d biped3d jvrc1 biped2d_flat
+# ... on TEST_JOBS pytest-xdist workers (0: in this process), one test module per worker at a time: its
+# module fixtures are made once and the build directories its make calls write are its own (tests/conftest.py).
+TEST_JOBS ?= $(JOBS)
 
 test:
 	@$(SYSDEPS) test
 	$(MAKE) --no-print-directory $(VENV)/.installed
 	for r in $(TEST_ROBOTS); do $(MAKE) --no-print-directory build ROBOT=$$r FLOAT=0 BUILD=build/$$r || exit 1; done
-	$(PY) -m pytest -q
+	$(PY) -m pytest -q -n $(TEST_JOBS) --dist loadgroup --no-loadscope-reorder
 
 clean:
 	rm -rf build results generated/*/ generated/.tmp-* generated/.old-*
