@@ -51,8 +51,8 @@ def _group(item) -> str:
 
 @pytest.hookimpl(tryfirst=True)
 def pytest_collection_modifyitems(config, items):
-    if not getattr(config.option, "numprocesses", None):
-        return                          # a serial run keeps its order and needs no groups
+    if not hasattr(config, "workerinput"):
+        return                          # not an xdist worker: a serial run keeps its order and needs no groups
     for item in items:
         if item.get_closest_marker("xdist_group") is None:
             item.add_marker(pytest.mark.xdist_group(_group(item)))
