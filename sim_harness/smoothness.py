@@ -247,18 +247,18 @@ def jump_causes(s, runs: int = 8, eps: float = 1e-6, seed: int = 3, top: int = 5
         med = abs(float(np.median(w)))
         for i in np.argsort(np.abs(np.diff(w)))[::-1][:top]:
             (w0, A0, b0, u0), (w1, A1, b1, u1) = ticks[i], ticks[i + 1]
+            # both sides of the split by HiGHS on the same rows (the C width agrees with it to rounding)
+            w0, w1 = width_of(A0, b0), width_of(A1, b1)
             clf_only = width_of(np.vstack([A1[:1], A0[1:]]), np.r_[b1[:1], b0[1:]]) - w0
             turn = np.degrees(np.arccos(np.clip(A0[0] @ A1[0] / (np.linalg.norm(A0[0]) * np.linalg.norm(A1[0])),
                                                 -1.0, 1.0)))
             out.append(dict(change_rel=float((w1 - w0) / med), clf_share=float(clf_only / (w1 - w0)),
                             clf_turn_deg=float(turn), du_max=float(np.max(np.abs(u1 - u0) / um))))
-    share = np.array([o["clf_share"] for o in out])
-    return dict(jumps=len(out), clf_share_min=float(share.min()), clf_share_median=float(np.median(share)),
-                clf_turn_deg=[round(float(np.min([o["clf_turn_deg"] for o in out])), 2),
-                              round(float(np.max([o["clf_turn_deg"] for o in out])), 2)],
-                du_max_at_jumps=[round(float(np.min([o["du_max"] for o in out])), 4),
-                                 round(float(np.max([o["du_max"] for o in out])), 4)],
-                change_rel_max=float(np.max(np.abs([o["change_rel"] for o in out]))))
+    col = {k: np.array([o[k] for o in out]) for k in out[0]}
+    span = lambda k, nd: [round(float(col[k].min()), nd), round(float(col[k].max()), nd)]  # noqa: E731
+    return dict(jumps=len(out), clf_share_min=float(col["clf_share"].min()),
+                clf_share_median=float(np.median(col["clf_share"])), clf_turn_deg=span("clf_turn_deg", 2),
+                du_max_at_jumps=span("du_max", 4), change_rel_max=float(np.abs(col["change_rel"]).max()))
 
 
 if __name__ == "__main__":
