@@ -108,7 +108,10 @@ typedef struct {
     int reset;                 /* 1 when this tick re-solved alpha                                   */
     feasctrl_real V;           /* CLF value V = eta' P_eps eta                                       */
     int qp_iter;               /* ADMM iterations of the tick's QP                                   */
-    int qp_relaxed;            /* 1: the CLF-relaxed QP was solved (width < 0); 2: contact rows too  */
+    int qp_relaxed;            /* 1: the CLF row was relaxed (status 1): the QP (19) within the slew-
+                                  rate rows was empty, either because (19) itself is (width < 0) or
+                                  because the rate rows keep u from its set this tick (width >= 0);
+                                  rate_relaxed and status 7 / zeta say what gave way further         */
     int qp_refined;            /* 1: the QP solution is exact (active-set refinement of OSQP's)     */
     int refine_iter;           /* active-set changes the refinement needed after OSQP               */
     feasctrl_real delta;       /* CLF relaxation of the relaxed QP (0 for (19) itself)               */
