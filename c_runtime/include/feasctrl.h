@@ -33,7 +33,7 @@ extern "C" {
  * the last torque this controller returned, or zero before the first one). */
 enum feasctrl_status {
     FEASCTRL_OK = 0,
-    FEASCTRL_WARN_QP_INFEASIBLE = 1,    /* width < 0: (19) is empty; mu from the CLF-relaxed QP */
+    FEASCTRL_WARN_QP_INFEASIBLE = 1,    /* (19) within the rate rows is empty (width < 0, or the rate rows); mu from the CLF-relaxed QP */
     FEASCTRL_WARN_QP_INACCURATE = 2,    /* no exact QP solution: OSQP's capped iterate used, u clamped */
     FEASCTRL_WARN_ILL_CONDITIONED = 3,  /* A_io nearly singular (pivot ratio < 1e-6); result less accurate */
     FEASCTRL_WARN_WIDTH_INACCURATE = 4, /* the width LP hit its pivot cap or failed its check */

@@ -3,7 +3,7 @@
 /* Indexed by status; the message says what happened and what the torque is. */
 static const char *const warnings[] = {
     "ok",
-    "the QP (19) is infeasible (width < 0): mu from the CLF-relaxed QP, torques within bounds",
+    "the QP (19) within the slew-rate rows is empty (width < 0, or the rate rows keep u from its set): mu from the CLF-relaxed QP, torques within bounds",
     "the QP solver stopped inaccurate (iteration cap): mu unpolished, torques clamped to bounds",
     "the decoupling matrix A_io is ill-conditioned: result less accurate",
     "the width LP hit its pivot cap or failed its check: width is a bound",
