@@ -220,18 +220,39 @@ def divergence(s, seed: int = 7, t_max: float | None = None) -> dict:
     return out
 
 
+def clf_torque_width(ref, A: np.ndarray, b: np.ndarray, d: dict) -> tuple[float, np.ndarray, np.ndarray]:
+    """The normalised width of the CLF row and the torque rows alone, in closed form (see jump_causes), from
+    the reference's rows (A, b, d = ref.constraint_rows(t, x)): (width, g, u0_hat), g the CLF row's normal in
+    normalised torque u / u_max and u0_hat the torque at mu = 0 over u_max."""
+    um = ref.u_max
+    kappa = ref.c3 / ref.spec.epsilon
+    g = um * (d["A_io"].T @ A[0])
+    u0 = d["A_io_inv"] @ (-d["b_io"] + d["yddd"]) / um
+    k, b_s = kappa * (d["V"] + ref.spec.v_floor), b[0] + kappa * ref.spec.v_floor
+    G = np.abs(g).sum()
+    return min(1.0, (G + g @ u0 + b_s) / (G + k)), g, u0
+
+
 def jump_causes(s, runs: int = 8, eps: float = 1e-6, seed: int = 3, top: int = 5) -> dict:
     """What makes the width jump without the reset: on the relaxed welded step from x0 and runs - 1 states
     x0 + eps N(0, I), the `top` largest per-tick changes of the width, each split by swapping rows
     between the two ticks (the reference's scaled rows, HiGHS): the next tick's CLF row on this tick's
     input rows gives the CLF row's share of the change, the rest is the input rows'. Also the CLF row's
-    turn (degrees) and the largest torque change per tick / u_max there."""
+    turn (degrees) and the largest torque change per tick / u_max there. Why a few degrees move the width so
+    much: on the CLF and torque rows alone the width is, in closed form, (G + g'u0_hat + b_s) / (G + k) (at most
+    1), g = diag(u_max) A_io' a the CLF row's normal in normalised torque, G = |g|_1, u0_hat = u0 / u_max the
+    torque at mu = 0, b_s = b + kappa V_f and k = kappa (V + V_f) the row's shifted right side and V-rate scale
+    (min over the box shrunk by w of g'u_hat is -(1 - w) G); so the width moves with the turn of g, not of a,
+    and g turns by what A_io' (cond ~1e4) makes of a's turn. Reported: g's turn, the closed form on both
+    ticks against HiGHS on those rows, |u0_hat|_inf, and |g| / (|diag(u_max) A_io'|_2 |a|) (min, median).
+    Typical gain for comparison: the same ratio on every tick of the runs (median)."""
     from .closed_loop import run_step
     from .experiments import perturbed
     from .library import CController
     from .reference import ReferenceController, width_of
     um = s.scenario.u_max
     out = []
+    all_gain = []
     for run in perturbed(s, runs, eps, seed):
         ctrl = CController(run.lib, enable_reset=0, u_max=um)
         ref = ReferenceController(run.robot, u_max=um)
@@ -241,24 +262,38 @@ def jump_causes(s, runs: int = 8, eps: float = 1e-6, seed: int = 3, top: int = 5
             ref.alpha = ctrl.alpha.copy()
             A, b, d = ref.constraint_rows(t, x)
             As, bs = ref.width_rows(A, b, d)
-            ticks.append((float(info.width), As, bs, np.array(u, float)))
+            closed, g, u0 = clf_torque_width(ref, A, b, d)
+            # |g| against the most A_io' could make of a: small where g passes near zero (its direction swings)
+            gain = np.linalg.norm(g) / (np.linalg.norm(um[:, None] * d["A_io"].T, 2) * np.linalg.norm(A[0]))
+            ticks.append((float(info.width), As, bs, np.array(u, float), g, closed, float(np.abs(u0).max()), gain))
         run_step(ctrl, run.robot, run.scenario, run.x0, on_tick=tick)
         w = np.array([k[0] for k in ticks])
+        all_gain += [k[7] for k in ticks]
         med = abs(float(np.median(w)))
         for i in np.argsort(np.abs(np.diff(w)))[::-1][:top]:
-            (w0, A0, b0, u0), (w1, A1, b1, u1) = ticks[i], ticks[i + 1]
+            (w0, A0, b0, u0, g0, c0, f0, r0), (w1, A1, b1, u1, g1, c1, f1, r1) = ticks[i], ticks[i + 1]
             # both sides of the split by HiGHS on the same rows (the C width agrees with it to rounding)
             w0, w1 = width_of(A0, b0), width_of(A1, b1)
             clf_only = width_of(np.vstack([A1[:1], A0[1:]]), np.r_[b1[:1], b0[1:]]) - w0
             turn = np.degrees(np.arccos(np.clip(A0[0] @ A1[0] / (np.linalg.norm(A0[0]) * np.linalg.norm(A1[0])),
                                                 -1.0, 1.0)))
+            turn_g = np.degrees(np.arccos(np.clip(g0 @ g1 / (np.linalg.norm(g0) * np.linalg.norm(g1)), -1.0, 1.0)))
+            n = len(u0)   # the CLF row and the torque rows alone, by HiGHS: what the closed form describes
+            wt0, wt1 = width_of(A0[:1 + 2 * n], b0[:1 + 2 * n]), width_of(A1[:1 + 2 * n], b1[:1 + 2 * n])
             out.append(dict(change_rel=float((w1 - w0) / med), clf_share=float(clf_only / (w1 - w0)),
-                            clf_turn_deg=float(turn), du_max=float(np.max(np.abs(u1 - u0) / um))))
+                            clf_turn_deg=float(turn), du_max=float(np.max(np.abs(u1 - u0) / um)),
+                            torque_normal_turn_deg=float(turn_g),
+                            closed_form_err=float(max(abs(c0 - wt0), abs(c1 - wt1))),
+                            u0_hat_inf=float(max(f0, f1)), normal_gain=float(min(r0, r1))))
     col = {k: np.array([o[k] for o in out]) for k in out[0]}
     span = lambda k, nd: [round(float(col[k].min()), nd), round(float(col[k].max()), nd)]  # noqa: E731
     return dict(jumps=len(out), clf_share_min=float(col["clf_share"].min()),
                 clf_share_median=float(np.median(col["clf_share"])), clf_turn_deg=span("clf_turn_deg", 2),
-                du_max_at_jumps=span("du_max", 4), change_rel_max=float(np.abs(col["change_rel"]).max()))
+                du_max_at_jumps=span("du_max", 4), change_rel_max=float(np.abs(col["change_rel"]).max()),
+                torque_normal_turn_deg=span("torque_normal_turn_deg", 2),
+                closed_form_err_max=float(col["closed_form_err"].max()), u0_hat_inf=span("u0_hat_inf", 3),
+                normal_gain=[float(col["normal_gain"].min()), float(np.median(col["normal_gain"]))],
+                normal_gain_all_ticks_median=float(np.median(all_gain)))
 
 
 if __name__ == "__main__":

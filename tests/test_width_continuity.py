@@ -142,3 +142,36 @@ def test_biped3d_width_is_the_input_rows_cap():
     assert np.mean(np.abs(w - cap) < 0.01) >= 0.8       # measured: every sampled tick (the loop is chaotic)
     assert np.median(clf) > 0.9                         # measured: 0.88-1.0, median 0.997
     assert cap[-1] < cap[0] - 0.01
+
+
+def test_clf_and_torque_rows_width_has_the_closed_form_that_explains_the_jumps(biped2d):
+    """README 'Why a few degrees move the width so much': on the CLF and torque rows alone the normalised
+    width is min(1, (G + g'u0_hat + b_s) / (G + k)) (smoothness.clf_torque_width), checked against HiGHS on
+    every 10th tick of Fig. 1 without the reset (measured agreement 1.6e-15 at its jumps); and at the
+    largest per-tick change of that width the torque-space normal g has turned by far more than the CLF
+    row's normal a (measured 30-88 degrees against 2-7 at the 40 largest jumps of 8 runs)."""
+    from sim_harness.closed_loop import run_step
+    from sim_harness.library import CController
+    from sim_harness.reference import width_of
+    from sim_harness.smoothness import clf_torque_width
+    s = biped2d
+    um = s.scenario.u_max
+    ctrl = CController(s.lib, enable_reset=0, u_max=um)
+    ref = ReferenceController(s.robot, u_max=um)
+    n = s.robot.n
+    rows = []
+
+    def tick(t, x, u, info):
+        ref.alpha = ctrl.alpha.copy()
+        A, b, d = ref.constraint_rows(t, x)
+        As, bs = ref.width_rows(A, b, d)
+        closed, g, _ = clf_torque_width(ref, A, b, d)
+        rows.append((closed, As[:1 + 2 * n], bs[:1 + 2 * n], g, A[0]))
+    run_step(ctrl, s.robot, s.scenario, s.x0, on_tick=tick)
+    checked = [abs(c - width_of(As, bs)) for c, As, bs, _, _ in rows[::10]]
+    assert len(checked) > 20 and max(checked) < 1e-9
+    closed = np.array([r[0] for r in rows])
+    k = int(np.argmax(np.abs(np.diff(closed))))
+    turn = lambda p, q: np.degrees(np.arccos(np.clip(p @ q / np.linalg.norm(p) / np.linalg.norm(q), -1, 1)))  # noqa: E731
+    assert abs(closed[k + 1] - closed[k]) > 0.1
+    assert turn(rows[k][3], rows[k + 1][3]) > 5 * turn(rows[k][4], rows[k + 1][4])
