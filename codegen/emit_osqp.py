@@ -216,7 +216,9 @@ def transform_workspace(ws_c: str, type_name: str, bind_name: str) -> tuple[str,
     for d in decls:
         t, nm, dim, init = d["type"], d["name"], d["dim"], d["init"]
         members.append(f"  {t} {nm}[{dim}];" if dim else f"  {t} {nm};")
-        if (not dim and t in _INVARIANT_TYPES) or (dim and _INVARIANT_ARRAYS.search(nm)):
+        if dim and t == "OSQPInt" and _INVARIANT_ARRAYS.search(nm):
+            digest.append(f"  h = digest_ints(h, w->{nm}, {dim});")
+        elif (not dim and t in _INVARIANT_TYPES) or (dim and _INVARIANT_ARRAYS.search(nm)):
             digest.append(f"  h = digest_bytes(h, &w->{nm}, sizeof(w->{nm}));")
         if init is None:
             if not dim and t in _MIXED_FIELDS:

@@ -286,7 +286,9 @@ def osqp_coverage(root: Path, robot: str, which: str) -> dict:
     body = re.search(r"typedef struct \{(.*?)\} feasctrl_\w+_osqp_\w+_t;", header, re.S).group(1)
     members = re.findall(r"^\s*[A-Za-z_][\w\s\*]*?\b(\w+)(?:\[\d+\])?;", body, re.M)
     digest = re.search(r"_digest\(const [^)]*\)\s*\{(.*?)\n\}", source, re.S).group(1)
-    covered = re.findall(r"digest_bytes\(h, &w->([\w.]+), sizeof", digest)
+    # whole members: the bytes of structs, the index arrays by value (digest_ints over all their entries)
+    covered = (re.findall(r"digest_bytes\(h, &w->([\w.]+), sizeof", digest)
+               + re.findall(r"digest_ints\(h, w->([\w.]+), \d+\)", digest))
     settings = re.findall(r"\(w\)->ws_settings\.(\w+)", re.search(r"_SETTINGS_OK\(w\)(.*?)\n\n", header, re.S).group(1))
     bound = re.findall(r"\(w\)->ws_solver\.(\w+)", re.search(r"_BOUND\(w\)(.*?)\n\n", header, re.S).group(1))
     exprs = [m for m in members] + covered + [f"ws_settings.{s}" for s in settings] + [f"ws_solver.{b}" for b in bound]
