@@ -122,6 +122,15 @@ static int try_factor(feasctrl_real *H, int *tried) {
     return feasctrl_chol_factor(NZ, H) == 0;
 }
 
+/* Whether the diagonal of M + shift I is positive, the first test try_factor makes: the candidates it
+ * rules out are then not copied at all (two NZ x NZ copies each, ~40 k x86 instructions on biped3d). */
+static int diagonal_positive(const feasctrl_real *M, feasctrl_real shift) {
+    int i;
+    for (i = 0; i < NZ; ++i)
+        if (!(M[i + i * NZ] + shift > 0)) return 0;
+    return 1;
+}
+
 /* The Hessian the subproblem uses, factorised in w->H: the exact one when it
  * is positive definite; else (reset_input "free" only) the exact one with a shift on the auxiliary
  * variables only (z's entries from FEASCTRL_SQP_NTRAJ on: the law's input v and
@@ -139,7 +148,9 @@ static int hessian_candidate(feasctrl_sqp_work_t *w, feasctrl_real *Huse, int *t
     int i;
     if (r->hstage == 0) {
         feasctrl_real dmax = 0;
-        memcpy(Huse, w->H, sizeof(w->H));
+        /* Huse keeps the exact Hessian: the model's when it is definite, the shifted candidates' base */
+        int keep = diagonal_positive(w->H, 0) || (FEASCTRL_QCQP_FREE_INPUT && AUX_SHIFTS > 0);
+        if (keep) memcpy(Huse, w->H, sizeof(w->H));
         for (i = 0; i < NZ; ++i)
             if (absval(w->H[i + i * NZ]) > dmax) dmax = absval(w->H[i + i * NZ]);
         if (try_factor(w->H, tried)) return 0;
@@ -171,10 +182,12 @@ static int hessian_candidate(feasctrl_sqp_work_t *w, feasctrl_real *Huse, int *t
         }
         if (r->hk < 0 || r->hk >= 20) return -1;
         shift = r->hshift;
-        memcpy(Huse, w->Hc, sizeof(w->Hc));
-        for (i = 0; i < NZ; ++i) Huse[i + i * NZ] += shift;
-        memcpy(w->H, Huse, sizeof(w->H));
-        if (try_factor(w->H, tried)) return 0;
+        if (diagonal_positive(w->Hc, shift)) {
+            memcpy(Huse, w->Hc, sizeof(w->Hc));
+            for (i = 0; i < NZ; ++i) Huse[i + i * NZ] += shift;
+            memcpy(w->H, Huse, sizeof(w->H));
+            if (try_factor(w->H, tried)) return 0;
+        }
         r->hshift = shift == 0 ? R_(1e-8) * (1 + r->hdmax) : 10 * shift;
         return ++r->hk >= 20 ? -1 : 1;
     }
