@@ -195,18 +195,24 @@ static int warm_start(int nz, int nc, const feasctrl_real *C, const feasctrl_rea
     return -1;
 }
 
-int feasctrl_qp_refine(int nz, int nc, const feasctrl_real *C, const feasctrl_real *l, const feasctrl_real *u,
-                       feasctrl_real *z, feasctrl_real *y, int max_iter, int *iters, feasctrl_refine_work_t *w) {
-    int it = 0, i, j, a, pending = -1;
-    feasctrl_real lam_p = 0, nn2[FEASCTRL_REFINE_NC]; /* the rows' squared norms (independent()) */
-
-    *iters = 0;
+/* nn2[i]: the squared norm of row i of C (independent()). */
+static void row_norms(int nz, int nc, const feasctrl_real *C, feasctrl_real *nn2) {
+    int i, j;
     for (i = 0; i < nc; ++i) {
         feasctrl_real sq = 0;
         for (j = 0; j < nz; ++j) sq += C[i * nz + j] * C[i * nz + j];
         nn2[i] = sq;
     }
-    if (warm_start(nz, nc, C, nn2, l, u, z, y, w) != 0) return FEASCTRL_REFINE_NUMERICAL;
+}
+
+/* The method's steps from the active set in w (its QR, multipliers and point current), at most
+ * max_iter; FEASCTRL_REFINE_PAUSED (*iters: the steps taken) where a new step would start, at least
+ * ``pause`` steps taken (pause >= max_iter: never), so that the same steps can go on from there. */
+static int iterate(int nz, int nc, const feasctrl_real *C, const feasctrl_real *nn2, const feasctrl_real *l,
+                   const feasctrl_real *u, feasctrl_real *z, feasctrl_real *y, int max_iter, int pause, int *iters,
+                   feasctrl_refine_work_t *w) {
+    int it = 0, i, j, a, pending = -1;
+    feasctrl_real lam_p = 0;
 
     for (;;) {
         int k_drop = -1, full;
@@ -240,6 +246,10 @@ int feasctrl_qp_refine(int nz, int nc, const feasctrl_real *C, const feasctrl_re
                 }
             }
             if (best < 0) break; /* primal and dual feasible: the optimum */
+            if (it >= pause && it < max_iter) {
+                *iters = it;
+                return FEASCTRL_REFINE_PAUSED; /* w as a step's start: resumable (the same choice again) */
+            }
             pending = best;
             lam_p = 0;
         }
@@ -283,6 +293,25 @@ int feasctrl_qp_refine(int nz, int nc, const feasctrl_real *C, const feasctrl_re
     for (a = 0; a < w->na; ++a) y[w->act[a] / 2] += sgn(w->act[a]) * w->lam[a];
     *iters = it;
     return FEASCTRL_REFINE_OK;
+}
+
+int feasctrl_qp_refine(int nz, int nc, const feasctrl_real *C, const feasctrl_real *l, const feasctrl_real *u,
+                       feasctrl_real *z, feasctrl_real *y, int max_iter, int *iters, feasctrl_refine_work_t *w) {
+    feasctrl_real nn2[FEASCTRL_REFINE_NC]; /* the rows' squared norms (independent()) */
+    *iters = 0;
+    row_norms(nz, nc, C, nn2);
+    if (warm_start(nz, nc, C, nn2, l, u, z, y, w) != 0) return FEASCTRL_REFINE_NUMERICAL;
+    return iterate(nz, nc, C, nn2, l, u, z, y, max_iter, max_iter, iters, w);
+}
+
+int feasctrl_qp_refine_paused(int nz, int nc, const feasctrl_real *C, const feasctrl_real *l, const feasctrl_real *u,
+                              feasctrl_real *z, feasctrl_real *y, int max_iter, int pause, int resume, int *iters,
+                              feasctrl_refine_work_t *w) {
+    feasctrl_real nn2[FEASCTRL_REFINE_NC];
+    *iters = 0;
+    row_norms(nz, nc, C, nn2);
+    if (!resume && warm_start(nz, nc, C, nn2, l, u, z, y, w) != 0) return FEASCTRL_REFINE_NUMERICAL;
+    return iterate(nz, nc, C, nn2, l, u, z, y, max_iter, pause, iters, w);
 }
 
 void feasctrl_qp_unit_diag(int nz, int nc, const feasctrl_real *p, const feasctrl_real *A, feasctrl_real *C) {

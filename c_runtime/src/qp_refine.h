@@ -28,7 +28,8 @@ enum feasctrl_refine_status {
     FEASCTRL_REFINE_OK = 0,          /* z, y are the exact solution (to rounding) */
     FEASCTRL_REFINE_INFEASIBLE = 1,  /* the constraints are inconsistent: z, y unchanged */
     FEASCTRL_REFINE_CAP = 2,         /* iteration cap: z, y unchanged */
-    FEASCTRL_REFINE_NUMERICAL = 3    /* a factorisation failed: z, y unchanged */
+    FEASCTRL_REFINE_NUMERICAL = 3,   /* a factorisation failed: z, y unchanged */
+    FEASCTRL_REFINE_PAUSED = 4       /* feasctrl_qp_refine_paused only: paused, to be resumed */
 };
 
 /* z (nz) and y (nc, OSQP's convention: y_i > 0 at the upper bound, < 0 at
@@ -36,6 +37,15 @@ enum feasctrl_refine_status {
  * *iters counts active-set changes after the warm start. */
 int feasctrl_qp_refine(int nz, int nc, const feasctrl_real *C, const feasctrl_real *l, const feasctrl_real *u,
                        feasctrl_real *z, feasctrl_real *y, int max_iter, int *iters, feasctrl_refine_work_t *w);
+
+/* feasctrl_qp_refine in two calls: the first (resume = 0, the warm start from z, y) pauses where a new
+ * step would start after ``pause`` steps (FEASCTRL_REFINE_PAUSED, *iters the steps taken; z, y
+ * unchanged); the second (resume = 1, w untouched since, max_iter less those steps, pause >=
+ * max_iter) takes the same steps on from there. Together: the path of one feasctrl_qp_refine call, bit
+ * for bit. */
+int feasctrl_qp_refine_paused(int nz, int nc, const feasctrl_real *C, const feasctrl_real *l, const feasctrl_real *u,
+                              feasctrl_real *z, feasctrl_real *y, int max_iter, int pause, int resume, int *iters,
+                              feasctrl_refine_work_t *w);
 
 /* The unit form of  min 1/2 x' diag(p) x  s.t. l <= A x <= u  (A row-major):
  * C = A diag(p)^-1/2; the bounds are unchanged; z = diag(p)^1/2 x. */
