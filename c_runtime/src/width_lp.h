@@ -43,4 +43,16 @@ int feasctrl_width_lp_warm(int nr, int m, const feasctrl_real *A, const feasctrl
                            const feasctrl_real *scales, int max_iter, feasctrl_lp_work_t *w, feasctrl_real *width,
                            feasctrl_real *mu, int *iters);
 
+/* Whether the rows A x <= b2 have no point, where A (nr x m, with the row scales ``scales``) are the
+ * rows the last feasctrl_width_lp_warm solved to optimality (its basis in w->warm_basis; A may be
+ * those rows before their scales, any positive scales give the basis the same sign pattern) and b2
+ * other right sides. From that basis, a phase 2 of at most max_iter pivots. Returns 1 when a Farkas
+ * certificate proves the set empty (y: its weights per row, y >= 0, A'y = 0 and b2'y < 0 beyond
+ * rounding), 0 when the set is not empty (a point found, or the LP's optimum above rounding), -1
+ * undecided (the cap, another basis size, a singular basis, an optimum within rounding of 0).
+ * ``iters`` counts pivots. w's tableau, rows and basis are overwritten, its warm_basis is not. */
+int feasctrl_width_lp_empty(int nr, int m, const feasctrl_real *A, const feasctrl_real *b2,
+                            const feasctrl_real *scales, int max_iter, feasctrl_lp_work_t *w, feasctrl_real *y,
+                            int *iters);
+
 #endif /* FEASCTRL_WIDTH_LP_H */
