@@ -10,6 +10,7 @@
 
 #include "linalg.h"
 #include "qp_refine.h"
+#include "width_lp.h"
 
 /* ---- the tick QP ------------------------------------------------------------- */
 
@@ -26,6 +27,18 @@ int feasctrl_i_rate_rows_on(const feasctrl_t *c) {
         if (!feasctrl_all_finite(1, &d) || !feasctrl_all_finite(1, &c->u_last[i])) return 0;
     }
     return 1;
+}
+
+/* Torque row i's bounds: the box, within u_prev +- r u_max when the rate rows are on (never empty:
+ * u_prev is within the box). */
+static void torque_bounds(const feasctrl_t *c, int rate, int i, feasctrl_real *lo, feasctrl_real *hi) {
+    *lo = -c->u_max[i];
+    *hi = c->u_max[i];
+    if (rate) {
+        feasctrl_real d = (feasctrl_real)FEASCTRL_TORQUE_RATE_MAX * c->u_max[i];
+        if (c->u_last[i] - d > *lo) *lo = c->u_last[i] - d;
+        if (c->u_last[i] + d < *hi) *hi = c->u_last[i] + d;
+    }
 }
 
 /* The QP data in codegen/tick_qp.py's layout over z = (mu, delta[, zeta]).
@@ -53,12 +66,8 @@ static void build_qp(feasctrl_t *c, int stage) {
     w->qp_l[ROW_CLF] = -OSQP_INFTY;
     w->qp_u[ROW_CLF] = w->b_clf;
     for (i = 0; i < NU; ++i) {
-        feasctrl_real lo = -c->u_max[i], hi = c->u_max[i];
-        if (rate) {
-            feasctrl_real d = (feasctrl_real)FEASCTRL_TORQUE_RATE_MAX * c->u_max[i];
-            if (c->u_last[i] - d > lo) lo = c->u_last[i] - d;
-            if (c->u_last[i] + d < hi) hi = c->u_last[i] + d;
-        }
+        feasctrl_real lo, hi;
+        torque_bounds(c, rate, i, &lo, &hi);
         w->qp_l[ROW_TORQUE + i] = lo - w->u0[i];
         w->qp_u[ROW_TORQUE + i] = hi - w->u0[i];
     }
@@ -190,6 +199,70 @@ static void from_unit(const feasctrl_work_t *w, const feasctrl_real *zt, feasctr
     }
 }
 
+/* ---- stage 0 decided by the width LP ------------------------------------------ */
+
+/* Stage 0 (the QP (19) within the rate rows) is often empty where the width says it is not (the
+ * rate rows and the CLF row's own bound are not the width's rows): on biped3d's hybrid runs on 62-81
+ * of ~530 ticks, which the active-set method proves in 8-22 steps before stage 1. With
+ * FEASCTRL_QP_STAGE0_LP (1; 0: the method alone, as before) stage 0 pauses after
+ * FEASCTRL_QP_STAGE0_STEPS steps (most non-empty stage 0s are solved by then) and the width LP's
+ * basis decides, in at most FEASCTRL_QP_STAGE0_LP_MAX_ITER pivots, whether it is empty: a skip only
+ * on the LP's Farkas certificate, never on a guess. The pause's cost: 4 steps against the LP alone
+ * on every tick (its pivots cost about what the method's steps do); 2 or 6 measured, 4 kept. */
+#ifndef FEASCTRL_QP_STAGE0_LP
+#define FEASCTRL_QP_STAGE0_LP 1
+#endif
+#ifndef FEASCTRL_QP_STAGE0_STEPS
+#define FEASCTRL_QP_STAGE0_STEPS 4
+#endif
+#ifndef FEASCTRL_QP_STAGE0_LP_MAX_ITER
+#define FEASCTRL_QP_STAGE0_LP_MAX_ITER (NY + 1)
+#endif
+
+/* Stage 0's set, {mu : the CLF row, the torque rows within the rate rows, the contact rows}, is the
+ * width LP's rows in mu (w->A, before the normalised width's scales) with other right sides: the CLF
+ * row's own b (no V-rate margin), the torque rows' bounds of torque_bounds, the contact rows'. Only b
+ * changes, so the width LP's optimal basis is a feasible start for that LP's dual, and its objective
+ * is a Farkas certificate candidate at once (width_lp_empty.c). Returns 1 when the LP proves the set
+ * empty (cert: the certificate's weight per row), else 0: the active-set method decides, as before. */
+
+static int stage0_empty(feasctrl_t *c, feasctrl_real *cert, int *iters) {
+    feasctrl_work_t *w = &c->work;
+    feasctrl_real b2[NR];
+    int i, rate = feasctrl_i_rate_rows_on(c);
+    b2[0] = w->b[0];
+    for (i = 0; i < NU; ++i) {
+        feasctrl_real lo, hi;
+        torque_bounds(c, rate, i, &lo, &hi);
+        b2[1 + i] = hi - w->u0[i];
+        b2[1 + NU + i] = w->u0[i] - lo;
+    }
+    for (i = 1 + 2 * NU; i < NR; ++i) b2[i] = w->b[i];
+    return feasctrl_width_lp_empty(NR, NY, w->A, b2, FEASCTRL_WIDTH_NORMALIZED ? w->width_scale : NULL,
+                                   FEASCTRL_QP_STAGE0_LP_MAX_ITER, &w->lp, cert, iters) == 1;
+}
+
+/* The next stage's warm start where the LP proved stage 0 empty: the certificate's sides alone (the
+ * rows that conflict with the CLF row, which the relaxed stage's optimum holds active), at the last
+ * tick's point. The warm start takes a side whose multiplier exceeds its slack (here: 1e30), then
+ * prunes the set to an independent, dual-feasible one: the path changes, not the QP's unique
+ * solution. On biped3d's recorded runs (77 + 62 such ticks) the relaxed stage then takes 310 + 218
+ * steps in all, against 447 + 310 after the proof (its last set handed on, FEASCTRL_QP_NEXT_FROM_PROOF),
+ * and 551 + 392 with the certificate's sides over the last tick's set. */
+static void start_from_cert(feasctrl_t *c, const feasctrl_real *cert) {
+    feasctrl_work_t *w = &c->work;
+    const feasctrl_real big = (feasctrl_real)1e30;
+    int i;
+    for (i = 0; i < NC; ++i) w->qp_y[i] = 0;
+    if (cert[0] > 0) w->qp_y[ROW_CLF] = big;
+    for (i = 0; i < NU; ++i) {
+        if (cert[1 + i] > 0) w->qp_y[ROW_TORQUE + i] = big;
+        else if (cert[1 + NU + i] > 0) w->qp_y[ROW_TORQUE + i] = -big;
+    }
+    for (i = 0; i < FEASCTRL_NZMP; ++i)
+        if (cert[1 + 2 * NU + i] > 0) w->qp_y[ROW_ZMP + i] = big;
+}
+
 /* The warm path's two fall-backs before OSQP (both 1; 0 gives the earlier path): RETRY_COLD, a warm
  * set that fails to factorise is followed by the active-set method from no set; NEXT_FROM_PROOF, a
  * stage proven empty hands its last active set to the next stage's warm start. Either changes the
@@ -231,10 +304,32 @@ int feasctrl_i_solve_qp(feasctrl_t *c, int stage, feasctrl_real width, int *iter
          * QP; the OSQP workspace's digest is checked there). On biped3d the stage changes were 11
          * of 532 ticks at ~3 M instructions each (OSQP's 200 iterations), the tick's p99. */
         feasctrl_real yt[NC];
+        /* stage 0 pauses after its first steps for the width LP (FEASCTRL_QP_STAGE0_LP) */
+        int pause = (FEASCTRL_QP_STAGE0_LP && stage == 0) ? FEASCTRL_QP_STAGE0_STEPS : FEASCTRL_REFINE_MAX_ITER;
+        int cert_proof = 0;
         to_unit(w, w->qp_z, zt);
         memcpy(yt, w->qp_y, sizeof(yt));
-        *refine_status = feasctrl_qp_refine(NZ, NC, rw->C, rw->l, rw->u, zt, yt, FEASCTRL_REFINE_MAX_ITER,
-                                            refine_iters, rw);
+        *refine_status = feasctrl_qp_refine_paused(NZ, NC, rw->C, rw->l, rw->u, zt, yt, FEASCTRL_REFINE_MAX_ITER,
+                                                   pause, 0, refine_iters, rw);
+        if (*refine_status == FEASCTRL_REFINE_PAUSED) {
+            /* Stage 0 past its first steps: the width LP decides whether it is empty (then the next
+             * stage starts from its certificate). Not proven empty: the method's own steps go on from
+             * where they paused, the path of an unpaused call bit for bit. An empty stage 0 took the
+             * method 8-22 steps to prove on biped3d (10-15 k M7 instructions each), the LP's pivots
+             * about 5-8 k each, 1-10 of them. */
+            feasctrl_real cert[NR];
+            int lp_it = 0, done = *refine_iters;
+            if (stage0_empty(c, cert, &lp_it)) {
+                start_from_cert(c, cert);
+                cert_proof = 1;
+                *refine_status = FEASCTRL_REFINE_INFEASIBLE;
+            } else {
+                *refine_status = feasctrl_qp_refine_paused(NZ, NC, rw->C, rw->l, rw->u, zt, yt,
+                                                           FEASCTRL_REFINE_MAX_ITER - done, FEASCTRL_REFINE_MAX_ITER,
+                                                           1, refine_iters, rw);
+                *refine_iters += done;
+            }
+        }
         if (FEASCTRL_QP_RETRY_COLD && *refine_status == FEASCTRL_REFINE_NUMERICAL) {
             /* The warm set's factorisation failed (dependent sides): once more from the unit form's
              * unconstrained minimum z = 0 with no multipliers, before OSQP's ADMM (200 iterations,
@@ -250,7 +345,7 @@ int feasctrl_i_solve_qp(feasctrl_t *c, int stage, feasctrl_real width, int *iter
             return OSQP_SOLVED;
         }
         if (*refine_status == FEASCTRL_REFINE_INFEASIBLE) {
-            if (FEASCTRL_QP_NEXT_FROM_PROOF) {
+            if (FEASCTRL_QP_NEXT_FROM_PROOF && !cert_proof) {
                 /* The next stage (the same cost and rows, a bound relaxed) starts from where this
                  * stage's proof ended: its active sides and multipliers, its point. */
                 int a;
