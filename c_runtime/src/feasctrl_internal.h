@@ -189,8 +189,9 @@ int feasctrl_i_reset_advance(feasctrl_t *c, int max_phases, int *phases, int *it
 
 /* 1 when the slew-rate rows are on this tick. */
 int feasctrl_i_rate_rows_on(const feasctrl_t *c);
-/* Build and solve the tick QP at a stage: OSQP's status value (or -1, -2). */
-int feasctrl_i_solve_qp(feasctrl_t *c, int stage, feasctrl_real width, int *iters, int *refine_status,
+/* Build and solve the tick QP at a stage: OSQP's status value (or -1, -2). again: the tick's next
+ * stage after a call at another stage (its rows, cost and unit form kept, only the bounds new). */
+int feasctrl_i_solve_qp(feasctrl_t *c, int stage, feasctrl_real width, int again, int *iters, int *refine_status,
                         int *refine_iters);
 
 #if defined(__GNUC__)

@@ -351,6 +351,18 @@ void feasctrl_qp_unit_rows(int nz, int i0, int i1, const feasctrl_real *L, const
     }
 }
 
+void feasctrl_qp_unit_bounds(int nz, int i0, int i1, const feasctrl_real *C, const feasctrl_real *v,
+                             const feasctrl_real *l, const feasctrl_real *u, feasctrl_real *lt, feasctrl_real *ut) {
+    int i, k;
+    for (i = i0; i < i1; ++i) {
+        const feasctrl_real *c = C + i * nz;
+        feasctrl_real cv = 0;
+        for (k = 0; k < nz; ++k) cv += c[k] * v[k]; /* feasctrl_qp_unit_rows' sum, in its order */
+        lt[i] = l[i] > -BOUND_INF ? l[i] + cv : l[i];
+        ut[i] = u[i] < BOUND_INF ? u[i] + cv : u[i];
+    }
+}
+
 void feasctrl_qp_unit_dense(int nz, int nc, const feasctrl_real *L, const feasctrl_real *q, const feasctrl_real *A,
                             const feasctrl_real *l, const feasctrl_real *u, feasctrl_real *C, feasctrl_real *v,
                             feasctrl_real *lt, feasctrl_real *ut) {

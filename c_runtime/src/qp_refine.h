@@ -66,4 +66,9 @@ void feasctrl_qp_unit_rows(int nz, int i0, int i1, const feasctrl_real *L, const
                            const feasctrl_real *A, const feasctrl_real *l, const feasctrl_real *u, feasctrl_real *C,
                            feasctrl_real *lt, feasctrl_real *ut);
 
+/* The bounds of feasctrl_qp_unit_rows alone, from its C (rows i0 <= i < i1) and v, to the same bits:
+ * for other bounds of the same rows. */
+void feasctrl_qp_unit_bounds(int nz, int i0, int i1, const feasctrl_real *C, const feasctrl_real *v,
+                             const feasctrl_real *l, const feasctrl_real *u, feasctrl_real *lt, feasctrl_real *ut);
+
 #endif /* FEASCTRL_QP_REFINE_H */

@@ -60,6 +60,7 @@ int feasctrl_step(feasctrl_t *c, feasctrl_real t, const feasctrl_real *x, feasct
     feasctrl_real ratio, width, width_before, bmax = 1, delta, qcqp_w = 0, viol = 0;
     int st, i, j, lp_iter = 0, relaxed, stage, qp_st = 0, qp_iter = 0, ref_st = 0, ref_iter = 0, flags = 0, status;
     int guard = 0, reset = 0, sqp_st = FEASCTRL_RESET_NONE, sqp_iter = 0, rate_relaxed = 0, usable = 0, sqp_phases = 0;
+    int solved_once;
     feasctrl_real zeta = 0;
 
     st = feasctrl_i_check_context(c);
@@ -169,7 +170,7 @@ int feasctrl_step(feasctrl_t *c, feasctrl_real t, const feasctrl_real *x, feasct
         if (absval(w->b[i]) > bmax) bmax = absval(w->b[i]);
     stage = (width >= -WIDTH_TOL * bmax) ? 0 : 1;
 
-    for (;;) {
+    for (solved_once = 0;;) {
         int more = 0, more_ref = 0;
         if (stage > 0 && c->infeasible_policy == FEASCTRL_POLICY_NAIVE) {
             naive_clf_mu(w);
@@ -177,7 +178,8 @@ int feasctrl_step(feasctrl_t *c, feasctrl_real t, const feasctrl_real *x, feasct
             ref_st = FEASCTRL_REFINE_OK;
             break;
         }
-        qp_st = feasctrl_i_solve_qp(c, stage, width, &more, &ref_st, &more_ref);
+        qp_st = feasctrl_i_solve_qp(c, stage, width, solved_once, &more, &ref_st, &more_ref);
+        solved_once = 1;
         qp_iter += more;
         ref_iter += more_ref;
         if (qp_st == -2) break;

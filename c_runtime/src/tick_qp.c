@@ -41,28 +41,10 @@ static void torque_bounds(const feasctrl_t *c, int rate, int i, feasctrl_real *l
     }
 }
 
-/* The QP data in codegen/tick_qp.py's layout over z = (mu, delta[, zeta]).
- * stage 0: the QP (19) within the rate rows; STAGE_CLF: the CLF row relaxed;
- * STAGE_RATE: the rate rows dropped too; STAGE_CONTACT: the contact rows too.
- * The rate rows tighten the torque rows' bounds to the intersection of the
- * box and u_prev +- r u_max (never empty: u_prev is within the box). */
-static void build_qp(feasctrl_t *c, int stage) {
+/* The tick QP's bounds at a stage (the only data that differ between a tick's stages). */
+static void build_bounds(feasctrl_t *c, int stage) {
     feasctrl_work_t *w = &c->work;
-    int i, j, rate = stage < STAGE_RATE && feasctrl_i_rate_rows_on(c);
-    /* OSQP's A values, column by column (FEASCTRL_QP_TICK_*: a mu column holds every row
-     * from the CLF row to the last ZMP row, so a row's index is its place in the column). */
-    for (j = 0; j < NY; ++j) {
-        feasctrl_real *col = w->qp_Ax + (FEASCTRL_QP_TICK_COL_MU + j) * FEASCTRL_QP_TICK_MU_NNZ;
-        col[ROW_CLF] = w->a_clf[j];
-        for (i = 0; i < NU; ++i) col[ROW_TORQUE + i] = w->N[i + j * NU];
-        for (i = 0; i < FEASCTRL_NZMP; ++i) col[ROW_ZMP + i] = w->Rin[2 * NU + i + j * NIN];
-    }
-    w->qp_Ax[FEASCTRL_QP_TICK_AX_DELTA] = -1;    /* delta's column: the CLF row, then delta's own */
-    w->qp_Ax[FEASCTRL_QP_TICK_AX_DELTA + 1] = 1;
-#if FEASCTRL_QP_TICK_HAS_ZETA
-    for (i = 0; i < FEASCTRL_NZMP; ++i) w->qp_Ax[FEASCTRL_QP_TICK_AX_ZETA + i] = -1; /* the ZMP rows, then zeta's */
-    w->qp_Ax[FEASCTRL_QP_TICK_AX_ZETA + FEASCTRL_NZMP] = 1;
-#endif
+    int i, rate = stage < STAGE_RATE && feasctrl_i_rate_rows_on(c);
     w->qp_l[ROW_CLF] = -OSQP_INFTY;
     w->qp_u[ROW_CLF] = w->b_clf;
     for (i = 0; i < NU; ++i) {
@@ -81,6 +63,31 @@ static void build_qp(feasctrl_t *c, int stage) {
     w->qp_l[ROW_ZETA] = 0;
     w->qp_u[ROW_ZETA] = stage >= STAGE_CONTACT ? OSQP_INFTY : 0;
 #endif
+}
+
+/* The QP data in codegen/tick_qp.py's layout over z = (mu, delta[, zeta]).
+ * stage 0: the QP (19) within the rate rows; STAGE_CLF: the CLF row relaxed;
+ * STAGE_RATE: the rate rows dropped too; STAGE_CONTACT: the contact rows too.
+ * The rate rows tighten the torque rows' bounds to the intersection of the
+ * box and u_prev +- r u_max (never empty: u_prev is within the box). */
+static void build_qp(feasctrl_t *c, int stage) {
+    feasctrl_work_t *w = &c->work;
+    int i, j;
+    /* OSQP's A values, column by column (FEASCTRL_QP_TICK_*: a mu column holds every row
+     * from the CLF row to the last ZMP row, so a row's index is its place in the column). */
+    for (j = 0; j < NY; ++j) {
+        feasctrl_real *col = w->qp_Ax + (FEASCTRL_QP_TICK_COL_MU + j) * FEASCTRL_QP_TICK_MU_NNZ;
+        col[ROW_CLF] = w->a_clf[j];
+        for (i = 0; i < NU; ++i) col[ROW_TORQUE + i] = w->N[i + j * NU];
+        for (i = 0; i < FEASCTRL_NZMP; ++i) col[ROW_ZMP + i] = w->Rin[2 * NU + i + j * NIN];
+    }
+    w->qp_Ax[FEASCTRL_QP_TICK_AX_DELTA] = -1;    /* delta's column: the CLF row, then delta's own */
+    w->qp_Ax[FEASCTRL_QP_TICK_AX_DELTA + 1] = 1;
+#if FEASCTRL_QP_TICK_HAS_ZETA
+    for (i = 0; i < FEASCTRL_NZMP; ++i) w->qp_Ax[FEASCTRL_QP_TICK_AX_ZETA + i] = -1; /* the ZMP rows, then zeta's */
+    w->qp_Ax[FEASCTRL_QP_TICK_AX_ZETA + FEASCTRL_NZMP] = 1;
+#endif
+    build_bounds(c, stage);
     /* The same constraints, dense and row-major, for the refinement. */
     for (i = 0; i < NC * NZ; ++i) w->qp_C[i] = 0;
     for (j = 0; j < NY; ++j) w->qp_C[ROW_CLF * NZ + FEASCTRL_QP_TICK_COL_MU + j] = w->a_clf[j];
@@ -281,20 +288,35 @@ static void start_from_cert(feasctrl_t *c, const feasctrl_real *cert) {
  * then the same refinement from OSQP's answer. Returns OSQP's status value
  * (OSQP_SOLVED on the warm path), or -1 when OSQP refused the data;
  * *refine_status says whether z is exact; *iters counts ADMM iterations. */
-int feasctrl_i_solve_qp(feasctrl_t *c, int stage, feasctrl_real width, int *iters, int *refine_status,
+int feasctrl_i_solve_qp(feasctrl_t *c, int stage, feasctrl_real width, int again, int *iters, int *refine_status,
                         int *refine_iters) {
     feasctrl_work_t *w = &c->work;
     feasctrl_refine_work_t *rw = &w->refine;
     OSQPSolver *s = &c->qp.ws_solver;
     feasctrl_real zt[NZ];
     int i, st;
-    build_qp(c, stage);
-    tick_cost(c, width);
-    /* Unit form with P = L L': z' = L' z + v (qp_unit_dense). */
-    if (qp_cost_is_diagonal(c))
-        qp_unit_diag_form(w);
-    else
-        feasctrl_qp_unit_dense(NZ, NC, w->qp_L, w->qp_q, w->qp_C, w->qp_l, w->qp_u, rw->C, w->qp_v, rw->l, rw->u);
+    if (again) {
+        /* The tick's next stage: the same rows, cost and unit form (rw->C, qp_v), other bounds:
+         * only they are formed again, to the same bits (on biped3d about 25 k M7 instructions of
+         * the rows, the cost's factor and the unit form's rows per stage). */
+        build_bounds(c, stage);
+        if (qp_cost_is_diagonal(c))
+            for (i = 0; i < NC; ++i) {
+                rw->l[i] = w->qp_l[i];
+                rw->u[i] = w->qp_u[i];
+            }
+        else
+            feasctrl_qp_unit_bounds(NZ, 0, NC, rw->C, w->qp_v, w->qp_l, w->qp_u, rw->l, rw->u);
+    } else {
+        build_qp(c, stage);
+        tick_cost(c, width);
+        /* Unit form with P = L L': z' = L' z + v (qp_unit_dense). */
+        if (qp_cost_is_diagonal(c))
+            qp_unit_diag_form(w);
+        else
+            feasctrl_qp_unit_dense(NZ, NC, w->qp_L, w->qp_q, w->qp_C, w->qp_l, w->qp_u, rw->C, w->qp_v, rw->l,
+                                   rw->u);
+    }
     *iters = 0;
     if (FEASCTRL_QP_WARM_ACTIVE_SET && w->have_qp) {
         /* The dual active-set method (Goldfarb-Idnani) from the last QP's active set, also across
