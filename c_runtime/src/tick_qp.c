@@ -253,9 +253,9 @@ static int stage0_empty(feasctrl_t *c, feasctrl_real *cert, int *iters) {
  * rows that conflict with the CLF row, which the relaxed stage's optimum holds active), at the last
  * tick's point. The warm start takes a side whose multiplier exceeds its slack (here: 1e30), then
  * prunes the set to an independent, dual-feasible one: the path changes, not the QP's unique
- * solution. On biped3d's recorded runs (77 + 62 such ticks) the relaxed stage then takes 310 + 218
- * steps in all, against 447 + 310 after the proof (its last set handed on, FEASCTRL_QP_NEXT_FROM_PROOF),
- * and 551 + 392 with the certificate's sides over the last tick's set. */
+ * solution. Over the 81 + 62 empty stage 0s of biped3d's two recorded hybrid runs the relaxed
+ * stage takes 310 + 218 steps in all, against 447 + 310 after the proof (its last set handed on,
+ * FEASCTRL_QP_NEXT_FROM_PROOF), and 551 + 392 with the certificate's sides over the last tick's set. */
 static void start_from_cert(feasctrl_t *c, const feasctrl_real *cert) {
     feasctrl_work_t *w = &c->work;
     const feasctrl_real big = (feasctrl_real)1e30;

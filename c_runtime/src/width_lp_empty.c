@@ -121,7 +121,8 @@ int feasctrl_width_lp_empty(int nr, int m, const feasctrl_real *A, const feasctr
                             int *iters) {
     const int R = m + 1;
     int n, r, j, k, it = 0;
-    feasctrl_real lower, *d = w->T, *a1 = w->T + R; /* the entering column's direction; |a_k|_1 (the tableau is scratch here) */
+    /* the entering column's direction and the rows' |a_k|_1, in the tableau (scratch here) */
+    feasctrl_real lower, *d = w->T, *a1 = w->T + R;
     *iters = 0;
     if (w->warm_n != nr || w->warm_m != m) return -1;
     n = setup_rows(nr, m, A, b2, scales, w, &lower);
