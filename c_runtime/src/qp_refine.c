@@ -195,18 +195,24 @@ static int warm_start(int nz, int nc, const feasctrl_real *C, const feasctrl_rea
     return -1;
 }
 
-int feasctrl_qp_refine(int nz, int nc, const feasctrl_real *C, const feasctrl_real *l, const feasctrl_real *u,
-                       feasctrl_real *z, feasctrl_real *y, int max_iter, int *iters, feasctrl_refine_work_t *w) {
-    int it = 0, i, j, a, pending = -1;
-    feasctrl_real lam_p = 0, nn2[FEASCTRL_REFINE_NC]; /* the rows' squared norms (independent()) */
-
-    *iters = 0;
+/* nn2[i]: the squared norm of row i of C (independent()). */
+static void row_norms(int nz, int nc, const feasctrl_real *C, feasctrl_real *nn2) {
+    int i, j;
     for (i = 0; i < nc; ++i) {
         feasctrl_real sq = 0;
         for (j = 0; j < nz; ++j) sq += C[i * nz + j] * C[i * nz + j];
         nn2[i] = sq;
     }
-    if (warm_start(nz, nc, C, nn2, l, u, z, y, w) != 0) return FEASCTRL_REFINE_NUMERICAL;
+}
+
+/* The method's steps from the active set in w (its QR, multipliers and point current), at most
+ * max_iter; FEASCTRL_REFINE_PAUSED (*iters: the steps taken) where a new step would start, at least
+ * ``pause`` steps taken (pause >= max_iter: never), so that the same steps can go on from there. */
+static int iterate(int nz, int nc, const feasctrl_real *C, const feasctrl_real *nn2, const feasctrl_real *l,
+                   const feasctrl_real *u, feasctrl_real *z, feasctrl_real *y, int max_iter, int pause, int *iters,
+                   feasctrl_refine_work_t *w) {
+    int it = 0, i, j, a, pending = -1;
+    feasctrl_real lam_p = 0;
 
     for (;;) {
         int k_drop = -1, full;
@@ -240,6 +246,10 @@ int feasctrl_qp_refine(int nz, int nc, const feasctrl_real *C, const feasctrl_re
                 }
             }
             if (best < 0) break; /* primal and dual feasible: the optimum */
+            if (it >= pause && it < max_iter) {
+                *iters = it;
+                return FEASCTRL_REFINE_PAUSED; /* w as a step's start: resumable (the same choice again) */
+            }
             pending = best;
             lam_p = 0;
         }
@@ -285,6 +295,25 @@ int feasctrl_qp_refine(int nz, int nc, const feasctrl_real *C, const feasctrl_re
     return FEASCTRL_REFINE_OK;
 }
 
+int feasctrl_qp_refine(int nz, int nc, const feasctrl_real *C, const feasctrl_real *l, const feasctrl_real *u,
+                       feasctrl_real *z, feasctrl_real *y, int max_iter, int *iters, feasctrl_refine_work_t *w) {
+    feasctrl_real nn2[FEASCTRL_REFINE_NC]; /* the rows' squared norms (independent()) */
+    *iters = 0;
+    row_norms(nz, nc, C, nn2);
+    if (warm_start(nz, nc, C, nn2, l, u, z, y, w) != 0) return FEASCTRL_REFINE_NUMERICAL;
+    return iterate(nz, nc, C, nn2, l, u, z, y, max_iter, max_iter, iters, w);
+}
+
+int feasctrl_qp_refine_paused(int nz, int nc, const feasctrl_real *C, const feasctrl_real *l, const feasctrl_real *u,
+                              feasctrl_real *z, feasctrl_real *y, int max_iter, int pause, int resume, int *iters,
+                              feasctrl_refine_work_t *w) {
+    feasctrl_real nn2[FEASCTRL_REFINE_NC];
+    *iters = 0;
+    row_norms(nz, nc, C, nn2);
+    if (!resume && warm_start(nz, nc, C, nn2, l, u, z, y, w) != 0) return FEASCTRL_REFINE_NUMERICAL;
+    return iterate(nz, nc, C, nn2, l, u, z, y, max_iter, pause, iters, w);
+}
+
 void feasctrl_qp_unit_diag(int nz, int nc, const feasctrl_real *p, const feasctrl_real *A, feasctrl_real *C) {
     int i, j;
     for (j = 0; j < nz; ++j) {
@@ -317,6 +346,18 @@ void feasctrl_qp_unit_rows(int nz, int i0, int i1, const feasctrl_real *L, const
             c[k] = s / L[k + k * nz];
             cv += c[k] * v[k];
         }
+        lt[i] = l[i] > -BOUND_INF ? l[i] + cv : l[i];
+        ut[i] = u[i] < BOUND_INF ? u[i] + cv : u[i];
+    }
+}
+
+void feasctrl_qp_unit_bounds(int nz, int i0, int i1, const feasctrl_real *C, const feasctrl_real *v,
+                             const feasctrl_real *l, const feasctrl_real *u, feasctrl_real *lt, feasctrl_real *ut) {
+    int i, k;
+    for (i = i0; i < i1; ++i) {
+        const feasctrl_real *c = C + i * nz;
+        feasctrl_real cv = 0;
+        for (k = 0; k < nz; ++k) cv += c[k] * v[k]; /* feasctrl_qp_unit_rows' sum, in its order */
         lt[i] = l[i] > -BOUND_INF ? l[i] + cv : l[i];
         ut[i] = u[i] < BOUND_INF ? u[i] + cv : u[i];
     }
