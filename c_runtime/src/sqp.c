@@ -1,5 +1,6 @@
 #include "sqp.h"
 
+#include <float.h>
 #include <string.h>
 
 #include "linalg.h"
@@ -26,6 +27,7 @@ SQP_LAYOUT_CHECK(a_pattern, FEASCTRL_QP_SQP_COL_TARGET >= 0 && FEASCTRL_QP_SQP_C
 /* Constants as feasctrl_real, so a float build does no double arithmetic. */
 #define R_(v) ((feasctrl_real)(v))
 #define ARMIJO R_(1e-4)
+#define MERIT_ULPS R_(16 * (sizeof(feasctrl_real) == sizeof(float) ? FLT_EPSILON : DBL_EPSILON))
 #define LS_STEPS 30
 #define AUX_SHIFTS 12 /* shifts of the auxiliary block tried: up to 1e3 (1 + dmax) */
 
@@ -64,16 +66,11 @@ static feasctrl_real violation_of(const feasctrl_real *g) {
     return v;
 }
 
-/* The convergence test's feasibility. Double: every row within tol (absolute), bit for bit as
- * before. Float (FEASCTRL_SQP_RELATIVE_VIOLATION, on with FEASCTRL_USE_FLOAT): row i within
- * FEASCTRL_SQP_VIOLATION_REL (or tol, the larger) times its own size 1 + sum_j |dg_i/dz_j| |z_j|,
- * which is, over eps, what rounding z to float moves g_i by to first order. On biped3d's hybrid
- * run the input rows' terms reach 8e2-5e3 (R v with R = +-N) and the float values of those rows
- * move by 1e-3 from iteration to iteration while the steps are 1e-5: with the absolute 1e-5 every
- * reset at tick 239 ran to the iteration cap (firmware/README.md, "Float on biped3d"). The
- * relative level is 1e-4, not 1e-5: the target row omega - w (size 1.2) then stays 4e-5 short,
- * the l1 merit's line search not seeing its gain under the other rows' noise (nu of order the
- * multipliers). 1e-4 on w is 4e-5 of a target 0.0375 above omega* there. */
+/* The convergence test's feasibility. Double: every row within tol (absolute). Float
+ * (FEASCTRL_SQP_RELATIVE_VIOLATION, on with FEASCTRL_USE_FLOAT): row i within FEASCTRL_SQP_VIOLATION_REL
+ * (or tol) times its size 1 + sum_j |dg_i/dz_j| |z_j|, over eps what rounding z to float moves g_i by.
+ * On biped3d's hybrid run those terms reach 8e2-5e3 and the float rows move by 1e-3 between iterations:
+ * with the absolute 1e-5 every reset ran to the cap (firmware/README.md, "Float on biped3d"). */
 #ifndef FEASCTRL_SQP_RELATIVE_VIOLATION
 #ifdef FEASCTRL_USE_FLOAT
 #define FEASCTRL_SQP_RELATIVE_VIOLATION 1
@@ -108,12 +105,20 @@ static feasctrl_real merit(feasctrl_real f, const feasctrl_real *g, feasctrl_rea
     return f + nu * s;
 }
 
-/* The Cholesky factorisation of a candidate in w->H, unless its diagonal already shows it is not
- * definite: a diagonal entry <= 0 (or NaN) fails feasctrl_chol_factor for certain (its pivot there
- * is that entry less squares), so it is not run (*tried stays 0). A failed candidate's w->H is
- * overwritten by the next one before anything reads it, so the iterates are the same either way.
- * On biped3d the exact Hessian's v block is 0: this was a whole factorisation (and an anytime
- * phase) per iteration to learn what its diagonal says. Returns 1 when w->H holds the factor. */
+/* What the merit at (z, f, Jg) rounds by, over eps: |f| + nu sum_i (1 + sum_j |dg_i/dz_j| |z_j|), as above. */
+static feasctrl_real merit_scale(const feasctrl_real *z, feasctrl_real f, const feasctrl_real *Jg, feasctrl_real nu) {
+    feasctrl_real a = 0;
+    int i, j;
+    for (i = 0; i < NG; ++i) {
+        a += 1;
+        for (j = 0; j < NZ; ++j) a += absval(Jg[i + j * NG]) * absval(z[j]);
+    }
+    return absval(f) + nu * a;
+}
+
+/* The Cholesky factorisation of a candidate in w->H, unless a diagonal entry <= 0 (or NaN) already
+ * fails it for certain (*tried stays 0; the next candidate overwrites w->H, so the iterates are the
+ * same; biped3d's exact Hessian has a zero v block). Returns 1 when w->H holds the factor. */
 static int try_factor(feasctrl_real *H, int *tried) {
     int i;
     for (i = 0; i < NZ; ++i)
@@ -122,8 +127,7 @@ static int try_factor(feasctrl_real *H, int *tried) {
     return feasctrl_chol_factor(NZ, H) == 0;
 }
 
-/* Whether the diagonal of M + shift I is positive, the first test try_factor makes: the candidates it
- * rules out are then not copied at all (two NZ x NZ copies each, ~40 k x86 instructions on biped3d). */
+/* try_factor's first test, before a candidate is copied (two NZ x NZ copies: ~40 k x86 instructions) */
 static int diagonal_positive(const feasctrl_real *M, feasctrl_real shift) {
     int i;
     for (i = 0; i < NZ; ++i)
@@ -131,18 +135,15 @@ static int diagonal_positive(const feasctrl_real *M, feasctrl_real shift) {
     return 1;
 }
 
-/* The Hessian the subproblem uses, factorised in w->H: the exact one when it
- * is positive definite; else (reset_input "free" only) the exact one with a shift on the auxiliary
- * variables only (z's entries from FEASCTRL_SQP_NTRAJ on: the law's input v and
- * the margin w, which the cost does not price and the CLF row couples to
- * alpha* bilinearly, so the exact Hessian's v block is 0), the least of
- * 1e-8 (1 + dmax) 10^k that makes it definite; else the convexified one,
- * shifted until it is. One candidate per call, at most one Cholesky factorisation
- * (try_factor; choose_hessian_step calls it again for the ones it rules out
- * without one): returns 0 when w->H holds the factor, 1 when the next call must try
- * the next candidate, -1 when none is definite. Where the candidates stand
- * is in w->run (hstage 0: the exact one, 1: shifted on the auxiliary block,
- * 2: the convexified one; hk the shift's index). */
+/* The Hessian the subproblem uses, factorised in w->H: the exact one when it is positive definite;
+ * else (reset_input "free" only) the exact one shifted on the auxiliary variables only (z from
+ * FEASCTRL_SQP_NTRAJ on: the law's input v and the margin w, which the cost does not price and the
+ * CLF row couples to alpha* bilinearly, so the exact v block is 0), by the least 1e-8 (1 + dmax) 10^k
+ * that makes it definite; else the convexified one, shifted until it is. One candidate per call, at
+ * most one Cholesky factorisation (choose_hessian_step calls again for the ones ruled out without):
+ * returns 0 when w->H holds the factor, 1 when the next call must try the next candidate, -1 when
+ * none is definite. w->run: hstage 0 the exact one, 1 shifted on the auxiliary block, 2 the
+ * convexified one; hk the shift's index. */
 static int hessian_candidate(feasctrl_sqp_work_t *w, feasctrl_real *Huse, int *tried) {
     feasctrl_sqp_run_t *r = &w->run;
     int i;
@@ -194,8 +195,8 @@ static int hessian_candidate(feasctrl_sqp_work_t *w, feasctrl_real *Huse, int *t
     return -1; /* out of range: the state was overwritten */
 }
 
-/* The candidates in order until one is factorised (one factorisation per call: a phase), or is
- * definite, or none is left; the candidates whose diagonal rules them out cost no phase. */
+/* The candidates in order until one is factorised (a phase) or none is left; those whose diagonal
+ * rules them out cost no phase. */
 static int choose_hessian_step(feasctrl_sqp_work_t *w, feasctrl_real *Huse) {
     for (;;) {
         int tried = 0, h = hessian_candidate(w, Huse, &tried);
@@ -293,9 +294,8 @@ static int subproblem_solve(feasctrl_sqp_work_t *w, feasctrl_qp_sqp_ws_t *qp, fe
 enum { PH_HESS = 0, PH_QP = 1, PH_LS = 2, PH_HCHOOSE = 3, PH_QPFORM = 4 };
 
 /* The subproblem's unit form, O(NG NZ^2 / 2) multiply-adds, is its own phases where it exceeds
- * FEASCTRL_SQP_FORM_WORK of them (biped3d: 31 rows x 1 326 = 41 k, 2 phases of 16 and 15 rows; the
- * form was 71 % of its subproblem's phase, 312 k of 437 k x86 instructions); else it stays in the
- * subproblem's phase (biped2d: 4.2 k, one phase as before). */
+ * FEASCTRL_SQP_FORM_WORK of them (biped3d: 31 rows x 1 326 = 41 k, 2 phases; it was 71 % of its
+ * subproblem's phase); else it stays in the subproblem's phase (biped2d: 4.2 k). */
 #ifndef FEASCTRL_SQP_FORM_WORK
 #define FEASCTRL_SQP_FORM_WORK 24000
 #endif
@@ -393,11 +393,14 @@ static int sqp_phase(feasctrl_sqp_work_t *w, feasctrl_qp_sqp_ws_t *qp, feasctrl_
     }
     if (r->phase == PH_LS && r->ls >= 0 && r->ls < LS_STEPS) {
         /* One trial of the backtracking line search. */
-        feasctrl_real t = r->step;
+        feasctrl_real t = r->step, phi;
         for (i = 0; i < NZ; ++i) w->z_try[i] = w->z[i] + t * w->d[i];
         eval(w->z_try, w->p, &w->f_try, w->grad_try, w->g_try, w->Jg_try, iw, cw);
+        phi = merit(w->f_try, w->g_try, r->nu) - MERIT_ULPS * merit_scale(w->z_try, w->f_try, w->Jg_try, r->nu);
+        /* Armijo, the merit's rounding allowed: else rounding picks the branch where the decrease asked is below
+         * it (biped3d, 9.5e-12 against f = 4.9e-3: the M7 and the host parted, alpha* 4e-4 apart, both converged) */
         if (feasctrl_all_finite(1, &w->f_try) && feasctrl_all_finite(NG, w->g_try) &&
-            merit(w->f_try, w->g_try, r->nu) <= r->phi0 + ARMIJO * t * r->D) {
+            phi <= r->phi0 + ARMIJO * t * r->D) {
             memcpy(w->z, w->z_try, sizeof(w->z));
             w->f = w->f_try;
             memcpy(w->grad, w->grad_try, sizeof(w->grad));
@@ -415,9 +418,8 @@ static int sqp_phase(feasctrl_sqp_work_t *w, feasctrl_qp_sqp_ws_t *qp, feasctrl_
     return FEASCTRL_RESET_NUMERICAL; /* a phase out of range: the state was overwritten */
 }
 
-/* Not inlined into feasctrl_sqp_solve: the immediate reset's stack path (step -> reset_solve ->
- * sqp_solve -> sqp_advance -> ...) stays the deepest, and the one the static bound names, above the
- * anytime reset's (step -> reset_advance -> sqp_advance -> ...). */
+/* Not inlined into feasctrl_sqp_solve: the immediate reset's stack path (step -> reset_solve -> sqp_solve ->
+ * sqp_advance -> ...) stays the deepest, the one the static bound names. */
 #if defined(__GNUC__)
 __attribute__((noinline))
 #endif
