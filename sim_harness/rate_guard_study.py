@@ -3,6 +3,7 @@
     python -m sim_harness.rate_guard_study ROBOT CONTROLLER [--runs N] [--start-run K] [--eps E] [--seed S]
         [--experiments push tight flat] [--omega-r W] [--omega-star W] [--push-force FX FY FZ] [--push-step K]
         [--push-phase P] [--push-duration S] [--tight-scale F | --tight-u-max U1 .. Un] [--steps N] [--details]
+        [--guard-after S] [--step-end-max D] [--label L] [--dump DIR]
 
 CONTROLLER is relaxed, hybrid or rateguard, all three the Python reference controller
 (sim_harness/reference.py), so that they are comparable with each other (not run by run with the C: the
@@ -153,10 +154,13 @@ class RateGuardController(MujocoReference):
     warning, alpha* kept only if it widened the rate-aware set. Without rate rows (the walk's first tick)
     the plain hybrid's guard and reset."""
 
-    def __init__(self, robot, omega_r: float, **kw):
+    def __init__(self, robot, omega_r: float, guard_after: float = 0.0, step_end_max: float | None = None, **kw):
         kw.setdefault("enable_reset", True)
         super().__init__(robot, **kw)
         self.omega_r = float(omega_r)
+        self.guard_after = float(guard_after)   # s of step clock before which the rate guard is off (0: none)
+        # the rate reset's step-end acceptance bound (None: the spec's [feasibility].reset_step_end_max)
+        self.step_end_max = self.spec.reset_step_end_max if step_end_max is None else float(step_end_max)
         self.omega_r_target = omega_target(self.spec, self.omega_r) if self.spec.omega_star > 0 else 1.5 * omega_r
         self.attempts: list[dict] = []   # the rate guard's ticks: what its reset did
         self.plain_guard_ticks = 0        # ticks the plain guard alone fired (the hybrid's reset ran)
@@ -169,7 +173,7 @@ class RateGuardController(MujocoReference):
         As, bs, b_rate = rr
         w_r = self.last_rate_width
         w_plain = self.width(A, b, d)
-        if not w_r <= self.omega_r:
+        if not (w_r <= self.omega_r and t >= self.guard_after):
             # the plain guard alone (or no guard): the hybrid's own guard and reset, as they are
             if w_plain <= self.omega_star:
                 self.plain_guard_ticks += 1
@@ -198,7 +202,7 @@ class RateGuardController(MujocoReference):
             return self._tick_without_reset(t, x, 0, result, WARN_RESET_FAILED)
         result["step_end_change"] = sec = self.step_end_change(t, result["alpha"])
         rec["step_end_change"] = sec
-        bound = self.spec.reset_step_end_max
+        bound = self.step_end_max
         if bound > 0 and not sec <= bound:
             result["refused"] = True
             rec["outcome"] = "step_end"
@@ -229,14 +233,15 @@ class RateGuardController(MujocoReference):
         return u, info
 
 
-def make_controller(robot, kind: str, alpha0, u_max, omega_star=None, omega_r=None):
+def make_controller(robot, kind: str, alpha0, u_max, omega_star=None, omega_r=None, guard_after=0.0,
+                    step_end_max=None):
     kw = dict(alpha0=alpha0, u_max=u_max, omega_star=omega_star)
     if kind == "relaxed":
         return MujocoReference(robot, enable_reset=False, **kw)
     if kind == "hybrid":
         return MujocoReference(robot, enable_reset=True, **kw)
     if kind == "rateguard":
-        return RateGuardController(robot, omega_r=omega_r, **kw)
+        return RateGuardController(robot, omega_r=omega_r, guard_after=guard_after, step_end_max=step_end_max, **kw)
     raise ValueError(kind)
 
 
@@ -252,6 +257,10 @@ def main(argv=None) -> int:
     ap.add_argument("--steps", type=int, default=None)
     ap.add_argument("--omega-star", type=float, default=None)
     ap.add_argument("--omega-r", type=float, default=0.3, help="the rate-aware guard's threshold")
+    ap.add_argument("--guard-after", type=float, default=0.0,
+                    help="s of step clock before which the rate guard stays off (the touchdown's first ticks)")
+    ap.add_argument("--step-end-max", type=float, default=None,
+                    help="the rate reset's step-end bound (m/rad; default the spec's reset_step_end_max, 0: no test)")
     ap.add_argument("--experiments", nargs="+", default=["push", "tight"])
     ap.add_argument("--push-force", type=float, nargs=3, default=None, metavar=("FX", "FY", "FZ"))
     ap.add_argument("--push-step", type=int, default=None)
@@ -301,7 +310,8 @@ def main(argv=None) -> int:
                                       ws.push_step if a.push_step is None else a.push_step,
                                       ws.push_phase if a.push_phase is None else a.push_phase,
                                       ws.push_duration if a.push_duration is None else a.push_duration)
-            ctrl = make_controller(s.robot, a.controller, g.alpha, u_max, a.omega_star, a.omega_r)
+            ctrl = make_controller(s.robot, a.controller, g.alpha, u_max, a.omega_star, a.omega_r, a.guard_after,
+                                   a.step_end_max)
             rw, rwin, rr = [], [], []
 
             def tick(t, x, u, info, rw=rw, rwin=rwin, rr=rr, ctrl=ctrl):
@@ -330,10 +340,12 @@ def main(argv=None) -> int:
                    "rate_width_at_emptied": _quantiles(rw[emptied]),
                    "rate_input_width_at_emptied": _quantiles(rwin[emptied]),
                    "max_V": summ["max_V"], "max_torque_rate": summ["max_torque_rate"],
-                   "status_counts": summ["status_counts"], "controller_errors": ctrl.errors,
+                   "status_counts": summ["status_counts"], "controller_errors": ctrl.errors, "error": getattr(ctrl, "last_error", None),
                    "wall_s": round(time.time() - t0, 1)}
             if isinstance(ctrl, RateGuardController):
                 rec["omega_r"] = a.omega_r
+                rec["guard_after"] = a.guard_after
+                rec["step_end_max"] = ctrl.step_end_max
                 out: dict[str, int] = {}
                 for at in ctrl.attempts:
                     out[at["outcome"]] = out.get(at["outcome"], 0) + 1
