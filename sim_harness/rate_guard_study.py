@@ -49,8 +49,8 @@ import time
 
 import numpy as np
 
-from .reference import (OK, WARN_RESET_FAILED, _STATUS, ReferenceController, ReferenceInfo, omega_target,
-                        reset_target, width_of)
+from .reference import (OK, WARN_QP_INFEASIBLE, WARN_RESET_FAILED, _STATUS, ReferenceController, ReferenceInfo,
+                        omega_target, reset_target, width_of)
 
 ERR_QP_FAILED = _STATUS["ERR_QP_FAILED"]
 
@@ -123,7 +123,7 @@ class MujocoReference(ReferenceController):
             self.last_rate_width, self.last_rate_input_width = self.rate_width(t, x)
             u_prev = self.u_last
             u, info = self._step(t, x)
-            if info.status == 1 and not np.isfinite(self.last_rate_input_width) and u_prev is not None:
+            if info.status == WARN_QP_INFEASIBLE and not np.isfinite(self.last_rate_input_width) and u_prev is not None:
                 # an emptied tick: the rate-tightened input rows' cap there, for the record (the last torque
                 # put back for the lookup; the input rows do not depend on alpha)
                 u_now, self.u_last = self.u_last, u_prev
@@ -326,7 +326,7 @@ def main(argv=None) -> int:
             tk = r.ticks
             rw, rwin = np.array(rw), np.array(rwin)
             om = ctrl.omega_star
-            emptied = (tk["status"] == 1) & (tk["width"] >= 0)
+            emptied = (tk["status"] == WARN_QP_INFEASIBLE) & (tk["width"] >= 0)
             rec = {"label": a.label, "robot": a.robot, "plant": name, "experiment": exp, "controller": a.controller,
                    "run": k, "steps": summ["steps_completed"], "steps_asked": summ["steps_asked"],
                    "failure": summ["failure"], "t_failure": summ["t_failure"], "resets": summ["resets"],
