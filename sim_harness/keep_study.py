@@ -20,7 +20,9 @@ import argparse
 import json
 import sys
 import time
+from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -47,6 +49,52 @@ def setup_with(name: str, build: Path | None):
     return Setup(robot=robot, scenario=sc, lib=lib, x0=x0)
 
 
+@dataclass(frozen=True)
+class ScanCell:
+    """One scan cell's set-up from the scan options: the plant robot, its walk, the tight walk's bounds,
+    the push (the scenario's with the options applied), the ground step's source and the initial states
+    (x0, then x0 + eps N(0, I) from the seed)."""
+
+    name: str
+    setup: Any
+    gait: Any
+    steps: int
+    tight_walk: np.ndarray
+    push: PushSpec
+    ground_source: Any
+    x0s: list
+
+
+def scan_cell(a, error) -> ScanCell:
+    """The set-up keep_study and rate_guard_study share, from their parsed options (error: the parser's)."""
+    from .walk_demo import Gait
+    name = plant_robot(a.robot)
+    s = setup_with(name, a.build)
+    g = Gait(s)
+    sc = s.scenario
+    tight = sc.u_max if sc.u_max is not None else s.robot.u_max
+    tight_walk = tight_walk_bounds(s.robot, tight) * (a.tight_scale or 1.0)
+    if a.tight_u_max is not None:
+        if len(a.tight_u_max) != s.robot.n:
+            error(f"--tight-u-max: {s.robot.n} values for {name}")
+        tight_walk = np.array(a.tight_u_max, float)
+    push_source = ground_source = g.ws
+    if name != a.robot:
+        own = asking_walking(a.robot)
+        if own is not None and not np.any(g.ws.push_force) and np.any(own.push_force):
+            push_source = own
+        if own is not None and g.ws.ground_height == 0 and own.ground_height != 0:
+            ground_source = own
+    ws = push_source
+    push = PushSpec(ws.push_frame, ws.push_force if a.push_force is None else np.array(a.push_force),
+                    ws.push_step if a.push_step is None else a.push_step,
+                    ws.push_phase if a.push_phase is None else a.push_phase,
+                    ws.push_duration if a.push_duration is None else a.push_duration)
+    rng = np.random.default_rng(a.seed)
+    x0s = [g.x0] + [g.x0 + a.eps * rng.standard_normal(len(g.x0)) for _ in range(a.runs - 1)]
+    return ScanCell(name, s, g, a.steps or g.ws.steps, tight_walk, push, ground_source, x0s)
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser()
     ap.add_argument("robot")
@@ -70,29 +118,12 @@ def main(argv=None) -> int:
                     help="the tight walk's bounds as given (one per joint, the physical motors'), instead")
     ap.add_argument("--start-run", type=int, default=0, help="print runs start-run .. runs-1 only")
     a = ap.parse_args(argv)
-    from .walk_demo import Gait
-    name = plant_robot(a.robot)
-    s = setup_with(name, a.build)
-    g = Gait(s)
+    c = scan_cell(a, ap.error)
+    name, s, g, steps, tight_walk, ground_source = c.name, c.setup, c.gait, c.steps, c.tight_walk, c.ground_source
     sc = s.scenario
-    steps = a.steps or g.ws.steps
-    tight = sc.u_max if sc.u_max is not None else s.robot.u_max
-    tight_walk = tight_walk_bounds(s.robot, tight) * (a.tight_scale or 1.0)
-    if a.tight_u_max is not None:
-        if len(a.tight_u_max) != s.robot.n:
-            ap.error(f"--tight-u-max: {s.robot.n} values for {name}")
-        tight_walk = np.array(a.tight_u_max, float)
-    push_source = ground_source = g.ws
-    if name != a.robot:
-        own = asking_walking(a.robot)
-        if own is not None and not np.any(g.ws.push_force) and np.any(own.push_force):
-            push_source = own
-        if own is not None and g.ws.ground_height == 0 and own.ground_height != 0:
-            ground_source = own
     er = 1 if a.controller == "hybrid" else 0
     policy = "naive" if a.controller == "naive" else "relaxed"
-    rng = np.random.default_rng(a.seed)
-    x0s = [g.x0] + [g.x0 + a.eps * rng.standard_normal(len(g.x0)) for _ in range(a.runs - 1)]
+    x0s = c.x0s
     ground = None
     for exp in a.experiments:
         for k, x0 in enumerate(x0s):
@@ -100,12 +131,7 @@ def main(argv=None) -> int:
                 continue
             kw = dict(u_max=g.u_max if exp != "tight" else tight_walk)
             if exp == "push":
-                ws = push_source
-                kw["push"] = PushSpec(ws.push_frame,
-                                      ws.push_force if a.push_force is None else np.array(a.push_force),
-                                      ws.push_step if a.push_step is None else a.push_step,
-                                      ws.push_phase if a.push_phase is None else a.push_phase,
-                                      ws.push_duration if a.push_duration is None else a.push_duration)
+                kw["push"] = c.push
             if exp == "ground":
                 if ground is None:   # the edge from the nominal flat walk (relaxed: the guard does not fire there)
                     flat = run_mujoco(CController(s.lib, alpha0=g.alpha, enable_reset=0, u_max=g.u_max), s.robot,

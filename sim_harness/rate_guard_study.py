@@ -272,29 +272,11 @@ def main(argv=None) -> int:
     ap.add_argument("--dump", default=None, help="a folder: per run an .npz of the ticks' widths and statuses")
     ap.add_argument("--label", default=None, help="a cell label copied into every JSON line")
     a = ap.parse_args(argv)
-    from robot.scenario import tight_walk_bounds
-    from .keep_study import setup_with
-    from .mujoco_demo import asking_walking, plant_robot
-    from .mujoco_loop import PushSpec, run_mujoco, run_summary
-    from .walk_demo import Gait
-    name = plant_robot(a.robot)
-    s = setup_with(name, a.build)
-    g = Gait(s)
+    from .keep_study import scan_cell
+    from .mujoco_loop import run_mujoco, run_summary
+    c = scan_cell(a, ap.error)
+    name, s, g, steps, tight_walk, x0s = c.name, c.setup, c.gait, c.steps, c.tight_walk, c.x0s
     sc = s.scenario
-    steps = a.steps or g.ws.steps
-    tight = sc.u_max if sc.u_max is not None else s.robot.u_max
-    tight_walk = tight_walk_bounds(s.robot, tight) * (a.tight_scale or 1.0)
-    if a.tight_u_max is not None:
-        if len(a.tight_u_max) != s.robot.n:
-            ap.error(f"--tight-u-max: {s.robot.n} values for {name}")
-        tight_walk = np.array(a.tight_u_max, float)
-    push_source = g.ws
-    if name != a.robot:
-        own = asking_walking(a.robot)
-        if own is not None and not np.any(g.ws.push_force) and np.any(own.push_force):
-            push_source = own
-    rng = np.random.default_rng(a.seed)
-    x0s = [g.x0] + [g.x0 + a.eps * rng.standard_normal(len(g.x0)) for _ in range(a.runs - 1)]
     for exp in a.experiments:
         if exp not in ("push", "tight", "flat"):
             ap.error(f"experiment {exp}: push, tight or flat")
@@ -304,12 +286,7 @@ def main(argv=None) -> int:
             u_max = tight_walk if exp == "tight" else g.u_max
             kw = {}
             if exp == "push":
-                ws = push_source
-                kw["push"] = PushSpec(ws.push_frame,
-                                      ws.push_force if a.push_force is None else np.array(a.push_force),
-                                      ws.push_step if a.push_step is None else a.push_step,
-                                      ws.push_phase if a.push_phase is None else a.push_phase,
-                                      ws.push_duration if a.push_duration is None else a.push_duration)
+                kw["push"] = c.push
             ctrl = make_controller(s.robot, a.controller, g.alpha, u_max, a.omega_star, a.omega_r, a.guard_after,
                                    a.step_end_max)
             rw, rwin, rr = [], [], []
