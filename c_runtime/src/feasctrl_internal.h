@@ -189,10 +189,20 @@ int feasctrl_i_reset_advance(feasctrl_t *c, int max_phases, int *phases, int *it
 
 /* 1 when the slew-rate rows are on this tick. */
 int feasctrl_i_rate_rows_on(const feasctrl_t *c);
+/* Torque row i's bounds at this tick: the box, within u_prev +- r u_max when rate (the rate rows on). */
+void feasctrl_i_torque_bounds(const feasctrl_t *c, int rate, int i, feasctrl_real *lo, feasctrl_real *hi);
 /* Build and solve the tick QP at a stage: OSQP's status value (or -1, -2). again: the tick's next
  * stage after a call at another stage (its rows, cost and unit form kept, only the bounds new). */
 int feasctrl_i_solve_qp(feasctrl_t *c, int stage, feasctrl_real width, int again, int *iters, int *refine_status,
                         int *refine_iters);
+
+/* ---- tick_stage0.c: stage 0 decided without the active-set method ------------ */
+
+/* 1 when the width LP's basis proves stage 0's set empty (cert: the Farkas certificate's weight per
+ * row of the width LP's rows), else 0 (not empty, or not proven). */
+int feasctrl_i_stage0_empty(feasctrl_t *c, feasctrl_real *cert, int *iters);
+/* The next stage's warm start (c->work.qp_y) from the certificate's sides. */
+void feasctrl_i_stage0_start_from_cert(feasctrl_t *c, const feasctrl_real *cert);
 
 #if defined(__GNUC__)
 #pragma GCC visibility pop

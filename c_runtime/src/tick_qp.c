@@ -31,7 +31,7 @@ int feasctrl_i_rate_rows_on(const feasctrl_t *c) {
 
 /* Torque row i's bounds: the box, within u_prev +- r u_max when the rate rows are on (never empty:
  * u_prev is within the box). */
-static void torque_bounds(const feasctrl_t *c, int rate, int i, feasctrl_real *lo, feasctrl_real *hi) {
+void feasctrl_i_torque_bounds(const feasctrl_t *c, int rate, int i, feasctrl_real *lo, feasctrl_real *hi) {
     *lo = -c->u_max[i];
     *hi = c->u_max[i];
     if (rate) {
@@ -49,7 +49,7 @@ static void build_bounds(feasctrl_t *c, int stage) {
     w->qp_u[ROW_CLF] = w->b_clf;
     for (i = 0; i < NU; ++i) {
         feasctrl_real lo, hi;
-        torque_bounds(c, rate, i, &lo, &hi);
+        feasctrl_i_torque_bounds(c, rate, i, &lo, &hi);
         w->qp_l[ROW_TORQUE + i] = lo - w->u0[i];
         w->qp_u[ROW_TORQUE + i] = hi - w->u0[i];
     }
@@ -206,14 +206,14 @@ static void from_unit(const feasctrl_work_t *w, const feasctrl_real *zt, feasctr
     }
 }
 
-/* ---- stage 0 decided by the width LP ------------------------------------------ */
+/* ---- stage 0 decided by the width LP (tick_stage0.c) --------------------------- */
 
 /* Stage 0 (the QP (19) within the rate rows) is often empty where the width says it is not (the
  * rate rows and the CLF row's own bound are not the width's rows): on biped3d's hybrid runs on 62-81
  * of ~530 ticks, which the active-set method proves in 8-22 steps before stage 1. With
  * FEASCTRL_QP_STAGE0_LP (1; 0: the method alone, as before) stage 0 pauses after
  * FEASCTRL_QP_STAGE0_STEPS steps (most non-empty stage 0s are solved by then) and the width LP's
- * basis decides, in at most FEASCTRL_QP_STAGE0_LP_MAX_ITER pivots, whether it is empty: a skip only
+ * basis decides (tick_stage0.c), in at most FEASCTRL_QP_STAGE0_LP_MAX_ITER pivots, whether it is empty: a skip only
  * on the LP's Farkas certificate, never on a guess. The pause's cost: 4 steps against the LP alone
  * on every tick (its pivots cost about what the method's steps do); 2 or 6 measured, 4 kept. */
 #ifndef FEASCTRL_QP_STAGE0_LP
@@ -222,53 +222,6 @@ static void from_unit(const feasctrl_work_t *w, const feasctrl_real *zt, feasctr
 #ifndef FEASCTRL_QP_STAGE0_STEPS
 #define FEASCTRL_QP_STAGE0_STEPS 4
 #endif
-#ifndef FEASCTRL_QP_STAGE0_LP_MAX_ITER
-#define FEASCTRL_QP_STAGE0_LP_MAX_ITER (NY + 1)
-#endif
-
-/* Stage 0's set, {mu : the CLF row, the torque rows within the rate rows, the contact rows}, is the
- * width LP's rows in mu (w->A, before the normalised width's scales) with other right sides: the CLF
- * row's own b (no V-rate margin), the torque rows' bounds of torque_bounds, the contact rows'. Only b
- * changes, so the width LP's optimal basis is a feasible start for that LP's dual, and its objective
- * is a Farkas certificate candidate at once (width_lp_empty.c). Returns 1 when the LP proves the set
- * empty (cert: the certificate's weight per row), else 0: the active-set method decides, as before. */
-
-static int stage0_empty(feasctrl_t *c, feasctrl_real *cert, int *iters) {
-    feasctrl_work_t *w = &c->work;
-    feasctrl_real b2[NR];
-    int i, rate = feasctrl_i_rate_rows_on(c);
-    b2[0] = w->b[0];
-    for (i = 0; i < NU; ++i) {
-        feasctrl_real lo, hi;
-        torque_bounds(c, rate, i, &lo, &hi);
-        b2[1 + i] = hi - w->u0[i];
-        b2[1 + NU + i] = w->u0[i] - lo;
-    }
-    for (i = 1 + 2 * NU; i < NR; ++i) b2[i] = w->b[i];
-    return feasctrl_width_lp_empty(NR, NY, w->A, b2, FEASCTRL_WIDTH_NORMALIZED ? w->width_scale : NULL,
-                                   FEASCTRL_QP_STAGE0_LP_MAX_ITER, &w->lp, cert, iters) == 1;
-}
-
-/* The next stage's warm start where the LP proved stage 0 empty: the certificate's sides alone (the
- * rows that conflict with the CLF row, which the relaxed stage's optimum holds active), at the last
- * tick's point. The warm start takes a side whose multiplier exceeds its slack (here: 1e30), then
- * prunes the set to an independent, dual-feasible one: the path changes, not the QP's unique
- * solution. Over the 81 + 62 empty stage 0s of biped3d's two recorded hybrid runs the relaxed
- * stage takes 310 + 218 steps in all, against 447 + 310 after the proof (its last set handed on,
- * FEASCTRL_QP_NEXT_FROM_PROOF), and 551 + 392 with the certificate's sides over the last tick's set. */
-static void start_from_cert(feasctrl_t *c, const feasctrl_real *cert) {
-    feasctrl_work_t *w = &c->work;
-    const feasctrl_real big = (feasctrl_real)1e30;
-    int i;
-    for (i = 0; i < NC; ++i) w->qp_y[i] = 0;
-    if (cert[0] > 0) w->qp_y[ROW_CLF] = big;
-    for (i = 0; i < NU; ++i) {
-        if (cert[1 + i] > 0) w->qp_y[ROW_TORQUE + i] = big;
-        else if (cert[1 + NU + i] > 0) w->qp_y[ROW_TORQUE + i] = -big;
-    }
-    for (i = 0; i < FEASCTRL_NZMP; ++i)
-        if (cert[1 + 2 * NU + i] > 0) w->qp_y[ROW_ZMP + i] = big;
-}
 
 /* The warm path's two fall-backs before OSQP (both 1; 0 gives the earlier path): RETRY_COLD, a warm
  * set that fails to factorise is followed by the active-set method from no set; NEXT_FROM_PROOF, a
@@ -341,8 +294,8 @@ int feasctrl_i_solve_qp(feasctrl_t *c, int stage, feasctrl_real width, int again
              * about 5-8 k each, 1-10 of them. */
             feasctrl_real cert[NR];
             int lp_it = 0, done = *refine_iters;
-            if (stage0_empty(c, cert, &lp_it)) {
-                start_from_cert(c, cert);
+            if (feasctrl_i_stage0_empty(c, cert, &lp_it)) {
+                feasctrl_i_stage0_start_from_cert(c, cert);
                 cert_proof = 1;
                 *refine_status = FEASCTRL_REFINE_INFEASIBLE;
             } else {
