@@ -151,6 +151,8 @@ typedef struct {
     feasctrl_real width_scale[FEASCTRL_NROWS];           /* the normalised width's row scales (width_scale.h) */
     feasctrl_real width_A[FEASCTRL_NROWS * FEASCTRL_NY]; /* the rows as the width LP solves them */
     feasctrl_real width_b[FEASCTRL_NROWS];
+    feasctrl_real width_mu[FEASCTRL_NY];    /* the width LP's centre in mu (have_width_mu): stage 0's witness */
+    int have_width_mu;
     feasctrl_real rate_weight;                           /* this tick's torque-rate weight (width-scheduled) */
     feasctrl_real Dchol[FEASCTRL_NQ * FEASCTRL_NQ];
     feasctrl_lp_work_t lp;

@@ -165,19 +165,22 @@ void feasctrl_i_rows_for_alpha(feasctrl_t *c, feasctrl_real t, const feasctrl_re
 feasctrl_real feasctrl_i_width_now(feasctrl_t *c, int *lp_iter, int *flags) {
     feasctrl_work_t *w = &c->work;
     feasctrl_real width = 0;
-    int st, n = NR;
+    int st, n = NR, in_mu = 1;
     const feasctrl_real *A = w->A, *b = w->b;
     if (FEASCTRL_WIDTH_NORMALIZED) {
         int bad = feasctrl_width_scales(w, c->u_max) != 0;
         if (bad) *flags |= 1 << FEASCTRL_WARN_WIDTH_INACCURATE;
         /* in normalised torque where the build says so (width_scale.h), else in mu */
         n = (FEASCTRL_WIDTH_TORQUE_SPACE && !bad) ? feasctrl_width_rows_torque(w, c->u_max) : -1;
+        in_mu = n < 0;
         if (n < 0) n = feasctrl_width_rows(w);
         A = w->width_A;
         b = w->width_b;
     }
-    st = feasctrl_width_lp_warm(n, NY, A, b, NULL, FEASCTRL_LP_MAX_ITER, &w->lp, &width, NULL, lp_iter);
+    st = feasctrl_width_lp_warm(n, NY, A, b, NULL, FEASCTRL_LP_MAX_ITER, &w->lp, &width, w->width_mu, lp_iter);
     if (st < 0) *flags |= 1 << FEASCTRL_WARN_WIDTH_INACCURATE;
+    /* the centre, for stage 0's witness (tick_stage0.c): only a point in mu of an optimal LP */
+    w->have_width_mu = in_mu && st == FEASCTRL_LP_OPTIMAL && feasctrl_all_finite(NY, w->width_mu);
     return width;
 }
 

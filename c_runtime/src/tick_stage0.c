@@ -6,23 +6,25 @@
 #include "feasctrl_internal.h"
 
 #include <stddef.h>
+#include <string.h>
 
+#include "linalg.h"
 #include "width_lp.h"
 
 #ifndef FEASCTRL_QP_STAGE0_LP_MAX_ITER
 #define FEASCTRL_QP_STAGE0_LP_MAX_ITER (NY + 1)
 #endif
+/* 1: a point of the set is looked for before the LP (stage0_has_point); 0: the LP alone. */
+#ifndef FEASCTRL_QP_STAGE0_WITNESS
+#define FEASCTRL_QP_STAGE0_WITNESS 1
+#endif
 
 /* Stage 0's set, {mu : the CLF row, the torque rows within the rate rows, the contact rows}, is the
- * width LP's rows in mu (w->A, before the normalised width's scales) with other right sides: the CLF
- * row's own b (no V-rate margin), the torque rows' bounds of feasctrl_i_torque_bounds, the contact rows'. Only b
- * changes, so the width LP's optimal basis is a feasible start for that LP's dual, and its objective
- * is a Farkas certificate candidate at once (width_lp_empty.c). Returns 1 when the LP proves the set
- * empty (cert: the certificate's weight per row), else 0: the active-set method decides, as before. */
-
-int feasctrl_i_stage0_empty(feasctrl_t *c, feasctrl_real *cert, int *iters) {
-    feasctrl_work_t *w = &c->work;
-    feasctrl_real b2[NR];
+ * width LP's rows in mu (w->A, before the normalised width's scales) with other right sides b2: the
+ * CLF row's own b (no V-rate margin), the torque rows' bounds of feasctrl_i_torque_bounds, the
+ * contact rows'. */
+static void stage0_b(const feasctrl_t *c, feasctrl_real *b2) {
+    const feasctrl_work_t *w = &c->work;
     int i, rate = feasctrl_i_rate_rows_on(c);
     b2[0] = w->b[0];
     for (i = 0; i < NU; ++i) {
@@ -32,6 +34,110 @@ int feasctrl_i_stage0_empty(feasctrl_t *c, feasctrl_real *cert, int *iters) {
         b2[1 + NU + i] = w->u0[i] - lo;
     }
     for (i = 1 + 2 * NU; i < NR; ++i) b2[i] = w->b[i];
+}
+
+/* A candidate point of stage 0's set: its torque u = N mu + u0, mu, and every row's residual
+ * (A mu - b2: the torque rows' from u directly, so a corner of the box is exactly on it; the CLF
+ * and contact rows' from mu). */
+typedef struct {
+    feasctrl_real u[NU], mu[NY], r[NR];
+} stage0_point_t;
+
+/* p->r from p->u and p->mu; 1 when every row holds as evaluated. */
+static int evaluate(const feasctrl_work_t *w, const feasctrl_real *b2, const feasctrl_real *lo,
+                    const feasctrl_real *hi, stage0_point_t *p) {
+    int i, j, in = 1;
+    for (i = 0; i < NR; ++i) {
+        feasctrl_real s;
+        if (i >= 1 && i < 1 + NU) {
+            s = p->u[i - 1] - hi[i - 1];
+        } else if (i >= 1 + NU && i < 1 + 2 * NU) {
+            s = lo[i - 1 - NU] - p->u[i - 1 - NU];
+        } else {
+            s = -b2[i];
+            for (j = 0; j < NY; ++j) s += w->A[i * NY + j] * p->mu[j];
+        }
+        p->r[i] = s;
+        if (!(s <= 0)) in = 0;
+    }
+    return in;
+}
+
+/* A point of the segment between a and b: each row is affine along it, so the interval where all
+ * hold is exact; its middle is evaluated again. 1 when it holds. */
+static int on_segment(const feasctrl_work_t *w, const feasctrl_real *b2, const feasctrl_real *lo,
+                      const feasctrl_real *hi, const stage0_point_t *a, const stage0_point_t *b) {
+    feasctrl_real l = 0, h = 1, t;
+    stage0_point_t p;
+    int i;
+    for (i = 0; i < NR; ++i) {
+        if (a->r[i] > 0 && b->r[i] > 0) return 0;
+        if (a->r[i] > 0 || b->r[i] > 0) {
+            t = a->r[i] / (a->r[i] - b->r[i]);
+            if (a->r[i] > 0 && t > l) l = t;
+            if (b->r[i] > 0 && t < h) h = t;
+        }
+    }
+    if (!(l <= h)) return 0;
+    t = (l + h) / 2;
+    for (i = 0; i < NU; ++i) p.u[i] = a->u[i] + t * (b->u[i] - a->u[i]);
+    for (i = 0; i < NY; ++i) p.mu[i] = a->mu[i] + t * (b->mu[i] - a->mu[i]);
+    return evaluate(w, b2, lo, hi, &p);
+}
+
+/* A point of stage 0's set, which shows it is not empty for a few hundred multiply-adds (the LP's
+ * proof attempt costs ~35 k x86 instructions plus 5.9 k a pivot on biped3d): the corner of the
+ * torque box within the rate rows where the CLF row is least (its normal in torque N^-T a), else
+ * the segment from the last torque (the rate box's centre) to the width LP's centre (w->width_mu,
+ * which meets the CLF row's own bound and the contact rows, rarely the rate rows). On biped3d's
+ * recorded plain run (530 ticks: 224 paused stage 0s, 117 not empty, 105 proven empty by the LP)
+ * the corner was a point at 54 of the 117 and the segment at 27 more (hybrid run: 35 and 4 of 49);
+ * the last QP's point, the last torque and the centre alone at none (the CLF row has moved; the
+ * centre is far from the last torque). None of the proven-empty ones has one: a point's rows
+ * hold as evaluated, so the LP's certificate could not have proven the set empty (to its tolerance). */
+static int stage0_has_point(const feasctrl_t *c, const feasctrl_real *b2) {
+#if FEASCTRL_NU == FEASCTRL_NY
+    const feasctrl_work_t *w = &c->work;
+    feasctrl_real M[NU * NY], g[NY], lo[NU], hi[NU];
+    stage0_point_t q, p1, pc;
+    int piv[NY], i, j, rate = feasctrl_i_rate_rows_on(c);
+    memcpy(M, w->N, sizeof(M));
+    if (!(feasctrl_lu_factor(NY, M, piv) > SINGULAR_RATIO)) return 0;
+    for (i = 0; i < NY; ++i) g[i] = w->A[i];
+    feasctrl_lu_solve_t(NY, M, piv, g);
+    for (i = 0; i < NU; ++i) {
+        feasctrl_i_torque_bounds(c, rate, i, &lo[i], &hi[i]);
+        q.u[i] = g[i] > 0 ? lo[i] : hi[i];
+        q.mu[i] = q.u[i] - w->u0[i];
+    }
+    feasctrl_lu_solve(NY, M, piv, q.mu);
+    if (evaluate(w, b2, lo, hi, &q)) return 1;
+    if (!c->have_u_last || !w->have_width_mu) return 0;
+    for (i = 0; i < NU; ++i) {
+        p1.u[i] = p1.mu[i] = c->u_last[i];
+        p1.mu[i] -= w->u0[i];
+        pc.u[i] = w->u0[i];
+        for (j = 0; j < NY; ++j) pc.u[i] += w->N[i + j * NU] * w->width_mu[j];
+    }
+    feasctrl_lu_solve(NY, M, piv, p1.mu);
+    for (i = 0; i < NY; ++i) pc.mu[i] = w->width_mu[i];
+    if (evaluate(w, b2, lo, hi, &p1) || evaluate(w, b2, lo, hi, &pc)) return 1;
+    return on_segment(w, b2, lo, hi, &p1, &pc);
+#else
+    (void)c, (void)b2;
+    return 0;
+#endif
+}
+
+/* Whether stage 0's set is empty. A point of it first (stage0_has_point); else the width LP's optimal
+ * basis, a feasible start for the dual of the LP over b2 (only b changes), whose objective is a
+ * Farkas certificate candidate at once (width_lp_empty.c). Returns 1 when the LP proves the set empty
+ * (cert: the certificate's weight per row), else 0: the active-set method decides, as before. */
+int feasctrl_i_stage0_empty(feasctrl_t *c, feasctrl_real *cert, int *iters) {
+    feasctrl_work_t *w = &c->work;
+    feasctrl_real b2[NR];
+    stage0_b(c, b2);
+    if (FEASCTRL_QP_STAGE0_WITNESS && stage0_has_point(c, b2)) return 0;
     return feasctrl_width_lp_empty(NR, NY, w->A, b2, FEASCTRL_WIDTH_NORMALIZED ? w->width_scale : NULL,
                                    FEASCTRL_QP_STAGE0_LP_MAX_ITER, &w->lp, cert, iters) == 1;
 }
