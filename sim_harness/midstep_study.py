@@ -201,6 +201,8 @@ def main(argv=None) -> None:
     ap.add_argument("--u-max", help="comma-separated per-joint torque bounds (N m); default the scenario's")
     ap.add_argument("--runs", type=int, help="runs per controller (screen: 3, runs: 8)")
     ap.add_argument("--plants", default="welded,mujoco")
+    ap.add_argument("--seed", type=int, default=3, help="the perturbations' seed (3: scenario_runs')")
+    ap.add_argument("--eps", type=float, default=1e-6, help="the perturbations' size")
     ap.add_argument("--labels", default="naive,relaxed,hybrid")
     ap.add_argument("--verbose", action="store_true", help="one line per run on stderr")
     a = ap.parse_args(argv)
@@ -220,8 +222,9 @@ def main(argv=None) -> None:
     runs = a.runs or (3 if a.what == "screen" else 8)
     sc = with_bounds(s, um)
     log = (lambda m: print(m, file=sys.stderr, flush=True)) if a.verbose else None
-    res = campaign(sc, runs, tuple(a.plants.split(",")), tuple(a.labels.split(",")), log=log)
-    print(json.dumps(dict(head, what=a.what, runs=runs, divergence_welded_relaxed=divergence(sc))))
+    res = campaign(sc, runs, tuple(a.plants.split(",")), tuple(a.labels.split(",")), eps=a.eps, seed=a.seed, log=log)
+    print(json.dumps(dict(head, what=a.what, runs=runs, seed=a.seed, eps=a.eps,
+                          divergence_welded_relaxed=divergence(sc))))
     for k, v in res.items():
         print(json.dumps(dict(key=k, **v)))
 
