@@ -53,6 +53,13 @@ TOOLS = {"arm-none-eabi-gcc": "gcc-arm-none-eabi", "arm-none-eabi-size": "binuti
          "qemu-system-arm": "qemu-system-arm", "valgrind": "valgrind"}
 
 
+def build_opt(robot: str) -> str:
+    """The optimisation flag build/<robot>/ was built with (its .config, the Makefile's BUILD_CONFIG)."""
+    cfg = ROOT / "build" / robot / ".config"
+    m = re.search(r"\bOPT=(\S+)", cfg.read_text()) if cfg.exists() else None
+    return m.group(1) if m else "unknown"
+
+
 def missing_tools() -> list[str]:
     """Tools the firmware tests need that are not on PATH, with the Debian package of each."""
     out = [f"{t} (apt-get install {pkg})" for t, pkg in TOOLS.items() if shutil.which(t) is None]
@@ -686,7 +693,7 @@ def icount(robot: str, exe: Path, samples: Path, outdir: Path) -> dict:
     worst = int(np.argmax(ir))
     resets = [int(k) for k in np.flatnonzero(run.reset)]
     res = dict(robot=robot, tool="valgrind --tool=callgrind --toggle-collect=feasctrl_step, one dump per tick",
-               machine="x86-64 host, build/%s/lib/libfeasctrl.a (-O2)" % robot, samples=str(samples),
+               machine="x86-64 host, build/%s/lib/libfeasctrl.a (%s)" % (robot, build_opt(robot)), samples=str(samples),
                scenario=read_samples(samples)[2].name, config=run.header.get("config", {}),
                ticks=n, ir_median=float(statistics.median(ir)), ir_max=int(ir[worst]), ir_min=int(min(ir)),
                worst_tick=worst, worst_tick_status=int(run.status[worst]), worst_tick_reset=int(run.reset[worst]),

@@ -12,6 +12,7 @@ import importlib.util
 import contextlib
 import io
 import json
+import re
 import math
 import subprocess
 import sys
@@ -76,7 +77,7 @@ def test_results_are_written_and_well_formed(fast):
     assert on_disk["robot"] == ROBOT and on_disk["mode"] == "fast"
     assert on_disk["n_joints"] == 5 and on_disk["nrows"] == 11
     m = on_disk["machine"]
-    assert m["cpu"] and m["cores"] >= 1 and m["compiler"] and "-O2" in m["cflags"] and m["date"]
+    assert m["cpu"] and m["cores"] >= 1 and m["compiler"] and re.search(r"(^| )-O[0-3s]( |$)", m["cflags"]) and m["date"]
     md = (out / f"{ROBOT}.md").read_text()
     for heading in ("## All robots measured", "## The tick", "## The floor", "## The tick QP (19)",
                     "## The width LP (11)", "## The reset", "## Targets", "## Where the instructions go"):
