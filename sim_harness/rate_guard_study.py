@@ -3,7 +3,7 @@
     python -m sim_harness.rate_guard_study ROBOT CONTROLLER [--runs N] [--start-run K] [--eps E] [--seed S]
         [--experiments push tight flat] [--omega-r W] [--omega-star W] [--push-force FX FY FZ] [--push-step K]
         [--push-phase P] [--push-duration S] [--tight-scale F | --tight-u-max U1 .. Un] [--steps N] [--details]
-        [--guard-after S] [--step-end-max D] [--label L] [--dump DIR]
+        [--guard-after S] [--guard-until S] [--step-end-max D] [--label L] [--dump DIR]
 
 CONTROLLER is relaxed, hybrid or rateguard, all three the Python reference controller
 (sim_harness/reference.py), so that they are comparable with each other (not run by run with the C: the
@@ -154,11 +154,14 @@ class RateGuardController(MujocoReference):
     warning, alpha* kept only if it widened the rate-aware set. Without rate rows (the walk's first tick)
     the plain hybrid's guard and reset."""
 
-    def __init__(self, robot, omega_r: float, guard_after: float = 0.0, step_end_max: float | None = None, **kw):
+    def __init__(self, robot, omega_r: float, guard_after: float = 0.0, step_end_max: float | None = None,
+                 guard_until: float | None = None, **kw):
         kw.setdefault("enable_reset", True)
         super().__init__(robot, **kw)
         self.omega_r = float(omega_r)
         self.guard_after = float(guard_after)   # s of step clock before which the rate guard is off (0: none)
+        # s of step clock from which the rate guard is off (None: none): a touchdown-only guard
+        self.guard_until = None if guard_until is None else float(guard_until)
         # the rate reset's step-end acceptance bound (None: the spec's [feasibility].reset_step_end_max)
         self.step_end_max = self.spec.reset_step_end_max if step_end_max is None else float(step_end_max)
         self.omega_r_target = omega_target(self.spec, self.omega_r) if self.spec.omega_star > 0 else 1.5 * omega_r
@@ -173,7 +176,8 @@ class RateGuardController(MujocoReference):
         As, bs, b_rate = rr
         w_r = self.last_rate_width
         w_plain = self.width(A, b, d)
-        if not (w_r <= self.omega_r and t >= self.guard_after):
+        in_window = t >= self.guard_after and (self.guard_until is None or t < self.guard_until)
+        if not (w_r <= self.omega_r and in_window):
             # the plain guard alone (or no guard): the hybrid's own guard and reset, as they are
             if w_plain <= self.omega_star:
                 self.plain_guard_ticks += 1
@@ -234,14 +238,15 @@ class RateGuardController(MujocoReference):
 
 
 def make_controller(robot, kind: str, alpha0, u_max, omega_star=None, omega_r=None, guard_after=0.0,
-                    step_end_max=None):
+                    step_end_max=None, guard_until=None):
     kw = dict(alpha0=alpha0, u_max=u_max, omega_star=omega_star)
     if kind == "relaxed":
         return MujocoReference(robot, enable_reset=False, **kw)
     if kind == "hybrid":
         return MujocoReference(robot, enable_reset=True, **kw)
     if kind == "rateguard":
-        return RateGuardController(robot, omega_r=omega_r, guard_after=guard_after, step_end_max=step_end_max, **kw)
+        return RateGuardController(robot, omega_r=omega_r, guard_after=guard_after, step_end_max=step_end_max,
+                                   guard_until=guard_until, **kw)
     raise ValueError(kind)
 
 
@@ -259,6 +264,8 @@ def main(argv=None) -> int:
     ap.add_argument("--omega-r", type=float, default=0.3, help="the rate-aware guard's threshold")
     ap.add_argument("--guard-after", type=float, default=0.0,
                     help="s of step clock before which the rate guard stays off (the touchdown's first ticks)")
+    ap.add_argument("--guard-until", type=float, default=None,
+                    help="s of step clock from which the rate guard is off (default: never off)")
     ap.add_argument("--step-end-max", type=float, default=None,
                     help="the rate reset's step-end bound (m/rad; default the spec's reset_step_end_max, 0: no test)")
     ap.add_argument("--experiments", nargs="+", default=["push", "tight"])
@@ -288,7 +295,7 @@ def main(argv=None) -> int:
             if exp == "push":
                 kw["push"] = c.push
             ctrl = make_controller(s.robot, a.controller, g.alpha, u_max, a.omega_star, a.omega_r, a.guard_after,
-                                   a.step_end_max)
+                                   a.step_end_max, a.guard_until)
             rw, rwin, rr = [], [], []
 
             def tick(t, x, u, info, rw=rw, rwin=rwin, rr=rr, ctrl=ctrl):
@@ -322,6 +329,7 @@ def main(argv=None) -> int:
             if isinstance(ctrl, RateGuardController):
                 rec["omega_r"] = a.omega_r
                 rec["guard_after"] = a.guard_after
+                rec["guard_until"] = a.guard_until
                 rec["step_end_max"] = ctrl.step_end_max
                 out: dict[str, int] = {}
                 for at in ctrl.attempts:
