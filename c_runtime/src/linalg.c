@@ -54,6 +54,37 @@ void feasctrl_lu_solve(int n, const feasctrl_real *LU, const int *piv, feasctrl_
     }
 }
 
+void feasctrl_lu_solve_t_multi(int n, const feasctrl_real *LU, const int *piv, feasctrl_real *B, int nrhs) {
+    int i, k, r;
+    /* feasctrl_lu_solve_t's operations on every column of B in the same order, the columns innermost
+     * (independent, so a compiler can do several at once; the results are the single solves' bit for bit) */
+    for (k = 0; k < n; ++k) {
+        feasctrl_real *bk = B + k * nrhs;
+        for (i = 0; i < k; ++i) {
+            const feasctrl_real l = LU[i + k * n], *bi = B + i * nrhs;
+            for (r = 0; r < nrhs; ++r) bk[r] -= l * bi[r];
+        }
+        for (r = 0; r < nrhs; ++r) bk[r] /= LU[k + k * n];
+    }
+    for (k = n - 1; k >= 0; --k) {
+        feasctrl_real *bk = B + k * nrhs;
+        for (i = k + 1; i < n; ++i) {
+            const feasctrl_real l = LU[i + k * n], *bi = B + i * nrhs;
+            for (r = 0; r < nrhs; ++r) bk[r] -= l * bi[r];
+        }
+    }
+    for (k = n - 1; k >= 0; --k) {
+        if (piv[k] != k) {
+            feasctrl_real *bk = B + k * nrhs, *bp = B + piv[k] * nrhs;
+            for (r = 0; r < nrhs; ++r) {
+                feasctrl_real t = bk[r];
+                bk[r] = bp[r];
+                bp[r] = t;
+            }
+        }
+    }
+}
+
 void feasctrl_lu_solve_t(int n, const feasctrl_real *LU, const int *piv, feasctrl_real *b) {
     int i, k;
     /* A' = U' L' P: solve U' z = b, then L' w = z, then x = P' w. */

@@ -52,14 +52,15 @@ static void eval_clf(feasctrl_work_t *w) {
 
 /* The law (15) in v = mu + yddot^d: u = N v + c0 with N = A_io^-1 = D J^-1 and
  * c0 = h - N Jdot qdot; only J is factorised, never D. Independent of alpha. */
+/* the law needs J square and fully actuated (N = D J^-1, NU x NY from NQ x NQ): N's storage holds NQ x NU */
+FEASCTRL_LAYOUT_CHECK(law_square, FEASCTRL_NQ == FEASCTRL_NY && FEASCTRL_NU == FEASCTRL_NQ);
 static void linearise(feasctrl_work_t *w) {
     int i, j;
-    for (i = 0; i < NU; ++i) {
-        /* Row i of N solves J' n_i = D[:, i] (D is symmetric). */
-        for (j = 0; j < NQ; ++j) w->tmp[j] = w->D[j + i * NQ];
-        feasctrl_lu_solve_t(NQ, w->LU, w->piv, w->tmp);
-        for (j = 0; j < NY; ++j) w->N[i + j * NU] = w->tmp[j];
-    }
+    /* Row i of N solves J' n_i = D[:, i] (D is symmetric): all NU at once, N's column-major storage being
+     * the right sides' row-major block (N[i + j NU] = entry j of the i-th) */
+    for (i = 0; i < NU; ++i)
+        for (j = 0; j < NQ; ++j) w->N[i + j * NU] = w->D[j + i * NQ];
+    feasctrl_lu_solve_t_multi(NQ, w->LU, w->piv, w->N, NU);
     for (i = 0; i < NU; ++i) {
         feasctrl_real s = w->h[i];
         for (j = 0; j < NY; ++j) s -= w->N[i + j * NU] * w->Jdqd[j];
@@ -84,14 +85,15 @@ static void input_rows(feasctrl_t *c) {
      * R_c = C W J^-1, r_c = C (w0 - W J^-1 Jdot qdot) - d. */
     {
         int k, r;
-        feasctrl_real wv[6];
+        feasctrl_real wv[6], WJ[6 * NQ];
+        /* the rows of W J^-1, all six at once: W's column-major storage is their right sides' row-major block */
+        for (j = 0; j < 6 * NQ; ++j) WJ[j] = w->W[j];
+        feasctrl_lu_solve_t_multi(NQ, w->LU, w->piv, WJ, 6);
         for (r = 0; r < 6; ++r) {
             feasctrl_real s = w->w0[r];
-            for (j = 0; j < NQ; ++j) w->tmp[j] = w->W[r + j * 6];
-            feasctrl_lu_solve_t(NQ, w->LU, w->piv, w->tmp);   /* row r of W J^-1 */
             for (j = 0; j < NY; ++j) {
-                w->Wj[r * NY + j] = w->tmp[j];
-                s -= w->tmp[j] * w->Jdqd[j];
+                w->Wj[r * NY + j] = WJ[r + j * 6];
+                s -= WJ[r + j * 6] * w->Jdqd[j];
             }
             wv[r] = s;
         }
