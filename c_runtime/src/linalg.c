@@ -54,28 +54,28 @@ void feasctrl_lu_solve(int n, const feasctrl_real *LU, const int *piv, feasctrl_
     }
 }
 
-void feasctrl_lu_solve_t_multi(int n, const feasctrl_real *LU, const int *piv, feasctrl_real *B, int nrhs) {
+void feasctrl_lu_solve_t_multi(int n, const feasctrl_real *LU, const int *piv, feasctrl_real *B, int nrhs, int ld) {
     int i, k, r;
     /* feasctrl_lu_solve_t's operations on every column of B in the same order, the columns innermost
      * (independent, so a compiler can do several at once; the results are the single solves' bit for bit) */
     for (k = 0; k < n; ++k) {
-        feasctrl_real *bk = B + k * nrhs;
+        feasctrl_real *bk = B + k * ld;
         for (i = 0; i < k; ++i) {
-            const feasctrl_real l = LU[i + k * n], *bi = B + i * nrhs;
+            const feasctrl_real l = LU[i + k * n], *bi = B + i * ld;
             for (r = 0; r < nrhs; ++r) bk[r] -= l * bi[r];
         }
         for (r = 0; r < nrhs; ++r) bk[r] /= LU[k + k * n];
     }
     for (k = n - 1; k >= 0; --k) {
-        feasctrl_real *bk = B + k * nrhs;
+        feasctrl_real *bk = B + k * ld;
         for (i = k + 1; i < n; ++i) {
-            const feasctrl_real l = LU[i + k * n], *bi = B + i * nrhs;
+            const feasctrl_real l = LU[i + k * n], *bi = B + i * ld;
             for (r = 0; r < nrhs; ++r) bk[r] -= l * bi[r];
         }
     }
     for (k = n - 1; k >= 0; --k) {
         if (piv[k] != k) {
-            feasctrl_real *bk = B + k * nrhs, *bp = B + piv[k] * nrhs;
+            feasctrl_real *bk = B + k * ld, *bp = B + piv[k] * ld;
             for (r = 0; r < nrhs; ++r) {
                 feasctrl_real t = bk[r];
                 bk[r] = bp[r];

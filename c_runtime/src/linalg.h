@@ -17,9 +17,10 @@ void feasctrl_lu_solve(int n, const feasctrl_real *LU, const int *piv, feasctrl_
 
 /* Solve A' x = b with the factors of A; b is overwritten by x. */
 void feasctrl_lu_solve_t(int n, const feasctrl_real *LU, const int *piv, feasctrl_real *b);
-/* The same for nrhs right sides at once: B row-major n x nrhs (B[k * nrhs + r] is entry k of the r-th),
- * overwritten by the solutions; every column's result is feasctrl_lu_solve_t's bit for bit. */
-void feasctrl_lu_solve_t_multi(int n, const feasctrl_real *LU, const int *piv, feasctrl_real *B, int nrhs);
+/* The same for nrhs right sides at once: B row-major n x nrhs with row stride ld >= nrhs (B[k * ld + r]
+ * is entry k of the r-th), overwritten by the solutions; every column's result is feasctrl_lu_solve_t's
+ * bit for bit. */
+void feasctrl_lu_solve_t_multi(int n, const feasctrl_real *LU, const int *piv, feasctrl_real *B, int nrhs, int ld);
 
 /* A = L L' for symmetric positive definite A, L written over the lower
  * triangle. Returns 0, or -1 when a pivot is not positive. */

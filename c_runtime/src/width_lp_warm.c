@@ -150,14 +150,12 @@ static int solve_warm(int nr, int m, const feasctrl_real *A, const feasctrl_real
     for (r = 0; r < R; ++r)
         for (j = 0; j < R; ++j) w->B[r + j * R] = dual_col(w, n, m, w->basis[r], j, 1);
     if (!(feasctrl_lu_factor(R, w->B, w->piv) > LP_TOL_RATIO)) return -100;
-    /* B^-1 by columns (the artificial columns' tableau; R solves), then the structural columns as
-     * B^-1 times each (R x R multiply-adds, not a solve's 2 R x R) and the rhs, B^-1's column m:
+    /* B^-1 by columns (the artificial columns' tableau: R solves, in place, at once), then the structural
+     * columns as B^-1 times each (R x R multiply-adds, not a solve's 2 R x R) and the rhs, B^-1's column m:
      * 6.3 k multiply-adds instead of 10.4 k on biped3d (R = 11, n = 30) */
-    for (k = 0; k < R; ++k) {
-        for (r = 0; r < R; ++r) w->pi[r] = (r == k) ? 1 : 0;
-        feasctrl_lu_solve_t(R, w->B, w->piv, w->pi);
-        for (r = 0; r < R; ++r) T_(r, n + k) = w->pi[r];
-    }
+    for (r = 0; r < R; ++r)
+        for (k = 0; k < R; ++k) T_(r, n + k) = (r == k) ? 1 : 0;
+    feasctrl_lu_solve_t_multi(R, w->B, w->piv, &T_(0, n), R, LP_STRIDE);
     for (j = 0; j < n; ++j) {
         const feasctrl_real *a = w->A + j * m;
         for (r = 0; r < R; ++r) {
