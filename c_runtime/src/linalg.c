@@ -57,7 +57,9 @@ void feasctrl_lu_solve(int n, const feasctrl_real *LU, const int *piv, feasctrl_
 void feasctrl_lu_solve_t_multi(int n, const feasctrl_real *LU, const int *piv, feasctrl_real *B, int nrhs, int ld) {
     int i, k, r;
     /* feasctrl_lu_solve_t's operations on every column of B in the same order, the columns innermost
-     * (independent, so a compiler can do several at once; the results are the single solves' bit for bit) */
+     * (independent, so a compiler can do several at once; the results are the single solves' bit for bit).
+     * Not the single solve's body: with nrhs = 1 it costs 2-3 % more per tick than the single solve's
+     * running sum in a register (measured on both robots' bench samples). */
     for (k = 0; k < n; ++k) {
         feasctrl_real *bk = B + k * ld;
         for (i = 0; i < k; ++i) {

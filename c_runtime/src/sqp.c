@@ -116,23 +116,22 @@ static feasctrl_real merit_scale(const feasctrl_real *z, feasctrl_real f, const 
     return absval(f) + nu * a;
 }
 
-/* The Cholesky factorisation of a candidate in w->H, unless a diagonal entry <= 0 (or NaN) already
- * fails it for certain (*tried stays 0; the next candidate overwrites w->H, so the iterates are the
- * same; biped3d's exact Hessian has a zero v block). Returns 1 when w->H holds the factor. */
-static int try_factor(feasctrl_real *H, int *tried) {
-    int i;
-    for (i = 0; i < NZ; ++i)
-        if (!(H[i + i * NZ] > 0)) return 0;
-    *tried = 1;
-    return feasctrl_chol_factor(NZ, H) == 0;
-}
-
-/* try_factor's first test, before a candidate is copied (two NZ x NZ copies: ~40 k x86 instructions) */
+/* A candidate's diagonal, shifted, all > 0: try_factor's test, also before a candidate is copied (two
+ * NZ x NZ copies: ~40 k x86 instructions) */
 static int diagonal_positive(const feasctrl_real *M, feasctrl_real shift) {
     int i;
     for (i = 0; i < NZ; ++i)
         if (!(M[i + i * NZ] + shift > 0)) return 0;
     return 1;
+}
+
+/* The Cholesky factorisation of a candidate in w->H, unless a diagonal entry <= 0 (or NaN) already
+ * fails it for certain (*tried stays 0; the next candidate overwrites w->H, so the iterates are the
+ * same; biped3d's exact Hessian has a zero v block). Returns 1 when w->H holds the factor. */
+static int try_factor(feasctrl_real *H, int *tried) {
+    if (!diagonal_positive(H, 0)) return 0;
+    *tried = 1;
+    return feasctrl_chol_factor(NZ, H) == 0;
 }
 
 /* The Hessian the subproblem uses, factorised in w->H: the exact one when it is positive definite;

@@ -182,7 +182,7 @@ feasctrl_real feasctrl_i_width_now(feasctrl_t *c, int *lp_iter, int *flags) {
     st = feasctrl_width_lp_warm(n, NY, A, b, NULL, FEASCTRL_LP_MAX_ITER, &w->lp, &width, w->width_mu, lp_iter);
     if (st < 0) *flags |= 1 << FEASCTRL_WARN_WIDTH_INACCURATE;
     /* the centre, for stage 0's witness (tick_stage0.c): only a point in mu of an optimal LP */
-    w->have_width_mu = in_mu && st == FEASCTRL_LP_OPTIMAL && feasctrl_all_finite(NY, w->width_mu);
+    w->have_width_mu = in_mu && st == FEASCTRL_LP_OPTIMAL;
     return width;
 }
 

@@ -21,17 +21,16 @@
 
 /* Stage 0's set, {mu : the CLF row, the torque rows within the rate rows, the contact rows}, is the
  * width LP's rows in mu (w->A, before the normalised width's scales) with other right sides b2: the
- * CLF row's own b (no V-rate margin), the torque rows' bounds of feasctrl_i_torque_bounds, the
+ * CLF row's own b (no V-rate margin), the torque rows' bounds lo, hi of feasctrl_i_torque_bounds, the
  * contact rows'. */
-static void stage0_b(const feasctrl_t *c, feasctrl_real *b2) {
+static void stage0_b(const feasctrl_t *c, feasctrl_real *b2, feasctrl_real *lo, feasctrl_real *hi) {
     const feasctrl_work_t *w = &c->work;
     int i, rate = feasctrl_i_rate_rows_on(c);
     b2[0] = w->b[0];
     for (i = 0; i < NU; ++i) {
-        feasctrl_real lo, hi;
-        feasctrl_i_torque_bounds(c, rate, i, &lo, &hi);
-        b2[1 + i] = hi - w->u0[i];
-        b2[1 + NU + i] = w->u0[i] - lo;
+        feasctrl_i_torque_bounds(c, rate, i, &lo[i], &hi[i]);
+        b2[1 + i] = hi[i] - w->u0[i];
+        b2[1 + NU + i] = w->u0[i] - lo[i];
     }
     for (i = 1 + 2 * NU; i < NR; ++i) b2[i] = w->b[i];
 }
@@ -95,18 +94,18 @@ static int on_segment(const feasctrl_work_t *w, const feasctrl_real *b2, const f
  * the last QP's point, the last torque and the centre alone at none (the CLF row has moved; the
  * centre is far from the last torque). None of the proven-empty ones has one: a point's rows
  * hold as evaluated, so the LP's certificate could not have proven the set empty (to its tolerance). */
-static int stage0_has_point(const feasctrl_t *c, const feasctrl_real *b2) {
+static int stage0_has_point(const feasctrl_t *c, const feasctrl_real *b2, const feasctrl_real *lo,
+                            const feasctrl_real *hi) {
 #if FEASCTRL_NU == FEASCTRL_NY
     const feasctrl_work_t *w = &c->work;
-    feasctrl_real M[NU * NY], g[NY], lo[NU], hi[NU];
+    feasctrl_real M[NU * NY], g[NY];
     stage0_point_t q, p1, pc;
-    int piv[NY], i, j, rate = feasctrl_i_rate_rows_on(c);
+    int piv[NY], i, j;
     memcpy(M, w->N, sizeof(M));
     if (!(feasctrl_lu_factor(NY, M, piv) > SINGULAR_RATIO)) return 0;
     for (i = 0; i < NY; ++i) g[i] = w->A[i];
     feasctrl_lu_solve_t(NY, M, piv, g);
     for (i = 0; i < NU; ++i) {
-        feasctrl_i_torque_bounds(c, rate, i, &lo[i], &hi[i]);
         q.u[i] = g[i] > 0 ? lo[i] : hi[i];
         q.mu[i] = q.u[i] - w->u0[i];
     }
@@ -124,7 +123,7 @@ static int stage0_has_point(const feasctrl_t *c, const feasctrl_real *b2) {
     if (evaluate(w, b2, lo, hi, &p1) || evaluate(w, b2, lo, hi, &pc)) return 1;
     return on_segment(w, b2, lo, hi, &p1, &pc);
 #else
-    (void)c, (void)b2;
+    (void)c, (void)b2, (void)lo, (void)hi;
     return 0;
 #endif
 }
@@ -135,9 +134,9 @@ static int stage0_has_point(const feasctrl_t *c, const feasctrl_real *b2) {
  * (cert: the certificate's weight per row), else 0: the active-set method decides, as before. */
 int feasctrl_i_stage0_empty(feasctrl_t *c, feasctrl_real *cert, int *iters) {
     feasctrl_work_t *w = &c->work;
-    feasctrl_real b2[NR];
-    stage0_b(c, b2);
-    if (FEASCTRL_QP_STAGE0_WITNESS && stage0_has_point(c, b2)) return 0;
+    feasctrl_real b2[NR], lo[NU], hi[NU];
+    stage0_b(c, b2, lo, hi);
+    if (FEASCTRL_QP_STAGE0_WITNESS && stage0_has_point(c, b2, lo, hi)) return 0;
     return feasctrl_width_lp_empty(NR, NY, w->A, b2, FEASCTRL_WIDTH_NORMALIZED ? w->width_scale : NULL,
                                    FEASCTRL_QP_STAGE0_LP_MAX_ITER, &w->lp, cert, iters) == 1;
 }
