@@ -46,7 +46,7 @@ yddot^d(s, alpha)|^2 over the coming part of the step: the least change of the
 planned accelerations. A shift of position and velocity made now costs it
 nothing, so the new trajectory keeps the offset the reset chose rather than
 steering back to the old plan (which re-creates the infeasibility a tick
-later). Evidence, on the Fig. 1 scenario (README): regularising the change
+later). Evidence, on the Fig. 1 scenario (docs/feasibility.md): regularising the change
 of y^d itself, or of ydot^d, makes the reference hybrid controller reset on
 about 120 of the step's ticks; of yddot^d, once. v does not enter the cost.
 

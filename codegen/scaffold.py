@@ -487,7 +487,7 @@ def _robot_toml(name, ref, stance, swing, joints, locked, soles, root_link, u_ma
               "margin = 0.01", "friction = 0.7     # CHECK: the floor's", f"fz_min = {_fmt(0.1 * mass * 9.81)}     # 10 % of the weight",
               "", "[feasibility]",
               "# omega* as a fraction of the torque range: biped3d's value. CHECK on the robot's own scenarios",
-              "# (README \"The hybrid feasibility controller\").",
+              "# (docs/feasibility.md).",
               'width = "normalized"', "omega_star = 0.15", "reset_target = 0.1875", ""]
     return "\n".join(lines)
 

@@ -188,11 +188,11 @@ class SolverSpec:
     when even the CLF-relaxed QP is infeasible (codegen/tick_qp.py).
     torque_rate_weight: lambda of the tick QP's torque-rate term, min mu'mu +
     lambda s(width) |(u - u_prev) / u_max|^2 with u = N mu + u0 and u_prev the
-    last tick's torque (README: "No chatter"); 0 leaves the paper's min mu'mu.
+    last tick's torque (docs/feasibility.md: "No chatter"); 0 leaves the paper's min mu'mu.
     torque_rate_onset, torque_rate_full: s(width) rises linearly from 0 at
     the (normalised) width torque_rate_onset to 1 at torque_rate_full.
     torque_rate_max: r of the tick QP's slew-rate rows |u_i - u_prev,i| <=
-    r u_max,i (a motor driver's slew limit, README: "No chatter"), which
+    r u_max,i (a motor driver's slew limit, docs/feasibility.md: "No chatter"), which
     tighten the torque box within a step; the CLF row gives way first, the
     rate rows only when the torque box and contact rows cannot be met within
     them (info.rate_relaxed); 0: no rate rows.

@@ -1,4 +1,4 @@
-"""Issue 13's events with torque bounds reached during the step (README "Does the width measure the physical squeeze?").
+"""Issue 13's events with torque bounds reached during the step (docs/feasibility.md, "Does the width measure the physical squeeze?").
 
     python -m sim_harness.midstep_study ROBOT profile [--u-max a,b,...]
     python -m sim_harness.midstep_study ROBOT screen --u-max a,b,... [--runs 3] [--plants welded,mujoco]

@@ -1,4 +1,4 @@
-"""Smoothness of the closed loop (README: "The width near eta = 0", "No chatter"), the C library on the welded plant.
+"""Smoothness of the closed loop (docs/feasibility.md: "The width near eta = 0", "No chatter"), the C library on the welded plant.
 
     python -m sim_harness.smoothness ROBOT [fig] [walk] [tight] [probe] [mujoco] [repro] [parts] [divergence] [mujoco_walk]
                                            [runs] [jumps]
@@ -70,7 +70,7 @@ def lqr_gain(ref, r: float) -> np.ndarray:
 
 
 def lqr_margin(ref, A: np.ndarray, b: np.ndarray, d: dict, K: np.ndarray | None = None) -> float:
-    """The candidate width w_K (README "The width near eta = 0", evidence): the input rows' margin at the
+    """The candidate width w_K (docs/feasibility.md, "The width near eta = 0", evidence): the input rows' margin at the
     paper's explicit feedback mu = -K eta (22), in the normalised width's units (a fraction of every
     joint's torque range; contact rows in normalised torque). This is the margin the QCQP (24) asks of
     alpha*, evaluated at the current alpha; unlike the LP width it does not let mu range freely, so it

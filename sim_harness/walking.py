@@ -215,7 +215,7 @@ class Walker:
                 on_begin_step(x)
             st = controller.begin_step(x)
             if st == 0 and hasattr(controller, "forget_torque"):
-                # The ideal impact map makes the torque jump: the slew-rate rows start afresh (README: "No chatter").
+                # The ideal impact map makes the torque jump: the slew-rate rows start afresh (docs/feasibility.md: "No chatter").
                 st = controller.forget_torque()
             if st != 0:
                 end = f"begin_step status {st}"

@@ -11,7 +11,7 @@
    hybrid controller has to reset.
 
 Runs the Python reference controller (pin numerics, Ipopt for the QCQP), so
-it takes a minute; the figures are quoted in README.md.
+it takes a minute; the figures are quoted in docs/feasibility.md.
 """
 
 from __future__ import annotations

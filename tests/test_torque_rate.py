@@ -1,4 +1,4 @@
-"""The slew-rate rows |u_i - u_prev,i| <= r u_max,i of the tick QP ([solver].torque_rate_max; README: "No chatter"):
+"""The slew-rate rows |u_i - u_prev,i| <= r u_max,i of the tick QP ([solver].torque_rate_max; docs/feasibility.md: "No chatter"):
 the C tick against the reference on pairs of ticks, where the rows hold and where they must give way."""
 
 from __future__ import annotations

@@ -23,7 +23,7 @@ def c_width(lib, ctx, A, b, normalized=False, scales=None):
 
 
 def fraction_scales(A, V, c3_over_eps, u_max):
-    """The normalised width's row scales by its definition (README, "The width near eta = 0"): the CLF
+    """The normalised width's row scales by its definition (docs/feasibility.md, "The width near eta = 0"): the CLF
     row's margin in V-rate units ((c3/eps) V), the torque rows in fractions of each joint's u_max."""
     return np.r_[c3_over_eps * V, u_max, u_max]
 

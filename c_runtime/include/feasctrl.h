@@ -5,7 +5,7 @@
  * forms the feedback-linearising law (15) u = A_io^-1 (-b_io + mu + yddot^d),
  * solves the QP (19) for the virtual input mu under the RES-CLF row (17) and
  * the input limits mapped into mu (18), and computes the width (11) of that
- * QP's feasible set. See README.md for the method, units and status codes.
+ * QP's feasible set. See README.md (units, status codes) and docs/feasibility.md (the method).
  *
  * Conventions used everywhere:
  *   x = (q, qdot), q in the URDF's joint order as pin.buildModelFromUrdf

@@ -1,5 +1,5 @@
 /*
- * The rows of the normalised width (README: "The width near eta = 0"):
+ * The rows of the normalised width (docs/feasibility.md: "The width near eta = 0"):
  * every row of A mu <= b divided by its scale, so that the width LP's w is
  *
  *   on the torque rows    a fraction of each joint's range: the rows in
