@@ -518,13 +518,13 @@ def _leg_swap(model: pin.Model, soles, locked: dict[str, float], joints: list[st
 def _walking_toml(swing_sole: str, R, missing: list[str], stance_models: str) -> str:
     if R is None:
         return ("\n# No [walking]: the joints " + ", ".join(missing) + " have no mirror by name (left/right, l/r), so\n"
-                "# the scaffold cannot write the leg swap [walking].relabel. Write it by hand (README \"Walking\").\n")
+                "# the scaffold cannot write the leg swap [walking].relabel. Write it by hand (docs/walking.md).\n")
     why = ("The robot is mirror-symmetric to 1e-8: one stance model serves both legs" if stance_models == "mirror" else
            "The robot is not mirror-symmetric\n# (the load reports by how much): one stance model per leg, the second "
            "the robot's mirror image (robot/mirror.py)")
     rows = ",\n           ".join("[" + ", ".join(str(int(v)) for v in r) + "]" for r in R)
     return "\n".join([
-        "", "# The leg swap at touchdown of the swing sole (README \"Walking\"): each joint's row reads its mirror,",
+        "", "# The leg swap at touchdown of the swing sole (docs/walking.md): each joint's row reads its mirror,",
         "# the sign from the two axes in the sagittal mirror. " + why + ".",
         "[walking]", f'swing_frame = "{swing_sole}"', "mirror = true", f'stance_models = "{stance_models}"',
         f"relabel = [{rows}]", ""])
@@ -544,7 +544,7 @@ def _placement_hint(com_z: float, swing_y: float, rect) -> str:
     weight 1e4, and neither needs it under the weight 10 the scaffold writes (README "Adding a robot")."""
     y_room = max(0.0, min(0.05, swing_y - (rect[3] - rect[2]) - 0.01))  # the soles stay 1 cm apart
     return "\n".join([
-        "# Capture-point foot placement (README \"Walking\", New step), off. CHECK: with the torque-rate weight",
+        "# Capture-point foot placement (docs/walking.md, New step), off. CHECK: with the torque-rate weight",
         "# 1e4 it helped Talos on MuJoCo (flat walk 10/10 in 7 of 8 runs instead of 0 of 8) and not G1; with the",
         "# weight 10 below, the scaffold's own G1 and Talos drafts walk 10/10 in 16 of 16 runs without it. Turn",
         "# it on only once measured for this robot. max_shift's y keeps the soles 1 cm apart.",

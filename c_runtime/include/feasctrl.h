@@ -236,7 +236,7 @@ int feasctrl_reset_solve(feasctrl_t *c, feasctrl_real t, const feasctrl_real *x,
  * caller's step clock restarts at t = 0, and alpha is re-fitted so that the
  * desired outputs start at the outputs of x (y^d(0) = y(q), ydot^d(0) = J qdot:
  * eta = 0, the CLF starts at zero) and end as the configured gait's alpha0
- * does (y^d, ydot^d, yddot^d at t = T); see README "Walking". Returns
+ * does (y^d, ydot^d, yddot^d at t = T); see docs/walking.md. Returns
  * FEASCTRL_OK, or an error (FEASCTRL_ERR_BAD_STATE for an x that gives no
  * usable trajectory; FEASCTRL_ERR_BAD_CONFIG when the robot's polynomials
  * have degree < 4) leaving alpha as it was. */
@@ -246,7 +246,7 @@ int feasctrl_begin_step(feasctrl_t *c, const feasctrl_real *x);
  * model's), and every feasctrl_begin_step of a robot with [walking] swaps it
  * before it re-fits alpha (x is then the other leg's state). With
  * [walking].stance_models = "per_leg" leg 1 has its own model (the robot's
- * mirror image: README "Walking"), with "mirror" both legs share the one
+ * mirror image: docs/walking.md), with "mirror" both legs share the one
  * model and the leg is bookkeeping only. feasctrl_set_stance sets it (0 or 1)
  * for the step in progress, e.g. before a first feasctrl_begin_step on a state
  * of leg 0 (set 1, so the swap gives 0), and cancels a reset in flight.
