@@ -20,7 +20,7 @@ w >= omega_target > omega* is the guard's promise. The paper instead fixes
 the input, mu = -K e (22), which turns the CLF row into the quadratic e'We <= 0,
 W = sym(M - 2 P_eps G K), but makes the QCQP's w a lower bound of the width
 that can be far below it: a target between omega* and the input rows' cap
-then needed metres of change of y^d on biped3d (README, "Why the resets
+then needed metres of change of y^d on biped3d (docs/mujoco.md, "Why the resets
 failed on MuJoCo"). With mu free the CLF row is bilinear in (e, mu), so the
 QCQP is nonconvex on every robot where that row is active.
 

@@ -1,4 +1,4 @@
-"""Figs. 1-3 over perturbed runs for one built library (README "Walking on MuJoCo": does reset_keep = "step_end"
+"""Figs. 1-3 over perturbed runs for one built library (docs/mujoco.md, "Walking on MuJoCo": does reset_keep = "step_end"
 still prevent the failure?).
 
     python -m sim_harness.keep_figs fig1|figs23 [--build DIR] [--runs N]

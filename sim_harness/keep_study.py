@@ -1,5 +1,5 @@
 """The walking experiments over perturbed runs, for one controller and one built library: what
-[feasibility].reset_keep changes (README "Walking on MuJoCo").
+[feasibility].reset_keep changes (docs/mujoco.md, "Walking on MuJoCo").
 
     python -m sim_harness.keep_study ROBOT CONTROLLER [--build DIR] [--runs N] [--eps E] [--experiments ...]
         [--omega-star W] [--push-force FX FY FZ] [--push-step K] [--push-phase P] [--push-duration S]
@@ -9,7 +9,7 @@ ROBOT is the asking robot of mujoco_demo (biped2d walks on biped2d_flat with bip
 relaxed or hybrid; --build a libfeasctrl build of the plant robot (default build/<plant>), e.g. one
 generated with reset_keep = "step_end". Runs 0 .. N-1: the walk's x0, then x0 + eps N(0, I) (seed 0), the
 experiments as mujoco_demo sets them up (push, ground, tight, flat), or with the push, the ground step or
-the tight walk's bounds changed by the scan options (issue 13's search, README "Walking on MuJoCo"). Prints
+the tight walk's bounds changed by the scan options (issue 13's search, docs/mujoco.md, "Walking on MuJoCo"). Prints
 one JSON line per run; "guards" counts the hybrid's guard ticks by outcome (sqp-1: no SQP, the torque and
 contact rows alone cap the width below the reset's target; sqpS/reset0|1: the SQP's status, alpha* applied).
 """

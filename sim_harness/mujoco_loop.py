@@ -24,7 +24,7 @@ Each controller tick (1 kHz, zero-order hold over the plant's steps):
    ``handover_fraction``: begin earlier, once the old stance sole carries
    less than that fraction of the weight (off by default).
 
-   Why the three (README "The physical plant", measured on biped2d_flat's
+   Why the three (docs/mujoco.md, "The physical plant", measured on biped2d_flat's
    flat walk). The controller's model is rooted at its stance sole and
    takes that sole as flat and at rest, so any motion of the sole reads as
    the rest of the body's. The landing sole arrives heel first (pitch

@@ -1,4 +1,4 @@
-"""A guard and reset that see the slew-rate rows: a Python prototype on MuJoCo walks (README "Walking").
+"""A guard and reset that see the slew-rate rows: a Python prototype on MuJoCo walks (docs/mujoco.md, "A guard that sees the slew-rate rows").
 
     python -m sim_harness.rate_guard_study ROBOT CONTROLLER [--runs N] [--start-run K] [--eps E] [--seed S]
         [--experiments push tight flat] [--omega-r W] [--omega-star W] [--push-force FX FY FZ] [--push-step K]

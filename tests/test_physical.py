@@ -16,7 +16,7 @@
   Measured on the welded biped2d_flat step: resets at 0.029, 0.127, 0.144 s
   and none; on biped3d's Figs. 2-3 (welded) 0.284, none, 0.425, 0.423 s; on
   biped3d's MuJoCo tight walk one run of three resets. The events are
-  one-tick width dips in a chattering closed loop (README "The physical plant").
+  one-tick width dips in a chattering closed loop (docs/mujoco.md, "The physical plant").
 * What holds over perturbed runs instead (biped3d's Figs. 2-3 on MuJoCo, 8 runs
   1e-6 apart): naive fails in all, relaxed diverges in 7, hybrid completes 7.
 """
@@ -108,7 +108,7 @@ def first_reset_times(s, runs: int, seed: int) -> list[float]:
 
 
 @pytest.mark.xfail(strict=True, reason="the guard event is a one-tick dip of a chattering loop: 1e-6 perturbations "
-                   "move it by 0.1 s or remove it (README 'The physical plant (MuJoCo)')")
+                   "move it by 0.1 s or remove it (docs/mujoco.md, 'The physical plant (MuJoCo)')")
 def test_welded_biped2d_flat_guard_tick_is_reproducible(flat):
     first = first_reset_times(flat, runs=4, seed=7)
     assert max(first) - min(first) <= 0.005 + 1e-9, first

@@ -114,7 +114,7 @@ def test_fig1_loop_does_not_amplify_a_perturbation_before_its_guard(biped2d):
 
 @pytest.mark.xfail(strict=True, reason="biped3d's Figs. 2-3 loop, saturated from t = 0 (stance knee 166 N m "
                    "demanded against 90), parts by 0.1 at 0.038 s (biped2d_flat's 25 N m step 0.025 s): no guard "
-                   "tick can be reproducible in it (README 'Figs. 2-3 on MuJoCo')")
+                   "tick can be reproducible in it (docs/mujoco.md, 'Figs. 2-3 on MuJoCo')")
 def test_figs23_loop_does_not_amplify_a_perturbation():
     d = divergence(setup("biped3d"), t_max=0.06)
     assert d["t_dx_above_0.001"] is None

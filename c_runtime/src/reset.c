@@ -81,7 +81,7 @@ static void reset_setup(feasctrl_t *c, feasctrl_real t, feasctrl_real target) {
 int feasctrl_i_reset_target(const feasctrl_t *c, feasctrl_real w_in, feasctrl_real *target) {
     *target = c->omega_star * FEASCTRL_RESET_TARGET_RATIO;
     /* With mu = -K e (reset_input "lqr") a target lowered towards w_in needs
-     * metres of change of y^d (README "Why the resets failed on MuJoCo"): no
+     * metres of change of y^d (docs/mujoco.md, "Why the resets failed on MuJoCo"): no
      * reset there unless the target itself is below w_in. */
     if (!FEASCTRL_QCQP_FREE_INPUT) return w_in > *target;
     if (!(w_in > c->omega_star)) return 0;
@@ -113,7 +113,7 @@ void feasctrl_i_reset_alpha(const feasctrl_t *c, feasctrl_real *alpha_star) {
  * T_e the step's end (t itself past it). The QCQP (24) asks only for the
  * least change of alpha that widens the CLF row at t; on a walking robot the
  * step end is the footfall and the state at touchdown, and a reset that moves
- * it by decimetres is refused (README "Walking on MuJoCo"). */
+ * it by decimetres is refused (docs/mujoco.md, "Walking on MuJoCo"). */
 feasctrl_real feasctrl_i_step_end_change(feasctrl_t *c, feasctrl_real t, const feasctrl_real *alpha_star) {
     feasctrl_work_t *w = &c->work;
     feasctrl_real te = t > FEASCTRL_STEP_DURATION ? t : FEASCTRL_STEP_DURATION;
