@@ -1,4 +1,4 @@
-# Robustness campaigns on Dask (sim_harness/campaign/; README: Robustness campaigns).
+# Robustness campaigns on Dask (sim_harness/campaign/; docs/campaigns.md).
 #
 #   make campaign ROBOT=r [RUNS=N] [SCHEDULER=tcp://host:port] [WORKERS=K] [CAMPAIGN_STEPS=S] [SEED=s]
 #        N runs (ceil(N/3) Latin-hypercube samples x naive/relaxed/hybrid) on the MuJoCo plant, on a
