@@ -530,12 +530,12 @@ def _walking_toml(swing_sole: str, R, missing: list[str], stance_models: str) ->
         f"relabel = [{rows}]", ""])
 
 
-# The torque-rate weight both published robots walk on MuJoCo with (README "Robots", g1 and talos): the
+# The torque-rate weight both published robots walk on MuJoCo with (docs/robots.md, g1 and talos): the
 # default 1e4 is fully on wherever the width stays under torque_rate_full, and on G1 it lagged the torque
 # into a bounce of the stance leg on the soft contact.
 _SOLVER_TOML = "\n".join([
     "", "# The tick QP's torque-rate weight (the slew-rate rows stay). CHECK: 10 is what G1 and Talos walk on",
-    "# MuJoCo with (README \"Robots\"); the default 1e4 made G1's stance leg bounce on the soft contact.",
+    "# MuJoCo with (docs/robots.md); the default 1e4 made G1's stance leg bounce on the soft contact.",
     "[solver]", "torque_rate_weight = 10.0", ""])
 
 

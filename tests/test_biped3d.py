@@ -94,7 +94,7 @@ def test_fig3_c_and_reference_agree_through_the_reset(s3d, fig3):
 
 def test_decoupling_matrix_is_well_conditioned_along_the_step(s3d, fig3):
     """cond(J_y) stays small; cond(A_io) = cond(J_y D^-1) adds the mass matrix's spread (a 55 kg upper
-    body over 1.2 kg feet) and the mixed units of m, rad and N m, and stays bounded (README: biped3d)."""
+    body over 1.2 kg feet) and the mixed units of m, rad and N m, and stays bounded (docs/robots.md: biped3d)."""
     pn = PinNumerics(s3d.robot)
     n = s3d.robot.n
     cj, ca = [], []

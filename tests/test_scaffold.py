@@ -226,7 +226,7 @@ def test_the_command_line_names_the_field_on_error(tmp_path):
 ])
 def test_the_committed_published_humanoids_are_the_scaffolds_output_unchanged(tmp_path, name, urdf, stance, swing):
     """codegen/robots/g1 and talos are what README "Adding a robot"'s commands write, byte for byte: the walking
-    figures of README "Robots" are the scaffold's own output's, with no hand change."""
+    figures of docs/robots.md are the scaffold's own output's, with no hand change."""
     from robot.package_path import resolve
 
     path, why = resolve("example-robot-data", urdf)
