@@ -68,7 +68,7 @@ CSTD := -std=c99
 WARN := -Wall -Wextra -Werror -pedantic
 # -O3: on the bench's recorded biped3d and biped2d runs it gives the -O2 build's results bit for bit
 # (ISO C's floating point: -std=c99 turns contraction off, and neither reassociates) in 4-11 % fewer
-# instructions per tick and per reset (the dense loops vectorised), for 19 % more text (README "Cost").
+# instructions per tick and per reset (the dense loops vectorised), for 19 % more text (docs/figures.md, "Cost").
 # The cross builds set their own (firmware.mk FW_OPT, -O2).
 OPT ?= -O3
 # Objects compile in parallel (the CasADi functions, one file each, are most of a build's time), unless

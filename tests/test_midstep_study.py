@@ -1,5 +1,5 @@
-"""sim_harness.midstep_study: the demand profile behind README "Bounds reached during the step instead of at
-t = 0". What the README reads off it is asserted here on the nominal step (the relaxed C controller, the
+"""sim_harness.midstep_study: the demand profile behind docs/figures.md, "Bounds reached during the step instead of at
+t = 0". What docs/figures.md reads off it is asserted here on the nominal step (the relaxed C controller, the
 robot's own bounds, welded): the scenarios' tight bounds are exceeded from the first tick, biped2d_flat's
 stance knee is the one joint whose demand rises through the step, and biped3d's stance joints ask most at
 t = 0, so a bound within the demand at t = 0 that a carrying joint crosses later does not exist there."""

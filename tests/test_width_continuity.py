@@ -145,7 +145,7 @@ def test_biped3d_width_is_the_input_rows_cap():
 
 
 def test_clf_and_torque_rows_width_has_the_closed_form_that_explains_the_jumps(biped2d):
-    """README 'Why a few degrees move the width so much': on the CLF and torque rows alone the normalised
+    """docs/figures.md, 'Why a few degrees move the width so much': on the CLF and torque rows alone the normalised
     width is min(1, (G + g'u0_hat + b_s) / (G + k)) (smoothness.clf_torque_width), checked against HiGHS on
     every 10th tick of Fig. 1 without the reset (measured agreement 1.6e-15 at its jumps); and at the
     largest per-tick change of that width the torque-space normal g has turned by far more than the CLF
