@@ -6,6 +6,7 @@
 #include "feasctrl_internal.h"
 
 #include <math.h>
+#include <stdint.h>
 #include <string.h>
 
 #include "linalg.h"
@@ -36,14 +37,16 @@ void feasctrl_nominal_state(feasctrl_real *x) {
 
 /* ---- context integrity --------------------------------------------------- */
 
-/* FNV-1a, 32-bit words, over bytes. */
+/* FNV-1a over 32-bit words in the machine's byte order (a checksum is only compared with one computed
+ * on the same machine). Each step is a bijection of h for a given word, so any one changed word
+ * changes the result. A word is one load, not four byte loads and shifts: this runs every tick. */
 static unsigned long fnv_words(unsigned long h, const void *data, size_t n) {
     const unsigned char *p = (const unsigned char *)data;
     size_t i;
     for (i = 0; i + 4 <= n; i += 4) {
-        unsigned long word = (unsigned long)p[i] | ((unsigned long)p[i + 1] << 8) | ((unsigned long)p[i + 2] << 16) |
-                             ((unsigned long)p[i + 3] << 24);
-        h = ((h ^ word) * 16777619UL) & 0xffffffffUL;
+        uint32_t word;
+        memcpy(&word, p + i, 4);
+        h = ((h ^ (unsigned long)word) * 16777619UL) & 0xffffffffUL;
     }
     for (; i < n; ++i) h = ((h ^ p[i]) * 16777619UL) & 0xffffffffUL;
     return h;
