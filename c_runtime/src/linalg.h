@@ -43,7 +43,21 @@ void feasctrl_qr_apply_q(int m, int n, const feasctrl_real *QR, const feasctrl_r
 void feasctrl_tri_solve_r(int n, int ld, const feasctrl_real *R, feasctrl_real *b);
 void feasctrl_tri_solve_rt(int n, int ld, const feasctrl_real *R, feasctrl_real *b);
 
-/* True when every one of the n values is finite. */
-int feasctrl_all_finite(int n, const feasctrl_real *v);
+/* True when every one of the n values is finite. Inline: most of a tick's ~130 calls check a
+ * single row or value, where a call cost as much as the test. */
+static inline int feasctrl_all_finite(int n, const feasctrl_real *v) {
+    /* v - v is 0 for finite v and NaN for NaN or Inf, without libm. Summed, not tested entry by
+     * entry: nearly every call finds every entry finite, and two sums without a branch are a few
+     * instructions per entry where a test and branch per entry were seven (-O3 packs them). */
+    feasctrl_real s0 = 0, s1 = 0;
+    int i;
+    for (i = 0; i + 1 < n; i += 2) {
+        s0 += v[i] - v[i];
+        s1 += v[i + 1] - v[i + 1];
+    }
+    if (i < n) s0 += v[i] - v[i];
+    s0 += s1;
+    return s0 == s0;
+}
 
 #endif /* FEASCTRL_LINALG_H */
