@@ -136,6 +136,28 @@ void feasctrl_chol_solve(int n, const feasctrl_real *L, feasctrl_real *b) {
     }
 }
 
+void feasctrl_chol_solve_multi(int n, const feasctrl_real *L, feasctrl_real *B, int nrhs, int ld) {
+    int i, k, r;
+    /* feasctrl_chol_solve's operations on every column in the same order, the columns innermost (as in
+     * feasctrl_lu_solve_t_multi). */
+    for (k = 0; k < n; ++k) {
+        feasctrl_real *bk = B + k * ld;
+        for (i = 0; i < k; ++i) {
+            const feasctrl_real l = L[k + i * n], *bi = B + i * ld;
+            for (r = 0; r < nrhs; ++r) bk[r] -= l * bi[r];
+        }
+        for (r = 0; r < nrhs; ++r) bk[r] /= L[k + k * n];
+    }
+    for (k = n - 1; k >= 0; --k) {
+        feasctrl_real *bk = B + k * ld;
+        for (i = k + 1; i < n; ++i) {
+            const feasctrl_real l = L[i + k * n], *bi = B + i * ld;
+            for (r = 0; r < nrhs; ++r) bk[r] -= l * bi[r];
+        }
+        for (r = 0; r < nrhs; ++r) bk[r] /= L[k + k * n];
+    }
+}
+
 feasctrl_real feasctrl_qr_factor(int m, int n, feasctrl_real *A, feasctrl_real *tau) {
     int i, j, k;
     feasctrl_real cmax = 0, rmin = 0;

@@ -28,6 +28,9 @@ int feasctrl_chol_factor(int n, feasctrl_real *A);
 
 /* Solve A x = b with the Cholesky factor L; b is overwritten by x. */
 void feasctrl_chol_solve(int n, const feasctrl_real *L, feasctrl_real *b);
+/* The same for nrhs right sides at once, laid out as feasctrl_lu_solve_t_multi's B; every column's
+ * result is feasctrl_chol_solve's bit for bit. */
+void feasctrl_chol_solve_multi(int n, const feasctrl_real *L, feasctrl_real *B, int nrhs, int ld);
 
 /* Householder QR of the m x n (m >= n) column-major A in place: R in the
  * upper triangle, the reflectors' vectors below it, their scalars in tau (n).

@@ -27,14 +27,6 @@ static void contact_normal(const feasctrl_work_t *w, int k, feasctrl_real *g) {
     }
 }
 
-/* |diag(u_max) D^-1 g| for g (NQ, overwritten): a torque-space normal D^-1 g in normalised torque. */
-static feasctrl_real normalised_norm(const feasctrl_work_t *w, const feasctrl_real *u_max, feasctrl_real *g) {
-    feasctrl_real s = 0;
-    int i;
-    feasctrl_chol_solve(NQ, w->Dchol, g);
-    for (i = 0; i < NQ; ++i) s += (u_max[i] * g[i]) * (u_max[i] * g[i]);
-    return sqrt_r(s);
-}
 #endif
 
 int feasctrl_width_scales(feasctrl_work_t *w, const feasctrl_real *u_max) {
@@ -51,11 +43,19 @@ int feasctrl_width_scales(feasctrl_work_t *w, const feasctrl_real *u_max) {
         return -1;
     }
     {
-        int k;
-        feasctrl_real g[NQ];
+        /* each row's torque-space normal D^-1 W' C_k', all NZMP by one multi-right-side solve, and its
+         * norm in normalised torque |diag(u_max) D^-1 W' C_k'| */
+        int k, j;
+        feasctrl_real g[NQ], G[NQ * FEASCTRL_NZMP];
         for (k = 0; k < FEASCTRL_NZMP; ++k) {
             contact_normal(w, k, g);
-            w->width_scale[1 + 2 * NU + k] = normalised_norm(w, u_max, g);
+            for (j = 0; j < NQ; ++j) G[j * FEASCTRL_NZMP + k] = g[j];
+        }
+        feasctrl_chol_solve_multi(NQ, w->Dchol, G, FEASCTRL_NZMP, FEASCTRL_NZMP);
+        for (k = 0; k < FEASCTRL_NZMP; ++k) {
+            feasctrl_real s = 0;
+            for (j = 0; j < NQ; ++j) s += (u_max[j] * G[j * FEASCTRL_NZMP + k]) * (u_max[j] * G[j * FEASCTRL_NZMP + k]);
+            w->width_scale[1 + 2 * NU + k] = sqrt_r(s);
         }
     }
 #endif
