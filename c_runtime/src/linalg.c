@@ -136,6 +136,28 @@ void feasctrl_chol_solve(int n, const feasctrl_real *L, feasctrl_real *b) {
     }
 }
 
+void feasctrl_chol_solve_multi(int n, const feasctrl_real *L, feasctrl_real *B, int nrhs, int ld) {
+    int i, k, r;
+    /* feasctrl_chol_solve's operations on every column in the same order, the columns innermost (as in
+     * feasctrl_lu_solve_t_multi). */
+    for (k = 0; k < n; ++k) {
+        feasctrl_real *bk = B + k * ld;
+        for (i = 0; i < k; ++i) {
+            const feasctrl_real l = L[k + i * n], *bi = B + i * ld;
+            for (r = 0; r < nrhs; ++r) bk[r] -= l * bi[r];
+        }
+        for (r = 0; r < nrhs; ++r) bk[r] /= L[k + k * n];
+    }
+    for (k = n - 1; k >= 0; --k) {
+        feasctrl_real *bk = B + k * ld;
+        for (i = k + 1; i < n; ++i) {
+            const feasctrl_real l = L[i + k * n], *bi = B + i * ld;
+            for (r = 0; r < nrhs; ++r) bk[r] -= l * bi[r];
+        }
+        for (r = 0; r < nrhs; ++r) bk[r] /= L[k + k * n];
+    }
+}
+
 feasctrl_real feasctrl_qr_factor(int m, int n, feasctrl_real *A, feasctrl_real *tau) {
     int i, j, k;
     feasctrl_real cmax = 0, rmin = 0;
@@ -207,14 +229,4 @@ void feasctrl_tri_solve_rt(int n, int ld, const feasctrl_real *R, feasctrl_real 
         for (i = 0; i < k; ++i) s -= R[i + k * ld] * b[i];
         b[k] = s / R[k + k * ld];
     }
-}
-
-int feasctrl_all_finite(int n, const feasctrl_real *v) {
-    int i;
-    for (i = 0; i < n; ++i) {
-        /* v - v is 0 for finite v and NaN for NaN or Inf, without libm. */
-        feasctrl_real d = v[i] - v[i];
-        if (d != d) return 0;
-    }
-    return 1;
 }

@@ -28,6 +28,9 @@ int feasctrl_chol_factor(int n, feasctrl_real *A);
 
 /* Solve A x = b with the Cholesky factor L; b is overwritten by x. */
 void feasctrl_chol_solve(int n, const feasctrl_real *L, feasctrl_real *b);
+/* The same for nrhs right sides at once, laid out as feasctrl_lu_solve_t_multi's B; every column's
+ * result is feasctrl_chol_solve's bit for bit. */
+void feasctrl_chol_solve_multi(int n, const feasctrl_real *L, feasctrl_real *B, int nrhs, int ld);
 
 /* Householder QR of the m x n (m >= n) column-major A in place: R in the
  * upper triangle, the reflectors' vectors below it, their scalars in tau (n).
@@ -43,7 +46,21 @@ void feasctrl_qr_apply_q(int m, int n, const feasctrl_real *QR, const feasctrl_r
 void feasctrl_tri_solve_r(int n, int ld, const feasctrl_real *R, feasctrl_real *b);
 void feasctrl_tri_solve_rt(int n, int ld, const feasctrl_real *R, feasctrl_real *b);
 
-/* True when every one of the n values is finite. */
-int feasctrl_all_finite(int n, const feasctrl_real *v);
+/* True when every one of the n values is finite. Inline: most of a tick's ~130 calls check a
+ * single row or value, where a call cost as much as the test. */
+static inline int feasctrl_all_finite(int n, const feasctrl_real *v) {
+    /* v - v is 0 for finite v and NaN for NaN or Inf, without libm. Summed, not tested entry by
+     * entry: nearly every call finds every entry finite, and two sums without a branch are a few
+     * instructions per entry where a test and branch per entry were seven (-O3 packs them). */
+    feasctrl_real s0 = 0, s1 = 0;
+    int i;
+    for (i = 0; i + 1 < n; i += 2) {
+        s0 += v[i] - v[i];
+        s1 += v[i + 1] - v[i + 1];
+    }
+    if (i < n) s0 += v[i] - v[i];
+    s0 += s1;
+    return s0 == s0;
+}
 
 #endif /* FEASCTRL_LINALG_H */
