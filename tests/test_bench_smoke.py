@@ -182,3 +182,20 @@ def test_driver_refuses_bad_input(prepared, tmp_path):
         cb.run_driver(cb.driver(ROBOT, False), "tick", bad, tmp_path / "o.bin", 1, cb.tick_args(0, np.full(5, 55.0)))
     with pytest.raises(ValueError, match="not a bench output"):
         cb.read_out(bad)
+
+
+def test_ab_replays_two_drivers_on_the_same_states(prepared, fast, tmp_path):
+    """bench/ab.py (a change's before/after): both drivers on the fast run's recorded states, interleaved;
+    the same driver twice is the same bit for bit, and a changed output is named."""
+    _, out = fast
+    ab = _load("ab")
+    samples, args = ab.scenario_args(ROBOT, "hybrid", out / f"{ROBOT}.json", ROOT / "build" / ROBOT / "bench" / "work-fast")
+    exe = sys.modules["cbench"].driver(ROBOT, False)
+    r = ab.interleaved(exe, exe, samples, args, 2, 1, tmp_path)
+    assert [len(r["median_ns"][k]) for k in ("old", "new")] == [2, 2]
+    assert all(v > 0 for k in ("old", "new") for v in r["median_ns"][k])
+    old, new = r["outputs"]["old"], r["outputs"]["new"]
+    assert old.n == new.n > 0 and ab.same_outputs(old, new) == []
+    new.items["width"] = new.items["width"].copy()
+    new.items["width"][-1] = np.nextafter(new.items["width"][-1], np.inf)
+    assert ab.same_outputs(old, new) == ["width"]
