@@ -100,6 +100,9 @@ def emit_robot_files(rc: RobotConstants, banner: str, work_sizes: dict, qps: dic
                                min_shift=", ".join(c_real(v) for v in pl["min_shift"]),
                                velocity_weight=c_real(pl["velocity_weight"]))
 
+    if rc.rate_guard_until > 0:
+        relabel_decl += render("robot_rate_guard.h.in", until=c_real(rc.rate_guard_until),
+                               omega=c_real(rc.rate_guard_omega))
     keep_table, keep_decl = "", ""
     if rc.reset_keep_basis is not None:
         Zb = np.asarray(rc.reset_keep_basis)

@@ -318,3 +318,5 @@ class RobotConstants:
     reset_keep_basis: np.ndarray | None = None   # Z_b of [feasibility].reset_keep = "step_end", or None
     stance_models: int = 1            # 2: [walking].stance_models = "per_leg", the generated model_1 for the other leg
     placement: dict | None = None     # [walking.placement] as numbers (robot/trajectory.placement_constants), or None
+    rate_guard_until: float = 0.0     # [feasibility].rate_guard_until (0: no rate guard, nothing emitted)
+    rate_guard_omega: float = 0.0     # [feasibility].rate_guard_omega

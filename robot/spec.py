@@ -258,6 +258,12 @@ class RobotSpec:
     # what the reset keeps of the step: "none" (the paper: alpha* free); "step_end": y^d, ydot^d, yddot^d at T
     # of every output (the footfall and the touchdown state), alpha* = alpha + Z delta (codegen/qcqp.py)
     reset_keep: str = "none"
+    # the rate guard (c_runtime/src/rate_guard.c): in a step's first rate_guard_until seconds of step clock,
+    # the width LP over the tick QP's stage-0 rows (the torque rows within the slew-rate rows, input rows'
+    # scales times [solver].torque_rate_max) at or below rate_guard_omega resets alpha with the
+    # rate-tightened input rows; 0: off (the emitted C as without it)
+    rate_guard_until: float = 0.0
+    rate_guard_omega: float = 0.0
     model: ModelSpec = field(default_factory=ModelSpec)
     contact: ContactSpec | None = None
     walking: WalkingSpec | None = None
@@ -536,6 +542,14 @@ def load_spec(robot_or_path: str | Path) -> RobotSpec:
         raise SpecError(spec_path, "[feasibility].reset_keep",
                         "'step_end' needs [trajectory].degree >= 4 (2 free coefficients per output once "
                         "y^d, ydot^d, yddot^d at T are kept)")
+    rate_guard_until = feas.number("rate_guard_until", 0.0, lo=0.0)
+    # its threshold, in the rate-aware width's unit (a fraction of the per-tick rate range); default omega*
+    rate_guard_omega = (feas.number("rate_guard_omega", lo=0.0, lo_open=True, hi=1.0)
+                        if "rate_guard_omega" in feas.table else omega_star)
+    if rate_guard_until > 0 and width_mode != "normalized":
+        raise SpecError(spec_path, "[feasibility].rate_guard_until",
+                        "the rate guard needs [feasibility].width = \"normalized\" (its width is the normalised "
+                        "width's rows with the slew-rate rows' scales)")
     feas.reject_unknown()
 
     sol = TomlReader(spec_path, top.table_of("solver", {}), "solver")
@@ -562,6 +576,12 @@ def load_spec(robot_or_path: str | Path) -> RobotSpec:
     )
     sol.used.add("t_max")
     sol.reject_unknown()
+    if rate_guard_until > 0 and not solver.torque_rate_max > 0:
+        raise SpecError(spec_path, "[feasibility].rate_guard_until",
+                        "the rate guard needs the slew-rate rows: [solver].torque_rate_max > 0")
+    if rate_guard_until > 0 and solver.reset_budget > 0:
+        raise SpecError(spec_path, "[feasibility].rate_guard_until",
+                        "the rate guard's reset is immediate: [solver].reset_budget must be 0")
 
     mod = TomlReader(spec_path, top.table_of("model", {}), "model")
     root_frame = mod.string("root_frame") if "root_frame" in mod.table else None
@@ -632,6 +652,7 @@ def load_spec(robot_or_path: str | Path) -> RobotSpec:
         duration=duration, degree=degree, nominal=tuple(nominal), u_max=u_max,
         omega_star=omega_star, width_mode=width_mode, reset_target=reset_target, v_floor=v_floor,
         reset_input=reset_input, reset_step_end_max=reset_step_end_max,
+        rate_guard_until=rate_guard_until, rate_guard_omega=rate_guard_omega,
         reset_keep=reset_keep, reset_regularization=reset_regularization, solver=solver, model=model, contact=contact, walking=walking,
     )
 
