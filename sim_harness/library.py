@@ -221,6 +221,16 @@ class CController:
         """feasctrl_forget_torque: no slew-rate rows or torque-rate cost on the next tick; returns the status."""
         return int(self.L.lib.feasctrl_forget_torque(self.ctx))
 
+    def rate_width(self, t: float, x) -> tuple[float, float]:
+        """feasctrl_rate_width: (the rate-aware width, its input rows' cap) at (t, x) for the current alpha and last
+        torque (NaN, NaN without a last torque); the controller's state is unchanged."""
+        L = self.L
+        w, cap = L.ffi.new("feasctrl_real *"), L.ffi.new("feasctrl_real *")
+        st = L.lib.feasctrl_rate_width(self.ctx, t, L.array(np.asarray(x, float)), w, cap)
+        if st < 0:
+            raise ValueError(f"feasctrl_rate_width: {L.status_message(st)} ({st})")
+        return float(w[0]), float(cap[0])
+
     @property
     def alpha(self) -> np.ndarray:
         a = self.L.array(self.L.nalpha)

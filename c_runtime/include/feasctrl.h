@@ -231,6 +231,18 @@ int feasctrl_step(feasctrl_t *c, feasctrl_real t, const feasctrl_real *x, feasct
 int feasctrl_reset_solve(feasctrl_t *c, feasctrl_real t, const feasctrl_real *x, feasctrl_real *alpha_star,
                          feasctrl_reset_info_t *r);
 
+/* The rate-aware width at (t, x) for the current alpha and last torque: the width LP (11) over the rows
+ * the tick QP has at stage 0 (the CLF row; the torque rows within the slew-rate rows |u - u_prev| <=
+ * r u_max, [solver].torque_rate_max = r; the contact rows), the normalised width's scales with every input
+ * row's times r (docs/mujoco.md, "A guard that sees the slew-rate rows"), which the rate guard
+ * ([feasibility].rate_guard_until) compares with its threshold; *input_cap (may be NULL) the input rows'
+ * alone. NaN for both when the tick would have no rate rows (no last torque). Overwrites the controller's
+ * scratch, not its state. Returns FEASCTRL_OK, FEASCTRL_WARN_WIDTH_INACCURATE, or an error
+ * (FEASCTRL_ERR_BAD_CONFIG: the library's width is not the normalised one, or r = 0). For tests and
+ * what-if studies. */
+int feasctrl_rate_width(feasctrl_t *c, feasctrl_real t, const feasctrl_real *x, feasctrl_real *width,
+                        feasctrl_real *input_cap);
+
 /* Begin a new step at the post-impact state x (FEASCTRL_NX), already
  * relabelled so that the new stance leg is the model's stance leg: the
  * caller's step clock restarts at t = 0, and alpha is re-fitted so that the

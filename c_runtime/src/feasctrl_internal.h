@@ -38,6 +38,15 @@
 #define FEASCTRL_HAS_PLACEMENT 0
 #endif
 
+/* The rate guard ([feasibility].rate_guard_until > 0, rate_guard_omega; rate_guard.c): emitted only with
+ * the option; without it 0, and the tick never calls it. */
+#ifndef FEASCTRL_RATE_GUARD_UNTIL
+#define FEASCTRL_RATE_GUARD_UNTIL 0
+#endif
+#ifndef FEASCTRL_RATE_GUARD_OMEGA
+#define FEASCTRL_RATE_GUARD_OMEGA 0
+#endif
+
 #define NQ FEASCTRL_NQ
 #define NU FEASCTRL_NU
 #define NY FEASCTRL_NY
@@ -184,6 +193,32 @@ int feasctrl_i_reset_solve(feasctrl_t *c, feasctrl_real t, feasctrl_real target,
 void feasctrl_i_reset_start(feasctrl_t *c, feasctrl_real t, feasctrl_real target);
 int feasctrl_i_reset_advance(feasctrl_t *c, int max_phases, int *phases, int *iters, feasctrl_real *viol,
                              int *usable);
+
+/* The reset's target at a threshold omega (feasctrl_i_reset_target's rule with omega in omega*'s place). */
+int feasctrl_i_reset_target_at(feasctrl_real omega, feasctrl_real w_in, feasctrl_real *target);
+/* feasctrl_i_reset_solve on the QCQP whose input rows are the rate-tightened ones (rate_guard.c): the
+ * torque rows' r within the slew-rate rows, the input rows' scales times [solver].torque_rate_max. */
+int feasctrl_i_reset_solve_rate(feasctrl_t *c, feasctrl_real t, feasctrl_real target, int *iters,
+                                feasctrl_real *viol, int *usable);
+
+/* ---- rate_guard.c: the guard on the rate-aware width ----------------------------- */
+
+/* What a rate guard tick did, for the tick's info. */
+typedef struct {
+    int guard, reset, sqp_st, sqp_iter, sqp_phases;
+    feasctrl_real viol, qcqp_w;
+} feasctrl_rate_guard_out_t;
+/* The rate-aware width's rows (NROWS x NY, row-major, the width LP's form: every row divided by its scale,
+ * the input rows' scales times r), the torque rows within the slew-rate rows; the rows and the normalised
+ * width's scales (w->width_scale) of this tick must be current and the rate rows on. */
+void feasctrl_i_rate_rows(const feasctrl_t *c, feasctrl_real *A, feasctrl_real *b);
+/* The rate-aware width, and (cap not NULL) its input rows' alone; the LPs' pivots added to *lp_iter. */
+feasctrl_real feasctrl_i_rate_width(feasctrl_t *c, feasctrl_real *cap, int *lp_iter, int *flags);
+/* The rate guard on this tick (rows and plain width current, rate rows on, reset enabled, immediate):
+ * 0 not fired (the normal guard decides), 1 fired (o, *width, *flags as the tick reports them), -1 the
+ * SQP's OSQP workspace overwritten. */
+int feasctrl_i_rate_guard(feasctrl_t *c, feasctrl_real t, const feasctrl_real *x, feasctrl_real *width,
+                          int *lp_iter, int *flags, feasctrl_rate_guard_out_t *o);
 
 /* ---- tick_qp.c: the tick QP --------------------------------------------------- */
 

@@ -17,10 +17,10 @@
  * z0 = (alpha, w0), or with the input free (alpha, v0, w0): v0 = mu0 + yddot^d
  * with mu0 the width LP's centre at alpha (mu0 = 0 if that LP fails); w0 the
  * largest margin every row allows there. */
-static void reset_setup(feasctrl_t *c, feasctrl_real t, feasctrl_real target) {
+static void reset_setup(feasctrl_t *c, feasctrl_real t, feasctrl_real target, int rate) {
     feasctrl_work_t *w = &c->work;
     feasctrl_sqp_work_t *q = &w->sqp;
-    feasctrl_real *p = q->p, w0 = 0, mu0[NY], lp_w = 0;
+    feasctrl_real *p = q->p, w0 = 0, mu0[NY], lp_w = 0, rate_A[NR * NY], rate_b[NR];
     int i, first = 1, lp_it = 0, n = NR;
     const feasctrl_real *A = w->A, *b = w->b;
     p[FEASCTRL_QCQP_P_T] = t;
@@ -37,7 +37,21 @@ static void reset_setup(feasctrl_t *c, feasctrl_real t, feasctrl_real target) {
         p[FEASCTRL_QCQP_P_S + i] = !FEASCTRL_WIDTH_NORMALIZED ? 1 : (i == 0 ? 0 : w->width_scale[i]);
     p[FEASCTRL_QCQP_P_SV] = FEASCTRL_WIDTH_NORMALIZED ? 1 : 0;
     p[FEASCTRL_QCQP_P_OMEGA] = target;
-    if (FEASCTRL_QCQP_FREE_INPUT && FEASCTRL_WIDTH_NORMALIZED) {
+    if (rate) {
+        /* the rate guard's QCQP (rate_guard.c): the torque rows within the slew-rate rows (u <= hi:
+         * N v + c0 - hi <= 0; u >= lo: lo - N v - c0 <= 0), the input rows' scales times r, the start
+         * the rate-aware width LP's centre */
+        for (i = 0; i < NU; ++i) {
+            feasctrl_real lo, hi;
+            feasctrl_i_torque_bounds(c, 1, i, &lo, &hi);
+            p[FEASCTRL_QCQP_P_RIN0 + i] = w->c0[i] - hi;
+            p[FEASCTRL_QCQP_P_RIN0 + NU + i] = lo - w->c0[i];
+        }
+        for (i = 1; i < FEASCTRL_QCQP_P_S_N; ++i) p[FEASCTRL_QCQP_P_S + i] *= (feasctrl_real)FEASCTRL_TORQUE_RATE_MAX;
+        feasctrl_i_rate_rows(c, rate_A, rate_b);
+        A = rate_A;
+        b = rate_b;
+    } else if (FEASCTRL_QCQP_FREE_INPUT && FEASCTRL_WIDTH_NORMALIZED) {
         n = feasctrl_width_rows(w);
         A = w->width_A;
         b = w->width_b;
@@ -79,13 +93,17 @@ static void reset_setup(feasctrl_t *c, feasctrl_real t, feasctrl_real target) {
  * above omega* whenever w_in is, so a reset that reaches it leaves the width
  * above the guard's threshold. Returns 0 where w_in <= omega* (no reset can), else 1. */
 int feasctrl_i_reset_target(const feasctrl_t *c, feasctrl_real w_in, feasctrl_real *target) {
-    *target = c->omega_star * FEASCTRL_RESET_TARGET_RATIO;
+    return feasctrl_i_reset_target_at(c->omega_star, w_in, target);
+}
+
+int feasctrl_i_reset_target_at(feasctrl_real omega, feasctrl_real w_in, feasctrl_real *target) {
+    *target = omega * FEASCTRL_RESET_TARGET_RATIO;
     /* With mu = -K e (reset_input "lqr") a target lowered towards w_in needs
      * metres of change of y^d (docs/mujoco.md, "Why the resets failed on MuJoCo"): no
      * reset there unless the target itself is below w_in. */
     if (!FEASCTRL_QCQP_FREE_INPUT) return w_in > *target;
-    if (!(w_in > c->omega_star)) return 0;
-    if (!(*target < w_in)) *target = c->omega_star + (feasctrl_real)0.5 * (w_in - c->omega_star);
+    if (!(w_in > omega)) return 0;
+    if (!(*target < w_in)) *target = omega + (feasctrl_real)0.5 * (w_in - omega);
     return 1;
 }
 
@@ -130,7 +148,7 @@ feasctrl_real feasctrl_i_step_end_change(feasctrl_t *c, feasctrl_real t, const f
 
 void feasctrl_i_reset_start(feasctrl_t *c, feasctrl_real t, feasctrl_real target) {
     feasctrl_work_t *w = &c->work;
-    reset_setup(c, t, target);
+    reset_setup(c, t, target, 0);
     feasctrl_sqp_begin(&w->sqp, w->iw, w->w);
     w->sqp.run.active = 1;
 }
@@ -157,17 +175,27 @@ int feasctrl_i_reset_advance(feasctrl_t *c, int max_phases, int *phases, int *it
 /* Runs the SQP to its end (the immediate reset); the answer is in
  * c->work.sqp.z. Returns the reset status and whether the answer may be
  * applied (converged, or feasible and on target). */
-int feasctrl_i_reset_solve(feasctrl_t *c, feasctrl_real t, feasctrl_real target, int *iters, feasctrl_real *viol,
-                           int *usable) {
+static int reset_solve(feasctrl_t *c, feasctrl_real t, feasctrl_real target, int rate, int *iters,
+                       feasctrl_real *viol, int *usable) {
     feasctrl_work_t *w = &c->work;
     int st;
-    reset_setup(c, t, target);
+    reset_setup(c, t, target, rate);
     st = feasctrl_sqp_solve(&w->sqp, &c->qp_sqp, &w->refine, w->iw, w->w, FEASCTRL_SQP_ITER_CAP, SQP_TOL,
                             iters, viol);
     w->sqp.run.active = 0;
     *usable = feasctrl_all_finite(FEASCTRL_SQP_NZ, w->sqp.z) &&
               (st == FEASCTRL_RESET_CONVERGED || *viol <= SQP_TOL);
     return st;
+}
+
+int feasctrl_i_reset_solve(feasctrl_t *c, feasctrl_real t, feasctrl_real target, int *iters, feasctrl_real *viol,
+                           int *usable) {
+    return reset_solve(c, t, target, 0, iters, viol, usable);
+}
+
+int feasctrl_i_reset_solve_rate(feasctrl_t *c, feasctrl_real t, feasctrl_real target, int *iters,
+                                feasctrl_real *viol, int *usable) {
+    return reset_solve(c, t, target, 1, iters, viol, usable);
 }
 
 int feasctrl_reset_solve(feasctrl_t *c, feasctrl_real t, const feasctrl_real *x, feasctrl_real *alpha_star,

@@ -60,7 +60,7 @@ int feasctrl_step(feasctrl_t *c, feasctrl_real t, const feasctrl_real *x, feasct
     feasctrl_real ratio, width, width_before, bmax = 1, delta, qcqp_w = 0, viol = 0;
     int st, i, j, lp_iter = 0, relaxed, stage, qp_st = 0, qp_iter = 0, ref_st = 0, ref_iter = 0, flags = 0, status;
     int guard = 0, reset = 0, sqp_st = FEASCTRL_RESET_NONE, sqp_iter = 0, rate_relaxed = 0, usable = 0, sqp_phases = 0;
-    int solved_once;
+    int solved_once, rate_guard = 0;
     feasctrl_real zeta = 0;
 
     st = feasctrl_i_check_context(c);
@@ -92,7 +92,24 @@ int feasctrl_step(feasctrl_t *c, feasctrl_real t, const feasctrl_real *x, feasct
      * scratch, and no SQP is in flight (never an answer applied from it). */
     if (w->sqp.run.active && (c->reset_budget <= 0 || w->sqp.run.status != FEASCTRL_SQP_RUNNING))
         w->sqp.run.active = 0;
-    if (c->enable_reset && w->sqp.run.active) {
+    if (FEASCTRL_RATE_GUARD_UNTIL > 0 && c->enable_reset && !w->sqp.run.active && c->reset_budget == 0 &&
+        t < (feasctrl_real)FEASCTRL_RATE_GUARD_UNTIL && feasctrl_i_rate_rows_on(c)) {
+        /* The rate guard (rate_guard.c), in a step's first ticks: where it fires, it decides this tick's
+         * reset (its own acceptance tests); where not, the normal guard below. */
+        feasctrl_rate_guard_out_t o = {0, 0, FEASCTRL_RESET_NONE, 0, 0, 0, 0};
+        rate_guard = feasctrl_i_rate_guard(c, t, x, &width, &lp_iter, &flags, &o);
+        if (rate_guard < 0) return fail(NULL, FEASCTRL_ERR_CORRUPTED, u, info);
+        guard = o.guard;
+        reset = o.reset;
+        sqp_st = o.sqp_st;
+        sqp_iter = o.sqp_iter;
+        sqp_phases = o.sqp_phases;
+        viol = o.viol;
+        qcqp_w = o.qcqp_w;
+    }
+    if (rate_guard) {
+        /* done: the rate guard's reset and its tests */
+    } else if (c->enable_reset && w->sqp.run.active) {
         /* An anytime reset in flight: its next phases, within the budget. */
         guard = width <= c->omega_star;
         sqp_st = feasctrl_i_reset_advance(c, c->reset_budget, &sqp_phases, &sqp_iter, &viol, &usable);
@@ -129,7 +146,7 @@ int feasctrl_step(feasctrl_t *c, feasctrl_real t, const feasctrl_real *x, feasct
             }
         }
     }
-    if (sqp_st != FEASCTRL_RESET_NONE && sqp_st != FEASCTRL_RESET_PENDING) {
+    if (!rate_guard && sqp_st != FEASCTRL_RESET_NONE && sqp_st != FEASCTRL_RESET_PENDING) {
         /* The reset's answer, on the tick whose phases finished the SQP. */
         /* The acceptance test: alpha* refused (kept alpha, status 6) where it
          * moves the step end beyond the bound. */
