@@ -1,0 +1,208 @@
+"""The rate guard ([feasibility].rate_guard_until, rate_guard_omega; c_runtime/src/rate_guard.c): the spec's
+fields, the C rate-aware width against the Python prototype's (sim_harness/rate_guard_study.py), and the C
+rate-guard reset's answers checked by the width LP (HiGHS) on the rate-tightened rows at alpha*, on a
+biped2d_flat variant built outside the tree with the option on (the committed robots keep it off)."""
+
+from __future__ import annotations
+
+import re
+
+import numpy as np
+import pytest
+
+from robot.robot_model import load_robot
+from robot.scenario import load_scenario
+from robot.spec import SpecError, load_spec
+from sim_harness.experiments import Setup, setup
+from sim_harness.library import CController
+from sim_harness.mujoco_loop import PushSpec, run_mujoco
+from sim_harness.rate_guard_study import MujocoReference
+from sim_harness.reference import reset_target
+from sim_harness.walk_demo import Gait
+
+from feasctrl_tools.capi import public_header
+
+from conftest import build_variant, robot_variant
+
+ROBOT = "biped2d_flat"
+OMEGA_R = 0.3
+UNTIL = 0.03
+S = public_header().codes   # feasctrl.h's status codes by name
+WARNED = (S.WARN_RESET_FAILED, S.WARN_QP_INFEASIBLE)   # status 6, or status 1, which outranks it
+
+
+def _spec_with(tmp_path, extra: str, name: str = "rg_spec"):
+    def edit(toml):
+        toml, n = re.subn(r"\n\[feasibility\]\n", "\n[feasibility]\n" + extra + "\n", toml)
+        assert n == 1
+        return toml
+    return robot_variant(tmp_path, name, edit, source=ROBOT)
+
+
+def test_the_fields_are_parsed_and_off_by_default(tmp_path):
+    spec = load_spec(ROBOT)
+    assert spec.rate_guard_until == 0.0 and spec.rate_guard_omega == spec.omega_star
+    s = load_spec(_spec_with(tmp_path, "rate_guard_until = 0.03\nrate_guard_omega = 0.25"))
+    assert (s.rate_guard_until, s.rate_guard_omega) == (0.03, 0.25)
+
+
+@pytest.mark.parametrize("extra, field, words", [
+    ("rate_guard_until = -0.01", "[feasibility].rate_guard_until", ">= 0"),
+    ('rate_guard_until = "early"', "[feasibility].rate_guard_until", "number"),
+    ("rate_guard_omega = 0.0", "[feasibility].rate_guard_omega", "> 0"),
+    ("rate_guard_omega = 1.5", "[feasibility].rate_guard_omega", "<= 1"),
+])
+def test_a_bad_value_is_refused_naming_the_file_and_field(tmp_path, extra, field, words):
+    folder = _spec_with(tmp_path, extra)
+    with pytest.raises(SpecError) as e:
+        load_spec(folder)
+    msg = str(e.value)
+    assert "robot.toml" in msg and field in msg and words in msg, msg
+
+
+@pytest.mark.parametrize("old, new, words", [
+    ('width = "normalized"', 'width = "paper"', 'width = "normalized"'),
+    ("torque_rate_max = 0.1", "torque_rate_max = 0.0", "torque_rate_max > 0"),
+    ("[solver]\n", "[solver]\nreset_budget = 3\n", "reset_budget must be 0"),
+])
+def test_the_guard_needs_the_normalised_width_the_rate_rows_and_an_immediate_reset(tmp_path, old, new, words):
+    folder = _spec_with(tmp_path, "rate_guard_until = 0.03")
+    toml = (folder / "robot.toml").read_text()
+    assert toml.count(old) == 1
+    (folder / "robot.toml").write_text(toml.replace(old, new))
+    with pytest.raises(SpecError) as e:
+        load_spec(folder)
+    msg = str(e.value)
+    assert "robot.toml" in msg and "[feasibility].rate_guard_until" in msg and words in msg, msg
+
+
+class Shadow:
+    """run_mujoco's controller: the C one, recording before each tick what the Python prototype needs to
+    compute the same tick's rate-aware width (alpha, the last torque in the step's labels, the stance leg)."""
+
+    def __init__(self, ctrl: CController, R: np.ndarray, u_max: np.ndarray, probe: bool):
+        self.c, self.R, self.u_max, self.probe = ctrl, R, np.asarray(u_max, float), probe
+        self.u_last, self.leg, self.ticks = None, 0, []
+
+    def step(self, t, x):
+        alpha = self.c.alpha
+        rw = self.c.rate_width(t, x) if self.probe else None
+        u, info = self.c.step(t, x)
+        self.ticks.append(dict(t=t, x=np.array(x, float), alpha=alpha, alpha_after=self.c.alpha, leg=self.leg,
+                               u_last=None if self.u_last is None else self.u_last.copy(), rate=rw, info=info))
+        self.u_last = u.copy()
+        return u, info
+
+    def begin_step(self, x):
+        self.leg ^= 1
+        if self.u_last is not None:     # feasctrl_begin_step: the last torque relabelled, within the box
+            self.u_last = np.clip(self.R @ self.u_last, -self.u_max, self.u_max)
+        return self.c.begin_step(x)
+
+    def __getattr__(self, k):
+        return getattr(self.c, k)
+
+
+def _walk(s: Setup, enable_reset: int, steps: int, probe: bool, push_force=(100.0, 0.0, 0.0)):
+    g = Gait(s)
+    ws = g.ws
+    push = PushSpec(ws.push_frame, np.array(push_force), ws.push_step, 0.6, ws.push_duration)
+    sh = Shadow(CController(s.lib, alpha0=g.alpha, enable_reset=enable_reset, u_max=g.u_max),
+                np.asarray(s.robot.spec.walking.relabel, float), g.u_max, probe)
+    run_mujoco(sh, s.robot, g.x0, steps, u_max=g.u_max, control_dt=s.scenario.control_dt,
+               touchdown_after=s.scenario.touchdown_after, push=push)
+    return g, sh
+
+
+def _python_rate_width(py: MujocoReference, tick, alpha_key="alpha"):
+    py.alpha = tick[alpha_key].copy()
+    py.u_last = tick["u_last"]
+    py.set_stance(tick["leg"])
+    return py.rate_width(tick["t"], tick["x"], inputs=True)
+
+
+def test_c_rate_aware_width_is_the_prototypes_along_a_walk():
+    """feasctrl_rate_width (the committed biped2d_flat, whose guard is off: the width is the library's all the
+    same) against MujocoReference.rate_width at the states of a pushed relaxed walk, every 4th tick of its
+    first 3 steps; the touchdown ticks (the last torque relabelled) among them."""
+    s = setup(ROBOT)
+    g, sh = _walk(s, 0, 3, probe=True)
+    py = MujocoReference(s.robot, alpha0=g.alpha, u_max=g.u_max, enable_reset=False)
+    ticks = [tk for k, tk in enumerate(sh.ticks) if k % 4 == 0 or (tk["t"] == 0 and tk["u_last"] is not None)]
+    assert np.isnan(sh.ticks[0]["rate"][0])        # the walk's first tick: no last torque, no rate rows
+    checked = differs = below = 0
+    for tk in ticks:
+        if tk["u_last"] is None:
+            continue
+        w_py, cap_py = _python_rate_width(py, tk)
+        w_c, cap_c = tk["rate"]
+        assert abs(w_c - w_py) <= 1e-8 * max(1.0, abs(w_py)), (tk["t"], w_c, w_py)
+        assert abs(cap_c - cap_py) <= 1e-8 * max(1.0, abs(cap_py)), (tk["t"], cap_c, cap_py)
+        checked += 1
+        differs += abs(w_c - tk["info"].width) > 1e-3     # not the plain width: the rate rows bind
+        below += w_c <= OMEGA_R
+    assert checked >= 100 and differs >= 10 and below >= 1, (checked, differs, below)
+
+
+@pytest.fixture(scope="module")
+def variant(tmp_path_factory):
+    """biped2d_flat with the rate guard on (in a step's first 30 ms, at 0.3), the QCQP's input free and the
+    SQP's cap at 100 iterations: the configuration measured in docs/mujoco.md's paragraph on the C rate guard."""
+    tmp = tmp_path_factory.mktemp("rguard")
+
+    def edit(toml):
+        toml, n = re.subn(r"\n\[feasibility\]\n", f'\n[feasibility]\nrate_guard_until = {UNTIL}\n'
+                          f'rate_guard_omega = {OMEGA_R}\nreset_input = "free"\n', toml)
+        toml, m = re.subn(r"\n\[solver\]\n", "\n[solver]\nsqp_max_iter = 100\n", toml)
+        assert n == 1 and m == 1
+        return toml
+
+    folder = robot_variant(tmp, "biped2d_flat_rg", edit, source=ROBOT)
+    lib = build_variant(folder, tmp)
+    robot = load_robot(load_spec(folder))
+    sc = load_scenario(robot)
+    return Setup(robot=robot, scenario=sc, lib=lib, x0=None), tmp / "generated" / "biped2d_flat_rg"
+
+
+def test_variant_emits_the_guard(variant):
+    _, gen = variant
+    text = (gen / "feasctrl_robot.h").read_text()
+    assert "#define FEASCTRL_RATE_GUARD_UNTIL ((feasctrl_real)0.03)" in text
+    assert "#define FEASCTRL_RATE_GUARD_OMEGA ((feasctrl_real)0.3)" in text
+
+
+def test_rate_guard_resets_reach_the_target_or_report_status_6(variant):
+    """On the pushed walk (20 steps, or until it fails): every tick where the rate guard fired (guard, step clock < 30 ms)
+    either applied alpha* at which the width LP (HiGHS, the prototype's rows: the rate-tightened rows at
+    alpha*) is above omega_r and, where the SQP converged, at the QCQP's target, with the step end moved by
+    at most reset_step_end_max; or kept alpha and warned (status 6, or status 1, which outranks it)."""
+    s, _ = variant
+    g, sh = _walk(s, 1, 20, probe=False)
+    spec = s.robot.spec
+    py = MujocoReference(s.robot, alpha0=g.alpha, u_max=g.u_max, enable_reset=False)
+    target0 = OMEGA_R * spec.reset_target / spec.omega_star
+    applied = refused = promised = 0
+    for tk in sh.ticks:
+        info = tk["info"]
+        if not (info.guard and tk["t"] < UNTIL and tk["u_last"] is not None):
+            continue
+        w_before, cap = _python_rate_width(py, tk)
+        if not w_before <= OMEGA_R + 1e-9:
+            continue            # the plain guard's tick (width <= omega*), not the rate guard's
+        if info.reset:
+            applied += 1
+            w_after, _ = _python_rate_width(py, tk, "alpha_after")
+            assert py.step_end_change(tk["t"], tk["alpha_after"]) <= spec.reset_step_end_max + 1e-12
+            # kept only where it widened the rate-aware set; short of omega_r only with the warning
+            assert w_after > w_before, (tk["t"], w_before, w_after)
+            if w_after > OMEGA_R:
+                promised += 1
+                if info.sqp_status == S.RESET_CONVERGED:     # converged: the QCQP's target, whose w bounds the width from below
+                    assert w_after >= reset_target(OMEGA_R, target0, cap, True) - 1e-6, (tk["t"], w_after)
+            else:
+                assert info.status in WARNED, (tk["t"], info.status)
+        else:
+            refused += 1
+            assert info.status in WARNED, (tk["t"], info.status)
+            assert np.array_equal(tk["alpha_after"], tk["alpha"])
+    assert promised >= 2 and refused >= 2, (applied, promised, refused)
