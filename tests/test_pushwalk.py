@@ -1,18 +1,19 @@
 """Issue 13 on biped2d_flat's MuJoCo push walk: hybrid completes at least as many steps as relaxed.
-
 The push (100 N on the torso in step 3) dips the width for one tick to 0.197 (omega* 0.3) at 0.23 s of step 4;
 relaxed rides through it (one relaxed tick) and walks 20/20. The paper's reset there (the QCQP (24) with
-mu = -K e) moved the step end y^d(T) by 7.8 cm (COM height) and 6.7 cm (COM x), raised V 0.65 -> 0.95, and
-the walk diverged 0.15 s later (3/20). The step-end acceptance test ([feasibility].reset_step_end_max = 0.02
-on biped2d_flat) refuses that alpha* (status 6, alpha kept; status 1 outranks it on that walk's tick).
-
-The walk is chaotic: from x0 + 1e-9 N(0, I) (3 runs) relaxed walked 20/20, 7/20 and 20/20 (hybrid the same
-each time), and one of them had no guard tick at all (min width 0.416). So the walk test asserts the relation
-(hybrid's steps >= relaxed's, hybrid's torques relaxed's exactly), not that both complete, and the reset's
-refusal is checked at the guard tick's recorded state (below), C against the reference. 12 s alone here.
+mu = -K e, reset_input "lqr") moved the step end y^d(T) by 7.8 cm (COM height) and 6.7 cm (COM x), raised V
+0.65 -> 0.95, and the walk diverged 0.15 s later (3/20); the step-end acceptance test
+([feasibility].reset_step_end_max = 0.02 on biped2d_flat) refuses that alpha*. biped2d_flat's reset is the
+input-free one now (reset_input "free", for its rate guard: codegen/robots/biped2d_flat/robot.toml), whose
+alpha* at that tick moves the step end by 2e-5 and is applied. The walk is chaotic: from x0 + 1e-9 N(0, I)
+(3 runs) relaxed walked 20/20, 7/20 and 20/20, and one of them had no guard tick at all (min width 0.416). So
+the walk test asserts the relation (hybrid's steps >= relaxed's), not that both complete, and the resets at the
+guard tick are checked at its recorded state (below), C against the reference. 12 s alone here.
 """
 
 from __future__ import annotations
+
+from dataclasses import replace
 
 import numpy as np
 
@@ -44,29 +45,33 @@ ALPHA_GUARD = np.array([
 
 
 def test_push_walk_reset_is_refused_by_the_step_end_test():
-    """At the guard tick the QCQP converges (C's SQP and Ipopt to the same alpha*), its alpha* moves the step
-    end by more than twice the bound, and both refuse it: alpha kept, status 6."""
+    """At the guard tick the paper's reset (mu = -K e; the reference with reset_input "lqr") converges and its
+    alpha* moves the step end by more than twice the bound: refused, alpha kept, status 6. The input-free reset
+    biped2d_flat has now converges (C's SQP and Ipopt to the same alpha*), moves the step end by less than the
+    bound and is applied, by both, with the width above omega* after it."""
     s = setup("biped2d_flat")
     spec = s.robot.spec
     bound = spec.reset_step_end_max
-    assert bound == 0.02
+    assert bound == 0.02 and spec.reset_input == "free"
     u_max = Gait(s).u_max
+    lqr = ReferenceController(replace(s.robot, spec=replace(spec, reset_input="lqr")), alpha0=ALPHA_GUARD,
+                              u_max=u_max, enable_reset=True)
+    _, rinfo = lqr.step(T_GUARD, X_GUARD)
+    res = rinfo.reset_result
+    assert res["success"] and res["refused"] and rinfo.reset == 0 and rinfo.status == WARN_RESET_FAILED
+    np.testing.assert_array_equal(lqr.alpha, ALPHA_GUARD)
+    # measured 0.0776 (the COM height at T)
+    assert res["step_end_change"] > 2 * bound, res["step_end_change"]
     ctrl = CController(s.lib, alpha0=ALPHA_GUARD, enable_reset=1, u_max=u_max)
     _, info = ctrl.step(T_GUARD, X_GUARD)
     assert info.guard == 1 and info.width_before <= spec.omega_star, info.width_before
-    assert info.sqp_status == SQP_CONVERGED and info.reset == 0 and info.status == WARN_RESET_FAILED
-    np.testing.assert_array_equal(ctrl.alpha, ALPHA_GUARD)
+    assert info.sqp_status == SQP_CONVERGED and info.reset == 1 and info.width > spec.omega_star, info
     ref = ReferenceController(s.robot, alpha0=ALPHA_GUARD, u_max=u_max, enable_reset=True)
     _, rinfo = ref.step(T_GUARD, X_GUARD)
     res = rinfo.reset_result
-    assert res["success"] and res["refused"] and rinfo.reset == 0 and rinfo.status == WARN_RESET_FAILED
-    np.testing.assert_array_equal(ref.alpha, ALPHA_GUARD)
-    a_c, r = CController(s.lib, alpha0=ALPHA_GUARD, enable_reset=1, u_max=u_max).reset_solve(T_GUARD, X_GUARD)
-    assert r["status"] == SQP_CONVERGED
-    np.testing.assert_allclose(a_c, res["alpha"], atol=1e-6)
-    # measured 0.0776 (the COM height at T), C and reference alike
-    assert res["step_end_change"] > 2 * bound, res["step_end_change"]
-    assert abs(ref.step_end_change(T_GUARD, a_c) - res["step_end_change"]) < 1e-6
+    assert res["success"] and not res.get("refused") and rinfo.reset == 1
+    np.testing.assert_allclose(ctrl.alpha, res["alpha"], atol=1e-5)   # measured 4e-7
+    assert ref.step_end_change(T_GUARD, ctrl.alpha) <= bound           # measured 4e-7 (Ipopt's: 1.7e-5)
 
 
 def test_push_walk_hybrid_completes_as_many_steps_as_relaxed():
@@ -82,14 +87,11 @@ def test_push_walk_hybrid_completes_as_many_steps_as_relaxed():
 
         def tick(t, x, u, info, er=er):
             if er and info.guard:
-                guards.append(info)
+                guards.append((t, info))
 
         runs[label] = run_mujoco(ctrl, s.robot, g.x0, ws.steps, u_max=g.u_max, control_dt=sc.control_dt,
                                  touchdown_after=sc.touchdown_after, push=push, on_tick=tick)
     rel, hyb = runs["relaxed"], runs["hybrid"]
     assert hyb.steps_completed >= rel.steps_completed, (hyb.steps_completed, rel.steps_completed, hyb.failure)
-    # every guard tick's alpha* refused, so hybrid's loop is relaxed's to the bit (measured here: one guard
-    # tick, width 0.197, status 1; both walk 20/20)
-    assert all(i.reset == 0 and i.width_before <= spec.omega_star for i in guards)
-    assert int(np.sum(hyb.ticks["reset"])) == 0
-    np.testing.assert_array_equal(hyb.ticks["u"], rel.ticks["u"])
+    # the guard ticks: the rate guard's in a step's first rate_guard_until s, or the width at or below omega*
+    assert guards and all(i.width_before <= spec.omega_star or t < spec.rate_guard_until for t, i in guards)

@@ -1,7 +1,7 @@
 """The rate guard ([feasibility].rate_guard_until, rate_guard_omega; c_runtime/src/rate_guard.c): the spec's
 fields, the C rate-aware width against the Python prototype's (sim_harness/rate_guard_study.py), and the C
-rate-guard reset's answers checked by the width LP (HiGHS) on the rate-tightened rows at alpha*, on a
-biped2d_flat variant built outside the tree with the option on (the committed robots keep it off)."""
+rate-guard reset's answers checked by the width LP (HiGHS) on the rate-tightened rows at alpha*, on
+biped2d_flat, whose spec turns the guard on (codegen/robots/biped2d_flat/robot.toml: the measurements)."""
 
 from __future__ import annotations
 
@@ -10,8 +10,6 @@ import re
 import numpy as np
 import pytest
 
-from robot.robot_model import load_robot
-from robot.scenario import load_scenario
 from robot.spec import SpecError, load_spec
 from sim_harness.experiments import Setup, setup
 from sim_harness.library import CController
@@ -22,7 +20,7 @@ from sim_harness.walk_demo import Gait
 
 from feasctrl_tools.capi import public_header
 
-from conftest import build_variant, robot_variant
+from conftest import robot_variant
 
 ROBOT = "biped2d_flat"
 OMEGA_R = 0.3
@@ -32,7 +30,9 @@ WARNED = (S.WARN_RESET_FAILED, S.WARN_QP_INFEASIBLE)   # status 6, or status 1, 
 
 
 def _spec_with(tmp_path, extra: str, name: str = "rg_spec"):
+    """biped2d_flat's folder with its rate-guard fields replaced by ``extra``."""
     def edit(toml):
+        toml = re.sub(r"(?m)^rate_guard_(until|omega) = .*\n", "", toml)
         toml, n = re.subn(r"\n\[feasibility\]\n", "\n[feasibility]\n" + extra + "\n", toml)
         assert n == 1
         return toml
@@ -40,10 +40,15 @@ def _spec_with(tmp_path, extra: str, name: str = "rg_spec"):
 
 
 def test_the_fields_are_parsed_and_off_by_default(tmp_path):
+    for name in ("biped2d", "biped3d"):
+        spec = load_spec(name)
+        assert spec.rate_guard_until == 0.0 and spec.rate_guard_omega == spec.omega_star
     spec = load_spec(ROBOT)
-    assert spec.rate_guard_until == 0.0 and spec.rate_guard_omega == spec.omega_star
-    s = load_spec(_spec_with(tmp_path, "rate_guard_until = 0.03\nrate_guard_omega = 0.25"))
-    assert (s.rate_guard_until, s.rate_guard_omega) == (0.03, 0.25)
+    assert (spec.rate_guard_until, spec.rate_guard_omega, spec.reset_input) == (UNTIL, OMEGA_R, "free")
+    s = load_spec(_spec_with(tmp_path, "rate_guard_until = 0.05\nrate_guard_omega = 0.25"))
+    assert (s.rate_guard_until, s.rate_guard_omega) == (0.05, 0.25)
+    s = load_spec(_spec_with(tmp_path / "b", ""))
+    assert (s.rate_guard_until, s.rate_guard_omega) == (0.0, s.omega_star)
 
 
 @pytest.mark.parametrize("extra, field, words", [
@@ -122,8 +127,7 @@ def _python_rate_width(py: MujocoReference, tick, alpha_key="alpha"):
 
 
 def test_c_rate_aware_width_is_the_prototypes_along_a_walk():
-    """feasctrl_rate_width (the committed biped2d_flat, whose guard is off: the width is the library's all the
-    same) against MujocoReference.rate_width at the states of a pushed relaxed walk, every 4th tick of its
+    """feasctrl_rate_width (biped2d_flat's library, driven as relaxed: no reset, so the guard does not act) against MujocoReference.rate_width at the states of a pushed relaxed walk, every 4th tick of its
     first 3 steps; the touchdown ticks (the last torque relabelled) among them."""
     s = setup(ROBOT)
     g, sh = _walk(s, 0, 3, probe=True)
@@ -144,39 +148,19 @@ def test_c_rate_aware_width_is_the_prototypes_along_a_walk():
     assert checked >= 100 and differs >= 10 and below >= 1, (checked, differs, below)
 
 
-@pytest.fixture(scope="module")
-def variant(tmp_path_factory):
-    """biped2d_flat with the rate guard on (in a step's first 30 ms, at 0.3), the QCQP's input free and the
-    SQP's cap at 100 iterations: the configuration measured in docs/mujoco.md's paragraph on the C rate guard."""
-    tmp = tmp_path_factory.mktemp("rguard")
-
-    def edit(toml):
-        toml, n = re.subn(r"\n\[feasibility\]\n", f'\n[feasibility]\nrate_guard_until = {UNTIL}\n'
-                          f'rate_guard_omega = {OMEGA_R}\nreset_input = "free"\n', toml)
-        toml, m = re.subn(r"\n\[solver\]\n", "\n[solver]\nsqp_max_iter = 100\n", toml)
-        assert n == 1 and m == 1
-        return toml
-
-    folder = robot_variant(tmp, "biped2d_flat_rg", edit, source=ROBOT)
-    lib = build_variant(folder, tmp)
-    robot = load_robot(load_spec(folder))
-    sc = load_scenario(robot)
-    return Setup(robot=robot, scenario=sc, lib=lib, x0=None), tmp / "generated" / "biped2d_flat_rg"
-
-
-def test_variant_emits_the_guard(variant):
-    _, gen = variant
-    text = (gen / "feasctrl_robot.h").read_text()
+def test_the_build_has_the_guard():
+    include = setup(ROBOT).lib.build / "include" / "feasctrl_robot.h"
+    text = include.read_text()
     assert "#define FEASCTRL_RATE_GUARD_UNTIL ((feasctrl_real)0.03)" in text
     assert "#define FEASCTRL_RATE_GUARD_OMEGA ((feasctrl_real)0.3)" in text
 
 
-def test_rate_guard_resets_reach_the_target_or_report_status_6(variant):
+def test_rate_guard_resets_reach_the_target_or_report_status_6():
     """On the pushed walk (20 steps, or until it fails): every tick where the rate guard fired (guard, step clock < 30 ms)
     either applied alpha* at which the width LP (HiGHS, the prototype's rows: the rate-tightened rows at
     alpha*) is above omega_r and, where the SQP converged, at the QCQP's target, with the step end moved by
     at most reset_step_end_max; or kept alpha and warned (status 6, or status 1, which outranks it)."""
-    s, _ = variant
+    s = setup(ROBOT)
     g, sh = _walk(s, 1, 20, probe=False)
     spec = s.robot.spec
     py = MujocoReference(s.robot, alpha0=g.alpha, u_max=g.u_max, enable_reset=False)
