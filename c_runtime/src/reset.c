@@ -20,7 +20,7 @@
 static void reset_setup(feasctrl_t *c, feasctrl_real t, feasctrl_real target, int rate) {
     feasctrl_work_t *w = &c->work;
     feasctrl_sqp_work_t *q = &w->sqp;
-    feasctrl_real *p = q->p, w0 = 0, mu0[NY], lp_w = 0, rate_A[NR * NY], rate_b[NR];
+    feasctrl_real *p = q->p, w0 = 0, mu0[NY], lp_w = 0;
     int i, first = 1, lp_it = 0, n = NR;
     const feasctrl_real *A = w->A, *b = w->b;
     p[FEASCTRL_QCQP_P_T] = t;
@@ -40,7 +40,9 @@ static void reset_setup(feasctrl_t *c, feasctrl_real t, feasctrl_real target, in
     if (rate) {
         /* the rate guard's QCQP (rate_guard.c): the torque rows within the slew-rate rows (u <= hi:
          * N v + c0 - hi <= 0; u >= lo: lo - N v - c0 <= 0), the input rows' scales times r, the start
-         * the rate-aware width LP's centre */
+         * the rate-aware width LP's centre. The rows go where the input-free form's go (width_A, width_b:
+         * nothing reads the plain width's rows there after this tick's guard), not on the stack: this is
+         * the reset's path, the library's deepest. */
         for (i = 0; i < NU; ++i) {
             feasctrl_real lo, hi;
             feasctrl_i_torque_bounds(c, 1, i, &lo, &hi);
@@ -48,9 +50,9 @@ static void reset_setup(feasctrl_t *c, feasctrl_real t, feasctrl_real target, in
             p[FEASCTRL_QCQP_P_RIN0 + NU + i] = lo - w->c0[i];
         }
         for (i = 1; i < FEASCTRL_QCQP_P_S_N; ++i) p[FEASCTRL_QCQP_P_S + i] *= (feasctrl_real)FEASCTRL_TORQUE_RATE_MAX;
-        feasctrl_i_rate_rows(c, rate_A, rate_b);
-        A = rate_A;
-        b = rate_b;
+        feasctrl_i_rate_rows(c, w->width_A, w->width_b);
+        A = w->width_A;
+        b = w->width_b;
     } else if (FEASCTRL_QCQP_FREE_INPUT && FEASCTRL_WIDTH_NORMALIZED) {
         n = feasctrl_width_rows(w);
         A = w->width_A;
