@@ -155,13 +155,23 @@ def test_the_build_has_the_guard():
     assert "#define FEASCTRL_RATE_GUARD_OMEGA ((feasctrl_real)0.3)" in text
 
 
+_HYBRID_WALK: dict = {}
+
+
+def _hybrid_walk():
+    """The pushed hybrid walk (20 steps, or until it fails), once for the tests that read it."""
+    if not _HYBRID_WALK:
+        s = setup(ROBOT)
+        _HYBRID_WALK["walk"] = (s, *_walk(s, 1, 20, probe=False))
+    return _HYBRID_WALK["walk"]
+
+
 def test_rate_guard_resets_reach_the_target_or_report_status_6():
     """On the pushed walk (20 steps, or until it fails): every tick where the rate guard fired (guard, step clock < 30 ms)
     either applied alpha* at which the width LP (HiGHS, the prototype's rows: the rate-tightened rows at
     alpha*) is above omega_r and, where the SQP converged, at the QCQP's target, with the step end moved by
     at most reset_step_end_max; or kept alpha and warned (status 6, or status 1, which outranks it)."""
-    s = setup(ROBOT)
-    g, sh = _walk(s, 1, 20, probe=False)
+    s, g, sh = _hybrid_walk()
     spec = s.robot.spec
     py = MujocoReference(s.robot, alpha0=g.alpha, u_max=g.u_max, enable_reset=False)
     target0 = OMEGA_R * spec.reset_target / spec.omega_star
@@ -190,3 +200,20 @@ def test_rate_guard_resets_reach_the_target_or_report_status_6():
             assert info.status in WARNED, (tk["t"], info.status)
             assert np.array_equal(tk["alpha_after"], tk["alpha"])
     assert promised >= 2 and refused >= 2, (applied, promised, refused)
+
+
+@pytest.mark.xfail(strict=True, raises=AssertionError,
+                   reason="V rises after the rate guard's resets (27 of 27 measured on biped2d_flat's flat and pushed "
+                          "walks, median x2.6-6.1 over 50 ms): docs/mujoco.md, 'The rate guard in C'")
+def test_v_decreases_on_average_after_every_rate_guard_reset():
+    """Issue 13's 'V decreases on average after every reset', for the rate guard's resets on the pushed walk:
+    V's mean over the 50 ticks (ms) after each applied reset in a step's first 30 ms below its value at the
+    reset's tick. Not met (a strict xfail, so that a rate guard that meets it is noticed); fewer than two such
+    resets is a broken set-up, not the expected failure."""
+    _, _, sh = _hybrid_walk()
+    ks = [k for k, tk in enumerate(sh.ticks) if tk["info"].reset and tk["t"] < UNTIL and k + 50 < len(sh.ticks)]
+    if len(ks) < 2:
+        raise RuntimeError(f"{len(ks)} rate-guard resets on the pushed walk: the test needs two or more")
+    V = np.array([tk["info"].V for tk in sh.ticks])
+    rising = [(sh.ticks[k]["t"], V[k], V[k + 1:k + 51].mean()) for k in ks if not V[k + 1:k + 51].mean() < V[k]]
+    assert not rising, f"{len(rising)} of {len(ks)} resets: (t, V at the reset, mean V over 50 ms) {rising[:5]}"
