@@ -161,6 +161,10 @@ void feasctrl_i_eval_model(feasctrl_t *c, const feasctrl_real *x);
 void feasctrl_i_rows_for_state(feasctrl_t *c);
 /* Everything of a tick that depends on alpha: trajectory, error, CLF row, rows. */
 void feasctrl_i_rows_for_alpha(feasctrl_t *c, feasctrl_real t, const feasctrl_real *x);
+/* The rows at (t, x) outside a tick, for the calls that solve what a tick would there
+ * (feasctrl_reset_solve, feasctrl_rate_width): t and x checked, the model, J's LU, the rows and, for the
+ * normalised width, their scales. Returns FEASCTRL_OK or the error status. */
+int feasctrl_i_rows_at(feasctrl_t *c, feasctrl_real t, const feasctrl_real *x);
 /* The width (11) of this tick's rows; the margin of the input rows alone (after width_now). */
 feasctrl_real feasctrl_i_width_now(feasctrl_t *c, int *lp_iter, int *flags);
 feasctrl_real feasctrl_i_input_margin(feasctrl_t *c, int *flags);

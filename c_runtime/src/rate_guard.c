@@ -24,7 +24,7 @@
 void feasctrl_i_rate_rows(const feasctrl_t *c, feasctrl_real *A, feasctrl_real *b) {
     const feasctrl_work_t *w = &c->work;
     const feasctrl_real r = (feasctrl_real)FEASCTRL_TORQUE_RATE_MAX;
-    int i, j;
+    int i;
     for (i = 0; i < NR; ++i) {
         feasctrl_real bi = w->b[i], s = w->width_scale[i], lo, hi;
         if (i == 0) {
@@ -36,14 +36,9 @@ void feasctrl_i_rate_rows(const feasctrl_t *c, feasctrl_real *A, feasctrl_real *
             feasctrl_i_torque_bounds(c, 1, i - 1 - NU, &lo, &hi);
             bi = w->u0[i - 1 - NU] - lo;
         }
-        if (!(s > 0)) s = 1; /* a zero normal: kept unscaled, as feasctrl_width_rows does */
+        if (!(s > 0)) s = 1;
         if (i > 0) s *= r;
-        for (j = 0; j < NY; ++j) A[i * NY + j] = w->A[i * NY + j] / s;
-        b[i] = bi / s;
-        if (!feasctrl_all_finite(NY, A + i * NY) || !feasctrl_all_finite(1, b + i)) {
-            for (j = 0; j < NY; ++j) A[i * NY + j] = w->A[i * NY + j];
-            b[i] = bi;
-        }
+        feasctrl_width_row(w->A + i * NY, bi, bi, s, A + i * NY, b + i);
     }
 }
 
@@ -119,25 +114,14 @@ int feasctrl_i_rate_guard(feasctrl_t *c, feasctrl_real t, const feasctrl_real *x
 
 int feasctrl_rate_width(feasctrl_t *c, feasctrl_real t, const feasctrl_real *x, feasctrl_real *width,
                         feasctrl_real *input_cap) {
-    feasctrl_work_t *w;
     feasctrl_real cap = (feasctrl_real)NAN, wr = (feasctrl_real)NAN;
     int st = feasctrl_i_check_context(c), flags = 0, it = 0;
     if (st != FEASCTRL_OK) return st;
     if (!x || !width) return FEASCTRL_ERR_NULL;
     if (!FEASCTRL_WIDTH_NORMALIZED || !((feasctrl_real)FEASCTRL_TORQUE_RATE_MAX > 0)) return FEASCTRL_ERR_BAD_CONFIG;
-    if (!feasctrl_all_finite(1, &t) || t < 0 || t > FEASCTRL_T_MAX) return FEASCTRL_ERR_BAD_TIME;
-    if (!feasctrl_all_finite(FEASCTRL_NX, x)) return FEASCTRL_ERR_BAD_STATE;
-    w = &c->work;
-    if (feasctrl_i_rate_rows_on(c)) {
-        feasctrl_i_eval_model(c, x);
-        memcpy(w->LU, w->J, sizeof(w->LU));
-        if (!(feasctrl_lu_factor(NQ, w->LU, w->piv) > SINGULAR_RATIO)) return FEASCTRL_ERR_SINGULAR;
-        feasctrl_i_rows_for_state(c);
-        feasctrl_i_rows_for_alpha(c, t, x);
-        (void)feasctrl_width_scales(w, c->u_max);
-        wr = feasctrl_i_rate_width(c, &cap, &it, &flags);
-        w->have_qp = 0; /* the scratch no longer holds the last tick's QP */
-    }
+    if ((st = feasctrl_i_rows_at(c, t, x)) != FEASCTRL_OK) return st;
+    c->work.have_qp = 0; /* the scratch no longer holds the last tick's QP */
+    if (feasctrl_i_rate_rows_on(c)) wr = feasctrl_i_rate_width(c, &cap, &it, &flags);
     *width = wr;
     if (input_cap) *input_cap = cap;
     return flags ? FEASCTRL_WARN_WIDTH_INACCURATE : FEASCTRL_OK;

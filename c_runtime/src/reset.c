@@ -202,21 +202,12 @@ int feasctrl_i_reset_solve_rate(feasctrl_t *c, feasctrl_real t, feasctrl_real ta
 
 int feasctrl_reset_solve(feasctrl_t *c, feasctrl_real t, const feasctrl_real *x, feasctrl_real *alpha_star,
                          feasctrl_reset_info_t *r) {
-    feasctrl_work_t *w;
-    feasctrl_real ratio, viol = 0;
+    feasctrl_work_t *w = &c->work;
+    feasctrl_real viol = 0;
     int st = feasctrl_i_check_context(c), iters = 0, usable = 0;
     if (st != FEASCTRL_OK) return st;
     if (!x || !alpha_star) return FEASCTRL_ERR_NULL;
-    if (!feasctrl_all_finite(1, &t) || t < 0 || t > FEASCTRL_T_MAX) return FEASCTRL_ERR_BAD_TIME;
-    if (!feasctrl_all_finite(FEASCTRL_NX, x)) return FEASCTRL_ERR_BAD_STATE;
-    w = &c->work;
-    feasctrl_i_eval_model(c, x);
-    memcpy(w->LU, w->J, sizeof(w->LU));
-    ratio = feasctrl_lu_factor(NQ, w->LU, w->piv);
-    if (!(ratio > SINGULAR_RATIO)) return FEASCTRL_ERR_SINGULAR;
-    feasctrl_i_rows_for_state(c);
-    feasctrl_i_rows_for_alpha(c, t, x);
-    if (FEASCTRL_WIDTH_NORMALIZED) (void)feasctrl_width_scales(w, c->u_max);
+    if ((st = feasctrl_i_rows_at(c, t, x)) != FEASCTRL_OK) return st;
     if (!feasctrl_i_sqp_solver_intact(c)) return FEASCTRL_ERR_CORRUPTED;
     /* the SQP's state is the anytime reset's: one in flight is cancelled */
     st = feasctrl_i_reset_solve(c, t, c->omega_star * FEASCTRL_RESET_TARGET_RATIO, &iters, &viol, &usable);

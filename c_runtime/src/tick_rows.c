@@ -5,6 +5,7 @@
 #include "feasctrl_internal.h"
 
 #include <stddef.h>
+#include <string.h>
 
 #include "linalg.h"
 #include "width_lp.h"
@@ -200,4 +201,17 @@ feasctrl_real feasctrl_i_input_margin(feasctrl_t *c, int *flags) {
     if (feasctrl_width_lp(NR - 1, NY, A + NY, b + 1, NULL, FEASCTRL_LP_MAX_ITER, &w->lp, &margin, NULL, &iters) < 0)
         *flags |= 1 << FEASCTRL_WARN_WIDTH_INACCURATE;
     return margin;
+}
+
+int feasctrl_i_rows_at(feasctrl_t *c, feasctrl_real t, const feasctrl_real *x) {
+    feasctrl_work_t *w = &c->work;
+    if (!feasctrl_all_finite(1, &t) || t < 0 || t > FEASCTRL_T_MAX) return FEASCTRL_ERR_BAD_TIME;
+    if (!feasctrl_all_finite(FEASCTRL_NX, x)) return FEASCTRL_ERR_BAD_STATE;
+    feasctrl_i_eval_model(c, x);
+    memcpy(w->LU, w->J, sizeof(w->LU));
+    if (!(feasctrl_lu_factor(NQ, w->LU, w->piv) > SINGULAR_RATIO)) return FEASCTRL_ERR_SINGULAR;
+    feasctrl_i_rows_for_state(c);
+    feasctrl_i_rows_for_alpha(c, t, x);
+    if (FEASCTRL_WIDTH_NORMALIZED) (void)feasctrl_width_scales(w, c->u_max);
+    return FEASCTRL_OK;
 }

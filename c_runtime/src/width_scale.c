@@ -63,21 +63,14 @@ int feasctrl_width_scales(feasctrl_work_t *w, const feasctrl_real *u_max) {
 }
 
 int feasctrl_width_rows(feasctrl_work_t *w) {
-    int i, j, n = 0;
+    int i;
     for (i = 0; i < NR; ++i) {
         feasctrl_real s = w->width_scale[i];
         feasctrl_real shift = i == 0 ? FEASCTRL_C3_OVER_EPS * (feasctrl_real)FEASCTRL_V_FLOOR : 0;
-        if (!(s > 0)) s = 1; /* a zero normal (a contact row the torques cannot move): kept unscaled */
-        for (j = 0; j < NY; ++j) w->width_A[n * NY + j] = w->A[i * NY + j] / s;
-        w->width_b[n] = (w->b[i] + shift) / s;
-        if (!feasctrl_all_finite(NY, w->width_A + n * NY) || !feasctrl_all_finite(1, w->width_b + n)) {
-            /* an absurd scale (a bound of 1e-300 N m) overflows the row: kept unscaled */
-            for (j = 0; j < NY; ++j) w->width_A[n * NY + j] = w->A[i * NY + j];
-            w->width_b[n] = w->b[i];
-        }
-        ++n;
+        if (!(s > 0)) s = 1;
+        feasctrl_width_row(w->A + i * NY, w->b[i] + shift, w->b[i], s, w->width_A + i * NY, w->width_b + i);
     }
-    return n;
+    return NR;
 }
 
 /* One row g' u <= beta in mu's place: divided by its scale s (as feasctrl_width_rows does; a

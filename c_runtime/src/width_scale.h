@@ -24,6 +24,7 @@
 #define FEASCTRL_WIDTH_SCALE_H
 
 #include "feasctrl_work.h"
+#include "linalg.h"
 
 /* The tick's width LP on the rows in normalised torque (feasctrl_width_rows_torque): on in the
  * float build, where the rows in mu are too ill-conditioned; off in the double build, which keeps
@@ -40,6 +41,21 @@
  * N and the CLF row must be current. Returns 0, or -1 when D is not positive
  * definite (the input rows' scales are then 1). */
 int feasctrl_width_scales(feasctrl_work_t *w, const feasctrl_real *u_max);
+
+/* One row a' mu <= beta as the width LP solves it: a / s, beta / s into a_out, b_out; a scale that is
+ * not positive (a zero normal: a contact row the torques cannot move) counts as 1, and a row the
+ * division overflows (an absurd scale, a bound of 1e-300 N m) is kept unscaled, with beta_kept. The
+ * output is never the input (restrict: without it the compiler checks the overlap on every row). */
+static inline void feasctrl_width_row(const feasctrl_real *restrict a, feasctrl_real beta, feasctrl_real beta_kept,
+                                      feasctrl_real s, feasctrl_real *restrict a_out, feasctrl_real *restrict b_out) {
+    int j;
+    for (j = 0; j < FEASCTRL_NY; ++j) a_out[j] = a[j] / s;
+    *b_out = beta / s;
+    if (!feasctrl_all_finite(FEASCTRL_NY, a_out) || !feasctrl_all_finite(1, b_out)) {
+        for (j = 0; j < FEASCTRL_NY; ++j) a_out[j] = a[j];
+        *b_out = beta_kept;
+    }
+}
 
 /* The rows as the width LP solves them: w->width_A, w->width_b, divided by
  * the scales (the CLF row's right side shifted by kappa V_f). Returns their number. */
