@@ -202,9 +202,25 @@ def test_rate_guard_resets_reach_the_target_or_report_status_6():
     assert promised >= 2 and refused >= 2, (applied, promised, refused)
 
 
+def test_clf_row_stays_exact_after_every_rate_guard_reset():
+    """What the reset does promise: after each applied reset in a step's first 30 ms on the pushed walk, the tick QP
+    keeps the CLF row exact (qp_relaxed 0) on every one of the next 50 ticks, so the model's V decreases at the RES-CLF
+    rate on each of them. V still rises (the strict xfail below): MuJoCo's V-rate is not the model's in a step's first
+    15 ms (the trailing sole still loaded), for relaxed as much (docs/mujoco.md, 'Why V rises after the rate guard's
+    resets')."""
+    _, _, sh = _hybrid_walk()
+    ks = [k for k, tk in enumerate(sh.ticks) if tk["info"].reset and tk["t"] < UNTIL and k + 50 < len(sh.ticks)]
+    if len(ks) < 2:
+        raise RuntimeError(f"{len(ks)} rate-guard resets on the pushed walk: the test needs two or more")
+    relaxed = [(sh.ticks[k]["t"], sum(tk["info"].qp_relaxed for tk in sh.ticks[k + 1:k + 51])) for k in ks]
+    assert all(n == 0 for _, n in relaxed), relaxed
+
+
 @pytest.mark.xfail(strict=True, raises=AssertionError,
                    reason="V rises after the rate guard's resets (27 of 27 measured on biped2d_flat's flat and pushed "
-                          "walks, median x2.6-6.1 over 50 ms): docs/mujoco.md, 'The rate guard in C'")
+                          "walks, median x2.6-6.1 over 50 ms), with the CLF row exact: the plant's V-rate departs from "
+                          "the model's in a step's first 15 ms, for relaxed too: docs/mujoco.md, 'Why V rises after "
+                          "the rate guard's resets'")
 def test_v_decreases_on_average_after_every_rate_guard_reset():
     """Issue 13's 'V decreases on average after every reset', for the rate guard's resets on the pushed walk:
     V's mean over the 50 ticks (ms) after each applied reset in a step's first 30 ms below its value at the
