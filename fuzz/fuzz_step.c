@@ -39,7 +39,8 @@
  *     until the next init;
  *   - feasctrl_last_qp: ERR_NOT_INITIALISED iff no tick succeeded since init.
  *
- *   - on a success, info.width is not NaN, info.V and info.mu are finite; on an error, info.width is NaN.
+ *   - on a success, info.width is not NaN, info.V, info.mu and info.vdot_model are finite and info.vdot_gap
+ *     is finite or NaN; on an error, info.width, info.vdot_model and info.vdot_gap are NaN.
  *
  *   - feasctrl_width: ERR_BAD_CONFIG for a bad row count or a NaN/Inf in the
  *     rows or scales (B5, fixed), else OK or WARN_WIDTH_INACCURATE, never a NaN
@@ -380,6 +381,9 @@ static void do_step(real t, const real *x, int null_c, int null_x, int null_u, i
     /* an error tick computed no width: NaN, never a number that reads as a real width */
     if (!null_info && st < 0 && (info.width == info.width || info.width_before == info.width_before))
         FAIL("status %d with info.width %g (want NaN)", st, (double)info.width);
+    if (!null_info && st < 0 && (info.vdot_model == info.vdot_model || info.vdot_gap == info.vdot_gap))
+        FAIL("status %d with info.vdot_model %g, vdot_gap %g (want NaN)", st, (double)info.vdot_model,
+             (double)info.vdot_gap);
     if (!null_u) {
         const real *um = (!null_c && inited) ? cur_umax : u_max;
         for (i = 0; i < NU; ++i)
@@ -419,6 +423,9 @@ static void do_step(real t, const real *x, int null_c, int null_x, int null_u, i
         if (!finite_real(info.V)) FAIL("status %d with info.V = %g", st, (double)info.V);
         for (i = 0; i < NY; ++i)
             if (!finite_real(info.mu[i])) FAIL("status %d with info.mu[%d] = %g", st, i, (double)info.mu[i]);
+        if (!finite_real(info.vdot_model)) FAIL("status %d with info.vdot_model = %g", st, (double)info.vdot_model);
+        if (info.vdot_gap == info.vdot_gap && !finite_real(info.vdot_gap))
+            FAIL("status %d with info.vdot_gap = %g", st, (double)info.vdot_gap);
     }
     if (st >= 0) {
         memcpy(last_u, u, sizeof u);

@@ -128,6 +128,14 @@ typedef struct {
                                   and contact rows could not be met within them); 0 otherwise       */
     int sqp_phases;            /* SQP phases this tick ran (the anytime reset's unit of work, set-up included;
                                   0: none; the immediate reset counts its phases too)               */
+    feasctrl_real vdot_model;  /* the V-rate the model predicts at this tick's mu (the QP's, before any clamp):
+                                  2 eta' P_eps (F eta + G mu); <= -(c3/eps) V where the CLF row holds; NaN on
+                                  an error tick                                                     */
+    feasctrl_real vdot_gap;    /* the plant against the model: (V - V_last) / (t - t_last) minus the last
+                                  tick's vdot_model, the last tick being this step's last successful one
+                                  at the same alpha, at least 1 us before; NaN where there is none (a
+                                  context's or a step's first tick, a reset tick, an error tick). Large and positive: the plant does
+                                  not move as the model says (an unmodelled contact, a push, a slip)  */
 } feasctrl_info_t;
 
 /* How a reset's SQP ended (info.sqp_status). A reset is applied when the SQP

@@ -143,6 +143,10 @@ typedef struct {
     feasctrl_real qp_l[FEASCTRL_QP_TICK_NC], qp_u[FEASCTRL_QP_TICK_NC];
     feasctrl_real qp_z[FEASCTRL_QP_TICK_NZ], qp_y[FEASCTRL_QP_TICK_NC];
     int qp_relaxed_last;
+    /* the last successful tick's V, the model's V-rate and its clock (info.vdot_gap); vdot_have 0: none
+     * to compare with (a context's first tick, a new step or stance leg) */
+    feasctrl_real vdot_V, vdot_model, vdot_t;
+    int vdot_have;
     feasctrl_real qp_C[FEASCTRL_QP_TICK_NC * FEASCTRL_QP_TICK_NZ]; /* the tick QP's rows, row-major */
     feasctrl_real qp_Px[FEASCTRL_QP_TICK_NNZ_P];                    /* its cost's P (OSQP pattern), q */
     feasctrl_real qp_q[FEASCTRL_QP_TICK_NZ];

@@ -162,6 +162,7 @@ int feasctrl_set_stance(feasctrl_t *c, int leg) {
     if (leg != 0 && !(leg == 1 && FEASCTRL_HAS_RELABEL)) return FEASCTRL_ERR_BAD_CONFIG;
     /* A reset in flight was set up on the other leg's model. */
     c->work.sqp.run.active = 0;
+    c->work.vdot_have = 0; /* V on the other leg's model is not comparable */
     c->stance = leg;
     c->param_check = feasctrl_i_param_checksum(c);
     return FEASCTRL_OK;

@@ -38,6 +38,7 @@ static int fail(const feasctrl_t *c, int status, feasctrl_real *u, feasctrl_info
         info->sqp_status = FEASCTRL_RESET_NONE;
         /* no width was computed: NaN, not a zero width that reads as "on the edge" */
         info->width = info->width_before = (feasctrl_real)NAN;
+        info->vdot_model = info->vdot_gap = (feasctrl_real)NAN;
     }
     return status;
 }
@@ -266,6 +267,23 @@ int feasctrl_step(feasctrl_t *c, feasctrl_real t, const feasctrl_real *x, feasct
     w->have_last = 1;
     w->have_qp = 1;
     w->qp_relaxed_last = stage;
+
+    /* The model's V-rate at the QP's mu, and the plant's since the last comparable tick against it. */
+    {
+        feasctrl_real vdot = -w->b_clf - FEASCTRL_C3_OVER_EPS * w->V, gap = (feasctrl_real)NAN;
+        for (j = 0; j < NY; ++j) vdot += w->a_clf[j] * w->qp_z[j];
+        /* at least 1 us apart: a finite difference over less is rounding, and could overflow */
+        if (w->vdot_have && !reset && t - w->vdot_t >= (feasctrl_real)1e-6)
+            gap = (w->V - w->vdot_V) / (t - w->vdot_t) - w->vdot_model;
+        w->vdot_V = w->V;
+        w->vdot_model = vdot;
+        w->vdot_t = t;
+        w->vdot_have = 1;
+        if (info) {
+            info->vdot_model = vdot;
+            info->vdot_gap = gap;
+        }
+    }
 
     status = FEASCTRL_OK;
     {

@@ -154,6 +154,7 @@ int feasctrl_begin_step(feasctrl_t *c, const feasctrl_real *x) {
     }
     memcpy(c->alpha, alpha, sizeof(alpha));
     c->param_check = feasctrl_i_param_checksum(c);
+    w->vdot_have = 0; /* another alpha and stance leg: V is not comparable across them */
     /* The last torque was the other leg assignment's. A step begins at the leg swap x+ = (R q, R qdot)
      * ([walking]): torques are generalised forces on q, and R is a signed permutation (R^-T = R), so the
      * last torque in the new labels is R u_last, and the slew-rate rows hold across the touchdown too
