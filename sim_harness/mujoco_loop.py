@@ -225,7 +225,8 @@ def run_mujoco(controller, robot: RobotModel, x0: np.ndarray, steps: int, *, u_m
     u_prev = None
     rows: dict[str, list] = {k: [] for k in ("t", "step", "t_step", "V", "tracking_error", "torque_rate", "zmp",
                                              "zmp_margin", "friction_ratio", "normal_force", "width", "status",
-                                             "reset", "u", "x", "root_height", "stance_tilt_deg", "stance_slip")}
+                                             "reset", "u", "x", "root_height", "stance_tilt_deg", "stance_slip",
+                                             "vdot_gap")}
     qpos: list[np.ndarray] = []
     push_body = push_point = None
     if push is not None:
@@ -277,7 +278,7 @@ def run_mujoco(controller, robot: RobotModel, x0: np.ndarray, steps: int, *, u_m
                        ("friction_ratio", c.friction_ratio), ("normal_force", c.normal), ("width", float(info.width)),
                        ("status", int(info.status)), ("reset", int(getattr(info, "reset", 0))), ("u", u_phys.copy()),
                        ("x", x_phys), ("root_height", float(p_root[2])), ("stance_tilt_deg", tilt),
-                       ("stance_slip", slip)):
+                       ("stance_slip", slip), ("vdot_gap", float(getattr(info, "vdot_gap", np.nan)))):
             rows[k_].append(v_)
         qpos.append(plant.d.qpos.copy())
         if on_tick is not None:
@@ -376,6 +377,13 @@ def both_soles_at_rest(robot: RobotModel, x: np.ndarray) -> np.ndarray:
     return np.r_[q, qd]
 
 
+def _gap_median(tk: dict, lo: float, hi: float) -> float | None:
+    """The median of info.vdot_gap / V over the ticks of step clock in [lo, hi) where both are numbers."""
+    t, g, V = (np.asarray(tk[k], float) for k in ("t_step", "vdot_gap", "V"))
+    m = (t >= lo) & (t < hi) & np.isfinite(g) & (V > 0)
+    return float(np.median(g[m] / V[m])) if np.any(m) else None
+
+
 def run_summary(run: MjRun, controller: str, experiment: str) -> dict:
     """The JSON record of one run (results/<robot>/mujoco/<experiment>-<controller>.json)."""
     tk = run.ticks
@@ -412,6 +420,8 @@ def run_summary(run: MjRun, controller: str, experiment: str) -> dict:
         "status_counts": {str(int(k)): int(v) for k, v in zip(statuses, counts)},
         "max_stance_tilt_deg": float(np.max(tk["stance_tilt_deg"])) if len(tk["t"]) else None,
         "max_stance_slip_m": float(np.max(tk["stance_slip"])) if len(tk["t"]) else None,
+        # the plant against the model (info.vdot_gap over V, median): in a step's first 15 ms and after 60 ms
+        "vdot_gap_over_V": {"first_15ms": _gap_median(tk, 0.0, 0.015), "after_60ms": _gap_median(tk, 0.06, np.inf)},
         "plant": {"timestep": p.timestep, "solref": list(p.solref),
                   "friction": p.friction if p.friction is not None else run.plant.spec.contact.friction},
     }
