@@ -117,6 +117,8 @@ def main(argv=None) -> int:
     ap.add_argument("--tight-u-max", type=float, nargs="+", default=None,
                     help="the tight walk's bounds as given (one per joint, the physical motors'), instead")
     ap.add_argument("--start-run", type=int, default=0, help="print runs start-run .. runs-1 only")
+    ap.add_argument("--touchdown-delay", type=float, default=None,
+                    help="s from the swing sole's contact to begin_step (default: mujoco_loop.TOUCHDOWN_DELAY)")
     a = ap.parse_args(argv)
     c = scan_cell(a, ap.error)
     name, s, g, steps, tight_walk, ground_source = c.name, c.setup, c.gait, c.steps, c.tight_walk, c.ground_source
@@ -125,6 +127,7 @@ def main(argv=None) -> int:
     policy = "naive" if a.controller == "naive" else "relaxed"
     x0s = c.x0s
     ground = None
+    delay = {} if a.touchdown_delay is None else {"touchdown_delay": a.touchdown_delay}
     for exp in a.experiments:
         for k, x0 in enumerate(x0s):
             if k < a.start_run:
@@ -136,7 +139,7 @@ def main(argv=None) -> int:
                 if ground is None:   # the edge from the nominal flat walk (relaxed: the guard does not fire there)
                     flat = run_mujoco(CController(s.lib, alpha0=g.alpha, enable_reset=0, u_max=g.u_max), s.robot,
                                       g.x0, steps, u_max=g.u_max, control_dt=sc.control_dt,
-                                      touchdown_after=sc.touchdown_after)
+                                      touchdown_after=sc.touchdown_after, **delay)
                     ground = ground_step(ground_source, flat, s.robot.spec.contact.x_min)
                     if a.ground_height is not None:
                         ground = GroundStep(edge=ground.edge, height=a.ground_height)
@@ -154,7 +157,7 @@ def main(argv=None) -> int:
                     guards[key] = guards.get(key, 0) + 1
 
             r = run_mujoco(ctrl, s.robot, x0, steps, control_dt=sc.control_dt, touchdown_after=sc.touchdown_after,
-                           on_tick=tick, **kw)
+                           on_tick=tick, **kw, **delay)
             summ = run_summary(r, a.controller, exp)
             tk = r.ticks
             rec = {"robot": a.robot, "plant": name, "experiment": exp, "controller": a.controller,
@@ -163,6 +166,7 @@ def main(argv=None) -> int:
                    "steps_asked": summ["steps_asked"], "resets": summ["resets"], "max_V": summ["max_V"],
                    "min_width": summ["min_width"], "wall_s": round(time.time() - t0, 1)}
             rec["status_counts"] = summ["status_counts"]
+            rec["vdot_gap_over_V"] = summ["vdot_gap_over_V"]
             om = a.omega_star if a.omega_star is not None else s.robot.spec.omega_star
             rec["guard_ticks"] = int(np.sum(tk["width"] <= om)) if er else 0
             rec["guards"] = guards

@@ -134,8 +134,9 @@ typedef struct {
     feasctrl_real vdot_gap;    /* the plant against the model: (V - V_last) / (t - t_last) minus the last
                                   tick's vdot_model, the last tick being this step's last successful one
                                   at the same alpha, at least 1 us before; NaN where there is none (a
-                                  context's or a step's first tick, a reset tick, an error tick). Large and positive: the plant does
-                                  not move as the model says (an unmodelled contact, a push, a slip)  */
+                                  context's or a step's first tick, a reset tick, an error tick). Large
+                                  and positive: the plant does not move as the model says (an unmodelled
+                                  contact, a push, a slip)                                          */
 } feasctrl_info_t;
 
 /* How a reset's SQP ended (info.sqp_status). A reset is applied when the SQP
