@@ -221,7 +221,8 @@ def ground_step(ws, flat_run, x_heel: float) -> GroundStep:
 
 def table(summary: dict) -> str:
     rows = [f"{'experiment':10s} {'controller':9s} {'result':22s} {'steps':>6s} {'max V':>9s} {'rms |e|':>8s} "
-            f"{'max du/umax':>11s} {'min ZMP m':>9s} {'max f_t/f_n':>11s} {'min width':>9s} {'resets':>6s}"]
+            f"{'max du/umax':>11s} {'min ZMP m':>9s} {'max f_t/f_n':>11s} {'min width':>9s} {'resets':>6s} "
+            f"{'gap/V 15ms':>10s}"]
     for exp, by in summary["runs"].items():
         for label, r in by.items():
             res = "completed" if r["completed"] else f"{r['failure']} @ {r['t_failure']:.3f} s"
@@ -229,7 +230,8 @@ def table(summary: dict) -> str:
             rows.append(f"{exp:10s} {label:9s} {res:22s} {r['steps_completed']:>3d}/{r['steps_asked']:<2d} "
                         f"{f(r['max_V'], '9.3g')} {f(r['rms_tracking_error'], '8.4f')} "
                         f"{f(r['max_torque_rate'], '11.3f')} {f(r['min_zmp_margin'], '9.4f')} "
-                        f"{f(r['max_friction_ratio'], '11.3f')} {f(r['min_width'], '9.2f')} {r['resets']:>6d}")
+                        f"{f(r['max_friction_ratio'], '11.3f')} {f(r['min_width'], '9.2f')} {r['resets']:>6d} "
+                        f"{f((r.get('vdot_gap_over_V') or {}).get('first_15ms'), '10.3g')}")
     for exp, why in (summary.get("not_run") or {}).items():
         rows.append(f"{exp:10s} not run: {why}")
     return "\n".join(rows)
