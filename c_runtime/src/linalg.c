@@ -1,4 +1,5 @@
 #include "linalg.h"
+#include "linalg_sized.h"
 
 #include <math.h>
 
@@ -10,152 +11,27 @@
 
 static feasctrl_real absval(feasctrl_real v) { return v < 0 ? -v : v; }
 
-feasctrl_real feasctrl_lu_factor(int n, feasctrl_real *A, int *piv) {
-    feasctrl_real pmin = 0, pmax = 0;
-    int i, j, k;
-    for (k = 0; k < n; ++k) {
-        int p = k;
-        feasctrl_real best = absval(A[k + k * n]);
-        for (i = k + 1; i < n; ++i) {
-            feasctrl_real v = absval(A[i + k * n]);
-            if (v > best) { best = v; p = i; }
-        }
-        piv[k] = p;
-        if (p != k) {
-            for (j = 0; j < n; ++j) {
-                feasctrl_real t = A[k + j * n];
-                A[k + j * n] = A[p + j * n];
-                A[p + j * n] = t;
-            }
-        }
-        if (k == 0 || best < pmin) pmin = best;
-        if (best > pmax) pmax = best;
-        if (best == 0) continue;  /* singular: reported through the ratio */
-        for (i = k + 1; i < n; ++i) A[i + k * n] /= A[k + k * n];
-        for (j = k + 1; j < n; ++j) {
-            feasctrl_real akj = A[k + j * n];
-            if (akj == 0) continue;
-            for (i = k + 1; i < n; ++i) A[i + j * n] -= A[i + k * n] * akj;
-        }
-    }
-    return pmax > 0 ? pmin / pmax : 0;
-}
+/* The LU and Cholesky routines: linalg_sized.h's bodies at run-time sizes. */
+feasctrl_real feasctrl_lu_factor(int n, feasctrl_real *A, int *piv) { return feasctrl_lu_factor_sized(n, A, piv); }
 
 void feasctrl_lu_solve(int n, const feasctrl_real *LU, const int *piv, feasctrl_real *b) {
-    int i, k;
-    for (k = 0; k < n; ++k) {
-        if (piv[k] != k) { feasctrl_real t = b[k]; b[k] = b[piv[k]]; b[piv[k]] = t; }
-    }
-    for (k = 0; k < n; ++k)
-        for (i = k + 1; i < n; ++i) b[i] -= LU[i + k * n] * b[k];
-    for (k = n - 1; k >= 0; --k) {
-        b[k] /= LU[k + k * n];
-        for (i = 0; i < k; ++i) b[i] -= LU[i + k * n] * b[k];
-    }
+    feasctrl_lu_solve_sized(n, LU, piv, b);
 }
 
 void feasctrl_lu_solve_t_multi(int n, const feasctrl_real *LU, const int *piv, feasctrl_real *B, int nrhs, int ld) {
-    int i, k, r;
-    /* feasctrl_lu_solve_t's operations on every column of B in the same order, the columns innermost
-     * (independent, so a compiler can do several at once; the results are the single solves' bit for bit).
-     * Not the single solve's body: with nrhs = 1 it costs 2-3 % more per tick than the single solve's
-     * running sum in a register (measured on both robots' bench samples). */
-    for (k = 0; k < n; ++k) {
-        feasctrl_real *bk = B + k * ld;
-        for (i = 0; i < k; ++i) {
-            const feasctrl_real l = LU[i + k * n], *bi = B + i * ld;
-            for (r = 0; r < nrhs; ++r) bk[r] -= l * bi[r];
-        }
-        for (r = 0; r < nrhs; ++r) bk[r] /= LU[k + k * n];
-    }
-    for (k = n - 1; k >= 0; --k) {
-        feasctrl_real *bk = B + k * ld;
-        for (i = k + 1; i < n; ++i) {
-            const feasctrl_real l = LU[i + k * n], *bi = B + i * ld;
-            for (r = 0; r < nrhs; ++r) bk[r] -= l * bi[r];
-        }
-    }
-    for (k = n - 1; k >= 0; --k) {
-        if (piv[k] != k) {
-            feasctrl_real *bk = B + k * ld, *bp = B + piv[k] * ld;
-            for (r = 0; r < nrhs; ++r) {
-                feasctrl_real t = bk[r];
-                bk[r] = bp[r];
-                bp[r] = t;
-            }
-        }
-    }
+    feasctrl_lu_solve_t_multi_sized(n, LU, piv, B, nrhs, ld);
 }
 
 void feasctrl_lu_solve_t(int n, const feasctrl_real *LU, const int *piv, feasctrl_real *b) {
-    int i, k;
-    /* A' = U' L' P: solve U' z = b, then L' w = z, then x = P' w. */
-    for (k = 0; k < n; ++k) {
-        feasctrl_real s = b[k];
-        for (i = 0; i < k; ++i) s -= LU[i + k * n] * b[i];
-        b[k] = s / LU[k + k * n];
-    }
-    for (k = n - 1; k >= 0; --k) {
-        feasctrl_real s = b[k];
-        for (i = k + 1; i < n; ++i) s -= LU[i + k * n] * b[i];
-        b[k] = s;
-    }
-    for (k = n - 1; k >= 0; --k) {
-        if (piv[k] != k) { feasctrl_real t = b[k]; b[k] = b[piv[k]]; b[piv[k]] = t; }
-    }
+    feasctrl_lu_solve_t_sized(n, LU, piv, b);
 }
 
-int feasctrl_chol_factor(int n, feasctrl_real *A) {
-    int i, j, k;
-    for (j = 0; j < n; ++j) {
-        feasctrl_real d = A[j + j * n];
-        for (k = 0; k < j; ++k) d -= A[j + k * n] * A[j + k * n];
-        if (!(d > 0)) return -1;
-        d = FEASCTRL_SQRT(d);
-        A[j + j * n] = d;
-        for (i = j + 1; i < n; ++i) {
-            feasctrl_real s = A[i + j * n];
-            for (k = 0; k < j; ++k) s -= A[i + k * n] * A[j + k * n];
-            A[i + j * n] = s / d;
-        }
-    }
-    return 0;
-}
+int feasctrl_chol_factor(int n, feasctrl_real *A) { return feasctrl_chol_factor_sized(n, A); }
 
-void feasctrl_chol_solve(int n, const feasctrl_real *L, feasctrl_real *b) {
-    int i, k;
-    for (k = 0; k < n; ++k) {
-        feasctrl_real s = b[k];
-        for (i = 0; i < k; ++i) s -= L[k + i * n] * b[i];
-        b[k] = s / L[k + k * n];
-    }
-    for (k = n - 1; k >= 0; --k) {
-        feasctrl_real s = b[k];
-        for (i = k + 1; i < n; ++i) s -= L[i + k * n] * b[i];
-        b[k] = s / L[k + k * n];
-    }
-}
+void feasctrl_chol_solve(int n, const feasctrl_real *L, feasctrl_real *b) { feasctrl_chol_solve_sized(n, L, b); }
 
 void feasctrl_chol_solve_multi(int n, const feasctrl_real *L, feasctrl_real *B, int nrhs, int ld) {
-    int i, k, r;
-    /* feasctrl_chol_solve's operations on every column in the same order, the columns innermost (as in
-     * feasctrl_lu_solve_t_multi). */
-    for (k = 0; k < n; ++k) {
-        feasctrl_real *bk = B + k * ld;
-        for (i = 0; i < k; ++i) {
-            const feasctrl_real l = L[k + i * n], *bi = B + i * ld;
-            for (r = 0; r < nrhs; ++r) bk[r] -= l * bi[r];
-        }
-        for (r = 0; r < nrhs; ++r) bk[r] /= L[k + k * n];
-    }
-    for (k = n - 1; k >= 0; --k) {
-        feasctrl_real *bk = B + k * ld;
-        for (i = k + 1; i < n; ++i) {
-            const feasctrl_real l = L[i + k * n], *bi = B + i * ld;
-            for (r = 0; r < nrhs; ++r) bk[r] -= l * bi[r];
-        }
-        for (r = 0; r < nrhs; ++r) bk[r] /= L[k + k * n];
-    }
+    feasctrl_chol_solve_multi_sized(n, L, B, nrhs, ld);
 }
 
 feasctrl_real feasctrl_qr_factor(int m, int n, feasctrl_real *A, feasctrl_real *tau) {

@@ -10,6 +10,7 @@
 #include <string.h>
 
 #include "linalg.h"
+#include "linalg_sized.h"
 #include "qp_refine.h"
 #include "sqp.h"
 #include "width_lp.h"
@@ -76,7 +77,7 @@ int feasctrl_step(feasctrl_t *c, feasctrl_real t, const feasctrl_real *x, feasct
     feasctrl_i_eval_model(c, x);
     PROF_MARK(c, 0);
     memcpy(w->LU, w->J, sizeof(w->LU));
-    ratio = feasctrl_lu_factor(NQ, w->LU, w->piv);
+    ratio = feasctrl_lu_factor_sized(NQ, w->LU, w->piv);
     if (!(ratio > SINGULAR_RATIO)) return fail(c, FEASCTRL_ERR_SINGULAR, u, info);
     if (ratio < ILL_RATIO) flags |= 1 << FEASCTRL_WARN_ILL_CONDITIONED;
     feasctrl_i_rows_for_state(c);

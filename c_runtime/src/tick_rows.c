@@ -8,6 +8,7 @@
 #include <string.h>
 
 #include "linalg.h"
+#include "linalg_sized.h"
 #include "width_lp.h"
 #include "width_scale.h"
 
@@ -61,7 +62,7 @@ static void linearise(feasctrl_work_t *w) {
      * the right sides' row-major block (N[i + j NU] = entry j of the i-th) */
     for (i = 0; i < NU; ++i)
         for (j = 0; j < NQ; ++j) w->N[i + j * NU] = w->D[j + i * NQ];
-    feasctrl_lu_solve_t_multi(NQ, w->LU, w->piv, w->N, NU, NU);
+    feasctrl_lu_solve_t_multi_sized(NQ, w->LU, w->piv, w->N, NU, NU);
     for (i = 0; i < NU; ++i) {
         feasctrl_real s = w->h[i];
         for (j = 0; j < NY; ++j) s -= w->N[i + j * NU] * w->Jdqd[j];
@@ -89,7 +90,7 @@ static void input_rows(feasctrl_t *c) {
         feasctrl_real wv[6], WJ[6 * NQ];
         /* the rows of W J^-1, all six at once: W's column-major storage is their right sides' row-major block */
         for (j = 0; j < 6 * NQ; ++j) WJ[j] = w->W[j];
-        feasctrl_lu_solve_t_multi(NQ, w->LU, w->piv, WJ, 6, 6);
+        feasctrl_lu_solve_t_multi_sized(NQ, w->LU, w->piv, WJ, 6, 6);
         for (r = 0; r < 6; ++r) {
             feasctrl_real s = w->w0[r];
             for (j = 0; j < NY; ++j) {

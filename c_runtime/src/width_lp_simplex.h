@@ -12,6 +12,7 @@
 #include <math.h>
 
 #include "linalg.h"
+#include "linalg_sized.h"
 
 #ifdef FEASCTRL_USE_FLOAT
 #define LP_TOL_PIVOT 1e-6f
@@ -31,6 +32,22 @@
 #define T_(r, j) (w->T[(r) * LP_STRIDE + (j)])
 
 static inline feasctrl_real absval(feasctrl_real v) { return v < 0 ? -v : v; }
+
+/* The basis' LU and its solves: linalg_sized.h's bodies at the size of every width LP the library
+ * solves (R = NY + 1, FEASCTRL_LP_ROWS), compiled for that size; linalg.c's at any other. */
+static inline feasctrl_real lp_lu_factor(int R, feasctrl_real *B, int *piv) {
+    return R == FEASCTRL_LP_ROWS ? feasctrl_lu_factor_sized(FEASCTRL_LP_ROWS, B, piv) : feasctrl_lu_factor(R, B, piv);
+}
+
+static inline void lp_lu_solve(int R, const feasctrl_real *B, const int *piv, feasctrl_real *x) {
+    if (R == FEASCTRL_LP_ROWS) feasctrl_lu_solve_sized(FEASCTRL_LP_ROWS, B, piv, x);
+    else feasctrl_lu_solve(R, B, piv, x);
+}
+
+static inline void lp_lu_solve_t(int R, const feasctrl_real *B, const int *piv, feasctrl_real *x) {
+    if (R == FEASCTRL_LP_ROWS) feasctrl_lu_solve_t_sized(FEASCTRL_LP_ROWS, B, piv, x);
+    else feasctrl_lu_solve_t(R, B, piv, x);
+}
 
 static inline void pivot(feasctrl_lp_work_t *w, int R, int C, int r, int j) {
     int rr, k;
@@ -179,11 +196,11 @@ static inline int primal_point(int n, int m, feasctrl_lp_work_t *w, feasctrl_rea
             for (j = 0; j < R; ++j) w->B[r + j * R] = dual_col(w, n, m, k, j, 0);
         w->pi[r] = (k < n) ? w->b[k] : 0;
     }
-    if (!factored && feasctrl_lu_factor(R, w->B, w->piv) <= 0) {
+    if (!factored && lp_lu_factor(R, w->B, w->piv) <= 0) {
         *width = fallback;
         return FEASCTRL_LP_NUMERICAL;
     }
-    feasctrl_lu_solve(R, w->B, w->piv, w->pi);
+    lp_lu_solve(R, w->B, w->piv, w->pi);
     *width = w->pi[m];
     if (mu)
         for (j = 0; j < m; ++j) mu[j] = w->pi[j];

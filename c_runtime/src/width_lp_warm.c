@@ -129,9 +129,9 @@ static int solve_warm(int nr, int m, const feasctrl_real *A, const feasctrl_real
     /* The basis' LU (the columns unscaled, as primal_point factors them) and y_B. */
     for (r = 0; r < R; ++r)
         for (j = 0; j < R; ++j) w->B[r + j * R] = dual_col(w, n, m, w->basis[r], j, 0);
-    if (!(feasctrl_lu_factor(R, w->B, w->piv) > LP_TOL_RATIO)) return -100;
+    if (!(lp_lu_factor(R, w->B, w->piv) > LP_TOL_RATIO)) return -100;
     for (r = 0; r < R; ++r) w->obj[r] = (r == m) ? 1 : 0;
-    feasctrl_lu_solve_t(R, w->B, w->piv, w->obj); /* Bdual y_B = e_m: w->B rows are the basic columns */
+    lp_lu_solve_t(R, w->B, w->piv, w->obj); /* Bdual y_B = e_m: w->B rows are the basic columns */
     if (!feasctrl_all_finite(R, w->obj)) return -100;
     for (r = 0; r < R; ++r)
         if (absval(warm_y(w, n, r)) > ymax) ymax = absval(warm_y(w, n, r));
@@ -149,7 +149,7 @@ static int solve_warm(int nr, int m, const feasctrl_real *A, const feasctrl_real
     /* Not optimal: this basis' tableau, B^-1 [scaled columns | I | e_m]. */
     for (r = 0; r < R; ++r)
         for (j = 0; j < R; ++j) w->B[r + j * R] = dual_col(w, n, m, w->basis[r], j, 1);
-    if (!(feasctrl_lu_factor(R, w->B, w->piv) > LP_TOL_RATIO)) return -100;
+    if (!(lp_lu_factor(R, w->B, w->piv) > LP_TOL_RATIO)) return -100;
     /* B^-1 by columns (the artificial columns' tableau: R solves, in place, at once), then the structural
      * columns as B^-1 times each (R x R multiply-adds, not a solve's 2 R x R) and the rhs, B^-1's column m:
      * 6.3 k multiply-adds instead of 10.4 k on biped3d (R = 11, n = 30) */

@@ -3,6 +3,7 @@
 #include <math.h>
 
 #include "linalg.h"
+#include "linalg_sized.h"
 
 #define NQ FEASCTRL_NQ
 #define NU FEASCTRL_NU
@@ -38,7 +39,7 @@ int feasctrl_width_scales(feasctrl_work_t *w, const feasctrl_real *u_max) {
 #if FEASCTRL_NZMP > 0
     /* Contact rows in u: C W D^-1 u <= ...; their normals D^-1 W' C_k'. */
     for (i = 0; i < NQ * NQ; ++i) w->Dchol[i] = w->D[i];
-    if (feasctrl_chol_factor(NQ, w->Dchol) != 0) {
+    if (feasctrl_chol_factor_sized(NQ, w->Dchol) != 0) {
         for (i = 1 + 2 * NU; i < NR; ++i) w->width_scale[i] = 1;
         return -1;
     }
@@ -51,7 +52,7 @@ int feasctrl_width_scales(feasctrl_work_t *w, const feasctrl_real *u_max) {
             contact_normal(w, k, g);
             for (j = 0; j < NQ; ++j) G[j * FEASCTRL_NZMP + k] = g[j];
         }
-        feasctrl_chol_solve_multi(NQ, w->Dchol, G, FEASCTRL_NZMP, FEASCTRL_NZMP);
+        feasctrl_chol_solve_multi_sized(NQ, w->Dchol, G, FEASCTRL_NZMP, FEASCTRL_NZMP);
         for (k = 0; k < FEASCTRL_NZMP; ++k) {
             feasctrl_real s = 0;
             for (j = 0; j < NQ; ++j) s += (u_max[j] * G[j * FEASCTRL_NZMP + k]) * (u_max[j] * G[j * FEASCTRL_NZMP + k]);
@@ -96,7 +97,7 @@ int feasctrl_width_rows_torque(feasctrl_work_t *w, const feasctrl_real *u_max) {
     (void)sizeof(feasctrl_check_fully_actuated);
 #if FEASCTRL_NZMP == 0 /* else feasctrl_width_scales factored D */
     for (i = 0; i < NQ * NQ; ++i) w->Dchol[i] = w->D[i];
-    if (feasctrl_chol_factor(NQ, w->Dchol) != 0) return -1;
+    if (feasctrl_chol_factor_sized(NQ, w->Dchol) != 0) return -1;
 #endif
     /* The CLF row a' mu <= b, mu = J D^-1 (u - h) + Jdot qdot - yddot^d: g = D^-1 J' a,
      * beta = b + g' h + a' (yddot^d - Jdot qdot), then the V-rate margin's shift kappa V_f. */
@@ -105,7 +106,7 @@ int feasctrl_width_rows_torque(feasctrl_work_t *w, const feasctrl_real *u_max) {
         for (i = 0; i < NY; ++i) s += w->J[i + j * NY] * w->a_clf[i];
         g[j] = s;
     }
-    feasctrl_chol_solve(NQ, w->Dchol, g);
+    feasctrl_chol_solve_sized(NQ, w->Dchol, g);
     beta = w->b_clf;
     for (i = 0; i < NY; ++i) beta += w->a_clf[i] * (w->yd_ddot[i] - w->Jdqd[i]);
     for (j = 0; j < NQ; ++j) beta += g[j] * w->h[j];
@@ -126,7 +127,7 @@ int feasctrl_width_rows_torque(feasctrl_work_t *w, const feasctrl_real *u_max) {
         for (k = 0; k < FEASCTRL_NZMP; ++k) {
             const feasctrl_real *Ck = FEASCTRL_ZMP_C + 6 * k;
             contact_normal(w, k, g);
-            feasctrl_chol_solve(NQ, w->Dchol, g);
+            feasctrl_chol_solve_sized(NQ, w->Dchol, g);
             beta = FEASCTRL_ZMP_D[k];
             for (r = 0; r < 6; ++r) beta -= Ck[r] * w->w0[r];
             for (j = 0; j < NQ; ++j) beta += g[j] * w->h[j];

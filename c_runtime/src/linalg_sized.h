@@ -1,0 +1,176 @@
+/*
+ * The bodies of linalg.c's LU and Cholesky routines, static inline, for the tick's call sites whose
+ * sizes are compile-time constants (NQ, NY + 1, NU, NZMP): there the compiler specialises them
+ * (loops unrolled, vectorised without remainder loops or overlap checks), which linalg.c's
+ * functions, whose sizes arrive at run time, cannot be. Each is linalg.h's function of the same
+ * name without "_sized", operation for operation in the same order (linalg.c's functions are these
+ * bodies), so the results are bit for bit the same: ISO C's floating point, no contraction and no
+ * reassociation (a reduction is never vectorised); only the independent entries of a
+ * multi-right-side update run side by side. On biped3d's bench states the tick's 10 x 10 and
+ * 11 x 11 factorisations and solves cost 10 k of a median tick's 111 k x86 instructions less so.
+ */
+#ifndef FEASCTRL_LINALG_SIZED_H
+#define FEASCTRL_LINALG_SIZED_H
+
+#include "linalg.h"
+
+#ifdef FEASCTRL_USE_FLOAT
+#define FEASCTRL_SIZED_SQRT sqrtf
+#else
+#define FEASCTRL_SIZED_SQRT sqrt
+#endif
+
+#include <math.h>
+
+static inline feasctrl_real feasctrl_sized_abs(feasctrl_real v) { return v < 0 ? -v : v; }
+
+static inline feasctrl_real feasctrl_lu_factor_sized(int n, feasctrl_real *A, int *piv) {
+    feasctrl_real pmin = 0, pmax = 0;
+    int i, j, k;
+    for (k = 0; k < n; ++k) {
+        int p = k;
+        feasctrl_real best = feasctrl_sized_abs(A[k + k * n]);
+        for (i = k + 1; i < n; ++i) {
+            feasctrl_real v = feasctrl_sized_abs(A[i + k * n]);
+            if (v > best) { best = v; p = i; }
+        }
+        piv[k] = p;
+        if (p != k) {
+            for (j = 0; j < n; ++j) {
+                feasctrl_real t = A[k + j * n];
+                A[k + j * n] = A[p + j * n];
+                A[p + j * n] = t;
+            }
+        }
+        if (k == 0 || best < pmin) pmin = best;
+        if (best > pmax) pmax = best;
+        if (best == 0) continue;  /* singular: reported through the ratio */
+        for (i = k + 1; i < n; ++i) A[i + k * n] /= A[k + k * n];
+        for (j = k + 1; j < n; ++j) {
+            feasctrl_real akj = A[k + j * n];
+            if (akj == 0) continue;
+            for (i = k + 1; i < n; ++i) A[i + j * n] -= A[i + k * n] * akj;
+        }
+    }
+    return pmax > 0 ? pmin / pmax : 0;
+}
+
+static inline void feasctrl_lu_solve_sized(int n, const feasctrl_real *LU, const int *piv, feasctrl_real *b) {
+    int i, k;
+    for (k = 0; k < n; ++k) {
+        if (piv[k] != k) { feasctrl_real t = b[k]; b[k] = b[piv[k]]; b[piv[k]] = t; }
+    }
+    for (k = 0; k < n; ++k)
+        for (i = k + 1; i < n; ++i) b[i] -= LU[i + k * n] * b[k];
+    for (k = n - 1; k >= 0; --k) {
+        b[k] /= LU[k + k * n];
+        for (i = 0; i < k; ++i) b[i] -= LU[i + k * n] * b[k];
+    }
+}
+
+static inline void feasctrl_lu_solve_t_multi_sized(int n, const feasctrl_real *LU, const int *piv, feasctrl_real *B,
+                                                   int nrhs, int ld) {
+    int i, k, r;
+    /* feasctrl_lu_solve_t's operations on every column of B in the same order, the columns innermost
+     * (independent, so a compiler can do several at once; the results are the single solves' bit for bit).
+     * Not the single solve's body: with nrhs = 1 it costs 2-3 % more per tick than the single solve's
+     * running sum in a register (measured on both robots' bench samples). */
+    for (k = 0; k < n; ++k) {
+        feasctrl_real *bk = B + k * ld;
+        for (i = 0; i < k; ++i) {
+            const feasctrl_real l = LU[i + k * n], *bi = B + i * ld;
+            for (r = 0; r < nrhs; ++r) bk[r] -= l * bi[r];
+        }
+        for (r = 0; r < nrhs; ++r) bk[r] /= LU[k + k * n];
+    }
+    for (k = n - 1; k >= 0; --k) {
+        feasctrl_real *bk = B + k * ld;
+        for (i = k + 1; i < n; ++i) {
+            const feasctrl_real l = LU[i + k * n], *bi = B + i * ld;
+            for (r = 0; r < nrhs; ++r) bk[r] -= l * bi[r];
+        }
+    }
+    for (k = n - 1; k >= 0; --k) {
+        if (piv[k] != k) {
+            feasctrl_real *bk = B + k * ld, *bp = B + piv[k] * ld;
+            for (r = 0; r < nrhs; ++r) {
+                feasctrl_real t = bk[r];
+                bk[r] = bp[r];
+                bp[r] = t;
+            }
+        }
+    }
+}
+
+static inline void feasctrl_lu_solve_t_sized(int n, const feasctrl_real *LU, const int *piv, feasctrl_real *b) {
+    int i, k;
+    /* A' = U' L' P: solve U' z = b, then L' w = z, then x = P' w. */
+    for (k = 0; k < n; ++k) {
+        feasctrl_real s = b[k];
+        for (i = 0; i < k; ++i) s -= LU[i + k * n] * b[i];
+        b[k] = s / LU[k + k * n];
+    }
+    for (k = n - 1; k >= 0; --k) {
+        feasctrl_real s = b[k];
+        for (i = k + 1; i < n; ++i) s -= LU[i + k * n] * b[i];
+        b[k] = s;
+    }
+    for (k = n - 1; k >= 0; --k) {
+        if (piv[k] != k) { feasctrl_real t = b[k]; b[k] = b[piv[k]]; b[piv[k]] = t; }
+    }
+}
+
+static inline int feasctrl_chol_factor_sized(int n, feasctrl_real *A) {
+    int i, j, k;
+    for (j = 0; j < n; ++j) {
+        feasctrl_real d = A[j + j * n];
+        for (k = 0; k < j; ++k) d -= A[j + k * n] * A[j + k * n];
+        if (!(d > 0)) return -1;
+        d = FEASCTRL_SIZED_SQRT(d);
+        A[j + j * n] = d;
+        for (i = j + 1; i < n; ++i) {
+            feasctrl_real s = A[i + j * n];
+            for (k = 0; k < j; ++k) s -= A[i + k * n] * A[j + k * n];
+            A[i + j * n] = s / d;
+        }
+    }
+    return 0;
+}
+
+static inline void feasctrl_chol_solve_sized(int n, const feasctrl_real *L, feasctrl_real *b) {
+    int i, k;
+    for (k = 0; k < n; ++k) {
+        feasctrl_real s = b[k];
+        for (i = 0; i < k; ++i) s -= L[k + i * n] * b[i];
+        b[k] = s / L[k + k * n];
+    }
+    for (k = n - 1; k >= 0; --k) {
+        feasctrl_real s = b[k];
+        for (i = k + 1; i < n; ++i) s -= L[i + k * n] * b[i];
+        b[k] = s / L[k + k * n];
+    }
+}
+
+static inline void feasctrl_chol_solve_multi_sized(int n, const feasctrl_real *L, feasctrl_real *B, int nrhs, int ld) {
+    int i, k, r;
+    /* feasctrl_chol_solve's operations on every column in the same order, the columns innermost (as in
+     * feasctrl_lu_solve_t_multi). */
+    for (k = 0; k < n; ++k) {
+        feasctrl_real *bk = B + k * ld;
+        for (i = 0; i < k; ++i) {
+            const feasctrl_real l = L[k + i * n], *bi = B + i * ld;
+            for (r = 0; r < nrhs; ++r) bk[r] -= l * bi[r];
+        }
+        for (r = 0; r < nrhs; ++r) bk[r] /= L[k + k * n];
+    }
+    for (k = n - 1; k >= 0; --k) {
+        feasctrl_real *bk = B + k * ld;
+        for (i = k + 1; i < n; ++i) {
+            const feasctrl_real l = L[i + k * n], *bi = B + i * ld;
+            for (r = 0; r < nrhs; ++r) bk[r] -= l * bi[r];
+        }
+        for (r = 0; r < nrhs; ++r) bk[r] /= L[k + k * n];
+    }
+}
+
+#endif /* FEASCTRL_LINALG_SIZED_H */
