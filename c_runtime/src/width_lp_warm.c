@@ -117,12 +117,15 @@ static int repair_phase1(feasctrl_lp_work_t *w, int R, int n, int *iters, int ma
     return 0;
 }
 
-/* Returns a status, or -100 when the warm start does not apply (then solve cold). */
-static int solve_warm(int nr, int m, const feasctrl_real *A, const feasctrl_real *b, const feasctrl_real *scales,
+/* Returns a status, or -100 when the warm start does not apply (then solve cold). Only for the
+ * library's width LP, m = NY (every caller's; another m solves cold): its sizes are then the
+ * compiler's constants, and the inlined loops over m and R are compiled for them. */
+static int solve_warm(int nr, int m_in, const feasctrl_real *A, const feasctrl_real *b, const feasctrl_real *scales,
                       int max_iter, feasctrl_lp_work_t *w, feasctrl_real *width, feasctrl_real *mu, int *iters) {
-    const int R = m + 1, cap = 3 * (nr + m + 1) < max_iter ? 3 * (nr + m + 1) : max_iter;
+    const int m = FEASCTRL_NY, R = m + 1, cap = 3 * (nr + m + 1) < max_iter ? 3 * (nr + m + 1) : max_iter;
     int n, r, j, k, st, it = 0, feasible = 1, rule = 0;
     feasctrl_real lower, ymax = 0;
+    if (m_in != m) return -100;
     n = setup_rows(nr, m, A, b, scales, w, &lower);
     if (n < 0 || !warm_basis_usable(w, n, m)) return -100;
     for (r = 0; r < R; ++r) w->basis[r] = w->warm_basis[r];
@@ -155,7 +158,7 @@ static int solve_warm(int nr, int m, const feasctrl_real *A, const feasctrl_real
      * 6.3 k multiply-adds instead of 10.4 k on biped3d (R = 11, n = 30) */
     for (r = 0; r < R; ++r)
         for (k = 0; k < R; ++k) T_(r, n + k) = (r == k) ? 1 : 0;
-    feasctrl_lu_solve_t_multi(R, w->B, w->piv, &T_(0, n), R, LP_STRIDE);
+    feasctrl_lu_solve_t_multi_sized(R, w->B, w->piv, &T_(0, n), R, LP_STRIDE);
     for (j = 0; j < n; ++j) {
         const feasctrl_real *a = w->A + j * m;
         for (r = 0; r < R; ++r) {
