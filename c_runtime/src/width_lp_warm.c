@@ -118,16 +118,17 @@ static int repair_phase1(feasctrl_lp_work_t *w, int R, int n, int *iters, int ma
 }
 
 /* Returns a status, or -100 when the warm start does not apply (then solve cold). Only for the
- * library's width LP, m = NY (every caller's; another m solves cold): its sizes are then the
- * compiler's constants, and the inlined loops over m and R are compiled for them. */
-static int solve_warm(int nr, int m_in, const feasctrl_real *A, const feasctrl_real *b, const feasctrl_real *scales,
+ * library's width LP, NROWS rows in NY unknowns, every row kept (every caller's; any other solves
+ * cold): its sizes are then the compiler's constants, and the inlined loops over the rows, m, R
+ * and the tableau's n + R + 1 columns (the pivots) are compiled for them. */
+static int solve_warm(int nr_in, int m_in, const feasctrl_real *A, const feasctrl_real *b, const feasctrl_real *scales,
                       int max_iter, feasctrl_lp_work_t *w, feasctrl_real *width, feasctrl_real *mu, int *iters) {
-    const int m = FEASCTRL_NY, R = m + 1, cap = 3 * (nr + m + 1) < max_iter ? 3 * (nr + m + 1) : max_iter;
-    int n, r, j, k, st, it = 0, feasible = 1, rule = 0;
+    const int nr = FEASCTRL_NROWS, n = nr, m = FEASCTRL_NY, R = m + 1;
+    const int cap = 3 * (nr + m + 1) < max_iter ? 3 * (nr + m + 1) : max_iter;
+    int r, j, k, st, it = 0, feasible = 1, rule = 0;
     feasctrl_real lower, ymax = 0;
-    if (m_in != m) return -100;
-    n = setup_rows(nr, m, A, b, scales, w, &lower);
-    if (n < 0 || !warm_basis_usable(w, n, m)) return -100;
+    if (m_in != m || nr_in != nr) return -100;
+    if (setup_rows(nr, m, A, b, scales, w, &lower) != n || !warm_basis_usable(w, n, m)) return -100;
     for (r = 0; r < R; ++r) w->basis[r] = w->warm_basis[r];
     /* The basis' LU (the columns unscaled, as primal_point factors them) and y_B. */
     for (r = 0; r < R; ++r)
