@@ -17,6 +17,7 @@ static int solve(int nr, int m, const feasctrl_real *A, const feasctrl_real *b, 
         *width = INFINITY;
         return FEASCTRL_LP_UNBOUNDED;
     }
+    column_scales(w, n, m);
     C = n + R;
     for (j = 0; j < n; ++j)
         for (r = 0; r < R; ++r) T_(r, j) = dual_col(w, n, m, j, r, 1);

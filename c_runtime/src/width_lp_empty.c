@@ -127,6 +127,7 @@ int feasctrl_width_lp_empty(int nr, int m, const feasctrl_real *A, const feasctr
     if (w->warm_n != nr || w->warm_m != m) return -1;
     n = setup_rows(nr, m, A, b2, scales, w, &lower);
     if (n != nr) return -1; /* a row dropped: not the width LP's rows */
+    column_scales(w, n, m);
     for (k = 0; k < n; ++k) {
         feasctrl_real s = 0;
         for (j = 0; j < m; ++j) s += absval(w->A[k * m + j]);

@@ -135,7 +135,7 @@ static inline int simplex(feasctrl_lp_work_t *w, int R, int C, int n_enter, int 
     }
 }
 
-/* The rows as solved: copied, divided by their scales, and the dual columns' scaling.
+/* The rows as solved: copied, divided by their scales (the dual columns' scaling is column_scales').
  * Returns the number n of rows kept (> 0), or -1 (empty: *width set) / -2 (unbounded). */
 static inline int setup_rows(int nr, int m, const feasctrl_real *A, const feasctrl_real *b, const feasctrl_real *scales,
                       feasctrl_lp_work_t *w, feasctrl_real *lower) {
@@ -164,14 +164,21 @@ static inline int setup_rows(int nr, int m, const feasctrl_real *A, const feasct
     }
     w->n_kept = n;
     if (n == 0) return -2;
-    /* Dual columns [a_i; 1] scaled to unit max-norm (y_i = s_i y'_i leaves the LP unchanged). */
+    return n;
+}
+
+/* The dual columns [a_i; 1] of setup_rows' n rows scaled to unit max-norm (y_i = s_i y'_i leaves the
+ * LP unchanged): w->scale, which only the tableau (dual_col's scaled columns, the phase-2 costs) and
+ * the float build's warm test read. Apart from setup_rows so that a warm basis found optimal
+ * without a tableau skips it (biped3d: 1.6 k x86 instructions of a median tick). */
+static inline void column_scales(feasctrl_lp_work_t *w, int n, int m) {
+    int i, j;
     for (i = 0; i < n; ++i) {
         feasctrl_real s = 1;
         for (j = 0; j < m; ++j)
             if (absval(w->A[i * m + j]) > s) s = absval(w->A[i * m + j]);
         w->scale[i] = 1 / s;
     }
-    return n;
 }
 
 /* Dual column k (structural k < n: [a_k; 1], times the column scale if ``scaled``;

@@ -129,6 +129,7 @@ static int solve_warm(int nr_in, int m_in, const feasctrl_real *A, const feasctr
     feasctrl_real lower, ymax = 0;
     if (m_in != m || nr_in != nr) return -100;
     if (setup_rows(nr, m, A, b, scales, w, &lower) != n || !warm_basis_usable(w, n, m)) return -100;
+    if (FEASCTRL_LP_WARM_SCALED_Y) column_scales(w, n, m); /* warm_y's */
     for (r = 0; r < R; ++r) w->basis[r] = w->warm_basis[r];
     /* The basis' LU (the columns unscaled, as primal_point factors them) and y_B. */
     for (r = 0; r < R; ++r)
@@ -151,6 +152,7 @@ static int solve_warm(int nr_in, int m_in, const feasctrl_real *A, const feasctr
         }
     }
     /* Not optimal: this basis' tableau, B^-1 [scaled columns | I | e_m]. */
+    if (!FEASCTRL_LP_WARM_SCALED_Y) column_scales(w, n, m);
     for (r = 0; r < R; ++r)
         for (j = 0; j < R; ++j) w->B[r + j * R] = dual_col(w, n, m, w->basis[r], j, 1);
     if (!(lp_lu_factor(R, w->B, w->piv) > LP_TOL_RATIO)) return -100;
