@@ -70,39 +70,16 @@ feasctrl_real feasctrl_qr_factor(int m, int n, feasctrl_real *A, feasctrl_real *
     return cmax > 0 ? rmin / cmax : 0;
 }
 
-static void reflect(int m, int k, const feasctrl_real *QR, feasctrl_real tau, feasctrl_real *y) {
-    int i;
-    feasctrl_real s = y[k];
-    for (i = k + 1; i < m; ++i) s += QR[i + k * m] * y[i];
-    s *= tau;
-    y[k] -= s;
-    for (i = k + 1; i < m; ++i) y[i] -= s * QR[i + k * m];
-}
-
 void feasctrl_qr_apply_qt(int m, int n, const feasctrl_real *QR, const feasctrl_real *tau, feasctrl_real *y) {
-    int k;
-    for (k = 0; k < n; ++k) reflect(m, k, QR, tau[k], y);
+    feasctrl_qr_apply_qt_sized(m, n, QR, tau, y);
 }
 
 void feasctrl_qr_apply_q(int m, int n, const feasctrl_real *QR, const feasctrl_real *tau, feasctrl_real *y) {
-    int k;
-    for (k = n - 1; k >= 0; --k) reflect(m, k, QR, tau[k], y);
+    feasctrl_qr_apply_q_sized(m, n, QR, tau, y);
 }
 
-void feasctrl_tri_solve_r(int n, int ld, const feasctrl_real *R, feasctrl_real *b) {
-    int i, k;
-    for (k = n - 1; k >= 0; --k) {
-        feasctrl_real s = b[k];
-        for (i = k + 1; i < n; ++i) s -= R[k + i * ld] * b[i];
-        b[k] = s / R[k + k * ld];
-    }
-}
+void feasctrl_tri_solve_r(int n, int ld, const feasctrl_real *R, feasctrl_real *b) { feasctrl_tri_solve_r_sized(n, ld, R, b); }
 
 void feasctrl_tri_solve_rt(int n, int ld, const feasctrl_real *R, feasctrl_real *b) {
-    int i, k;
-    for (k = 0; k < n; ++k) {
-        feasctrl_real s = b[k];
-        for (i = 0; i < k; ++i) s -= R[i + k * ld] * b[i];
-        b[k] = s / R[k + k * ld];
-    }
+    feasctrl_tri_solve_rt_sized(n, ld, R, b);
 }

@@ -1,6 +1,6 @@
 /*
- * The bodies of linalg.c's LU and Cholesky routines, static inline, for the tick's call sites whose
- * sizes are compile-time constants (NQ, NY + 1, NU, NZMP): there the compiler specialises them
+ * The bodies of linalg.c's LU, Cholesky and QR routines, static inline, for the tick's call sites
+ * whose sizes are compile-time constants (NQ, NY + 1, NU, NZMP, the tick QP's NZ): there the compiler specialises them
  * (loops unrolled, vectorised without remainder loops or overlap checks), which linalg.c's
  * functions, whose sizes arrive at run time, cannot be. Each is linalg.h's function of the same
  * name without "_sized", operation for operation in the same order (linalg.c's functions are these
@@ -170,6 +170,47 @@ static inline void feasctrl_chol_solve_multi_sized(int n, const feasctrl_real *L
             for (r = 0; r < nrhs; ++r) bk[r] -= l * bi[r];
         }
         for (r = 0; r < nrhs; ++r) bk[r] /= L[k + k * n];
+    }
+}
+
+/* The QR's reflectors and triangle (feasctrl_qr_factor's factors), for the active-set method at the
+ * tick QP's size. */
+static inline void feasctrl_qr_reflect_sized(int m, int k, const feasctrl_real *QR, feasctrl_real tau, feasctrl_real *y) {
+    int i;
+    feasctrl_real s = y[k];
+    for (i = k + 1; i < m; ++i) s += QR[i + k * m] * y[i];
+    s *= tau;
+    y[k] -= s;
+    for (i = k + 1; i < m; ++i) y[i] -= s * QR[i + k * m];
+}
+
+static inline void feasctrl_qr_apply_qt_sized(int m, int n, const feasctrl_real *QR, const feasctrl_real *tau,
+                                              feasctrl_real *y) {
+    int k;
+    for (k = 0; k < n; ++k) feasctrl_qr_reflect_sized(m, k, QR, tau[k], y);
+}
+
+static inline void feasctrl_qr_apply_q_sized(int m, int n, const feasctrl_real *QR, const feasctrl_real *tau,
+                                             feasctrl_real *y) {
+    int k;
+    for (k = n - 1; k >= 0; --k) feasctrl_qr_reflect_sized(m, k, QR, tau[k], y);
+}
+
+static inline void feasctrl_tri_solve_r_sized(int n, int ld, const feasctrl_real *R, feasctrl_real *b) {
+    int i, k;
+    for (k = n - 1; k >= 0; --k) {
+        feasctrl_real s = b[k];
+        for (i = k + 1; i < n; ++i) s -= R[k + i * ld] * b[i];
+        b[k] = s / R[k + k * ld];
+    }
+}
+
+static inline void feasctrl_tri_solve_rt_sized(int n, int ld, const feasctrl_real *R, feasctrl_real *b) {
+    int i, k;
+    for (k = 0; k < n; ++k) {
+        feasctrl_real s = b[k];
+        for (i = 0; i < k; ++i) s -= R[i + k * ld] * b[i];
+        b[k] = s / R[k + k * ld];
     }
 }
 

@@ -3,6 +3,7 @@
 #include <math.h>
 
 #include "linalg.h"
+#include "linalg_sized.h"
 
 #ifdef FEASCTRL_USE_FLOAT
 #define TOL 1e-6f
@@ -87,7 +88,7 @@ static void factor_column(int nz, const feasctrl_real *C, feasctrl_refine_work_t
         const feasctrl_real *c = C + (w->act[k] / 2) * nz;
         for (j = 0; j < nz; ++j) col[j] = sgn(w->act[k]) * c[j];
     }
-    feasctrl_qr_apply_qt(nz, k, w->QR, w->tau, col);
+    feasctrl_qr_apply_qt_sized(nz, k, w->QR, w->tau, col);
     for (i = k; i < nz; ++i) norm += col[i] * col[i];
     norm = RSQRT(norm);
     if (norm == 0) {
@@ -130,11 +131,11 @@ static int refactor_from(int nz, const feasctrl_real *C, const feasctrl_real *nn
 static void solve_active(int nz, const feasctrl_real *l, const feasctrl_real *u, feasctrl_refine_work_t *w) {
     int a, j;
     for (a = 0; a < w->na; ++a) w->r[a] = side_bound(w->act[a], l, u);
-    feasctrl_tri_solve_rt(w->na, nz, w->QR, w->r);          /* R^-T beta */
+    feasctrl_tri_solve_rt_sized(w->na, nz, w->QR, w->r);          /* R^-T beta */
     for (j = 0; j < nz; ++j) w->d[j] = j < w->na ? w->r[j] : 0;
-    feasctrl_qr_apply_q(nz, w->na, w->QR, w->tau, w->d);    /* z = Q [R^-T beta; 0] */
+    feasctrl_qr_apply_q_sized(nz, w->na, w->QR, w->tau, w->d);    /* z = Q [R^-T beta; 0] */
     for (j = 0; j < nz; ++j) w->z[j] = w->d[j];
-    feasctrl_tri_solve_r(w->na, nz, w->QR, w->r);           /* R^-1 R^-T beta */
+    feasctrl_tri_solve_r_sized(w->na, nz, w->QR, w->r);           /* R^-1 R^-T beta */
     for (a = 0; a < w->na; ++a) w->lam[a] = -w->r[a];
 }
 
@@ -145,14 +146,14 @@ static feasctrl_real directions(int nz, const feasctrl_real *C, int p, feasctrl_
     feasctrl_real nd = 0;
     const feasctrl_real *c = C + (p / 2) * nz;
     for (j = 0; j < nz; ++j) w->d[j] = sgn(p) * c[j];
-    feasctrl_qr_apply_qt(nz, w->na, w->QR, w->tau, w->d);
+    feasctrl_qr_apply_qt_sized(nz, w->na, w->QR, w->tau, w->d);
     for (a = 0; a < w->na; ++a) {
         w->r[a] = w->d[a];
         w->d[a] = 0;
     }
     for (j = w->na; j < nz; ++j) nd += w->d[j] * w->d[j];
-    feasctrl_tri_solve_r(w->na, nz, w->QR, w->r);
-    feasctrl_qr_apply_q(nz, w->na, w->QR, w->tau, w->d);
+    feasctrl_tri_solve_r_sized(w->na, nz, w->QR, w->r);
+    feasctrl_qr_apply_q_sized(nz, w->na, w->QR, w->tau, w->d);
     return nd;
 }
 
@@ -295,23 +296,35 @@ static int iterate(int nz, int nc, const feasctrl_real *C, const feasctrl_real *
     return FEASCTRL_REFINE_OK;
 }
 
-int feasctrl_qp_refine(int nz, int nc, const feasctrl_real *C, const feasctrl_real *l, const feasctrl_real *u,
-                       feasctrl_real *z, feasctrl_real *y, int max_iter, int *iters, feasctrl_refine_work_t *w) {
+static inline int refine(int nz, int nc, const feasctrl_real *C, const feasctrl_real *l, const feasctrl_real *u,
+                         feasctrl_real *z, feasctrl_real *y, int max_iter, int pause, int resume, int *iters,
+                         feasctrl_refine_work_t *w) {
     feasctrl_real nn2[FEASCTRL_REFINE_NC]; /* the rows' squared norms (independent()) */
     *iters = 0;
     row_norms(nz, nc, C, nn2);
-    if (warm_start(nz, nc, C, nn2, l, u, z, y, w) != 0) return FEASCTRL_REFINE_NUMERICAL;
-    return iterate(nz, nc, C, nn2, l, u, z, y, max_iter, max_iter, iters, w);
+    if (!resume && warm_start(nz, nc, C, nn2, l, u, z, y, w) != 0) return FEASCTRL_REFINE_NUMERICAL;
+    return iterate(nz, nc, C, nn2, l, u, z, y, max_iter, pause, iters, w);
+}
+
+/* The tick QP's sizes as the compiler's constants: the method's loops over nz (the reflectors, the
+ * triangle, the rows' products) compiled for them; any other size (the SQP's) at run time. */
+static int refine_sized(int nz, int nc, const feasctrl_real *C, const feasctrl_real *l, const feasctrl_real *u,
+                        feasctrl_real *z, feasctrl_real *y, int max_iter, int pause, int resume, int *iters,
+                        feasctrl_refine_work_t *w) {
+    if (nz == FEASCTRL_QP_TICK_NZ && nc == FEASCTRL_QP_TICK_NC)
+        return refine(FEASCTRL_QP_TICK_NZ, FEASCTRL_QP_TICK_NC, C, l, u, z, y, max_iter, pause, resume, iters, w);
+    return refine(nz, nc, C, l, u, z, y, max_iter, pause, resume, iters, w);
+}
+
+int feasctrl_qp_refine(int nz, int nc, const feasctrl_real *C, const feasctrl_real *l, const feasctrl_real *u,
+                       feasctrl_real *z, feasctrl_real *y, int max_iter, int *iters, feasctrl_refine_work_t *w) {
+    return refine_sized(nz, nc, C, l, u, z, y, max_iter, max_iter, 0, iters, w);
 }
 
 int feasctrl_qp_refine_paused(int nz, int nc, const feasctrl_real *C, const feasctrl_real *l, const feasctrl_real *u,
                               feasctrl_real *z, feasctrl_real *y, int max_iter, int pause, int resume, int *iters,
                               feasctrl_refine_work_t *w) {
-    feasctrl_real nn2[FEASCTRL_REFINE_NC];
-    *iters = 0;
-    row_norms(nz, nc, C, nn2);
-    if (!resume && warm_start(nz, nc, C, nn2, l, u, z, y, w) != 0) return FEASCTRL_REFINE_NUMERICAL;
-    return iterate(nz, nc, C, nn2, l, u, z, y, max_iter, pause, iters, w);
+    return refine_sized(nz, nc, C, l, u, z, y, max_iter, pause, resume, iters, w);
 }
 
 void feasctrl_qp_unit_diag(int nz, int nc, const feasctrl_real *p, const feasctrl_real *A, feasctrl_real *C) {
