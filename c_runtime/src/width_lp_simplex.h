@@ -229,13 +229,15 @@ static inline int primal_point(int n, int m, feasctrl_lp_work_t *w, feasctrl_rea
 static inline void phase2_costs(int n, int m, feasctrl_lp_work_t *w) {
     const int R = m + 1, C = n + R;
     int j, r;
-    for (j = 0; j <= C; ++j) {
-        feasctrl_real s = (j < n) ? w->b[j] * w->scale[j] : 0;
-        for (r = 0; r < R; ++r) {
-            int k = w->basis[r];
-            if (k < n) s -= w->b[k] * w->scale[k] * T_(r, j);
-        }
-        w->obj[j] = s;
+    /* obj_j = c_j - sum_r c_B(r) T_rj with c_k = b_k scale_k, the terms subtracted in the order of r for
+     * every j; r outermost, so that the columns j (a row of T) are updated side by side. */
+    for (j = 0; j <= C; ++j) w->obj[j] = (j < n) ? w->b[j] * w->scale[j] : 0;
+    for (r = 0; r < R; ++r) {
+        int k = w->basis[r];
+        feasctrl_real cb;
+        if (k >= n) continue;
+        cb = w->b[k] * w->scale[k];
+        for (j = 0; j <= C; ++j) w->obj[j] -= cb * T_(r, j);
     }
 }
 
