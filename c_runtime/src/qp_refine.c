@@ -1,6 +1,7 @@
 #include "qp_refine.h"
 
 #include <math.h>
+#include <stddef.h>
 
 #include "linalg.h"
 #include "linalg_sized.h"
@@ -80,15 +81,18 @@ static int independent(const feasctrl_real *nn2, int nz, const feasctrl_refine_w
 
 /* Column k of the active normals' QR, the columns before it factored: the normal through their
  * reflectors, then its own reflector, which is the arithmetic feasctrl_qr_factor does on that
- * column (bit for bit the same factor, at O(nz k) instead of re-factorising). */
-static void factor_column(int nz, const feasctrl_real *C, feasctrl_refine_work_t *w, int k) {
+ * column (bit for bit the same factor, at O(nz k) instead of re-factorising). ``qtn``: that normal
+ * through those reflectors already (directions' Q' n_p, the same arithmetic), else NULL. */
+static void factor_column(int nz, const feasctrl_real *C, feasctrl_refine_work_t *w, int k, const feasctrl_real *qtn) {
     feasctrl_real *col = w->QR + k * nz, norm = 0;
     int i, j;
-    {
+    if (qtn) {
+        for (j = 0; j < nz; ++j) col[j] = qtn[j];
+    } else {
         const feasctrl_real *c = C + (w->act[k] / 2) * nz;
         for (j = 0; j < nz; ++j) col[j] = sgn(w->act[k]) * c[j];
+        feasctrl_qr_apply_qt_sized(nz, k, w->QR, w->tau, col);
     }
-    feasctrl_qr_apply_qt_sized(nz, k, w->QR, w->tau, col);
     for (i = k; i < nz; ++i) norm += col[i] * col[i];
     norm = RSQRT(norm);
     if (norm == 0) {
@@ -104,11 +108,12 @@ static void factor_column(int nz, const feasctrl_real *C, feasctrl_refine_work_t
 /* The QR of the active normals after one was appended (the last, act[na - 1]), the others'
  * factor kept (factor_column: O(nz na) instead of O(nz na^2)); the same independence test.
  * Returns 0, or -1 when dependent. */
-static int append_active(int nz, const feasctrl_real *C, const feasctrl_real *nn2, feasctrl_refine_work_t *w) {
+static int append_active(int nz, const feasctrl_real *C, const feasctrl_real *nn2, feasctrl_refine_work_t *w,
+                         const feasctrl_real *qtn) {
     int k = w->na - 1;
     if (w->na > nz) return -1;
     if (k < 0) return 0;
-    factor_column(nz, C, w, k);
+    factor_column(nz, C, w, k, qtn);
     /* feasctrl_qr_factor's ratio: min |R_kk| over the largest column norm, against DEP_TOL */
     return independent(nn2, nz, w) ? 0 : -1;
 }
@@ -123,7 +128,7 @@ static int refactor_from(int nz, const feasctrl_real *C, const feasctrl_real *nn
     int a;
     if (w->na > nz) return -1;
     if (w->na == 0) return 0;
-    for (a = k; a < w->na; ++a) factor_column(nz, C, w, a);
+    for (a = k; a < w->na; ++a) factor_column(nz, C, w, a, NULL);
     return independent(nn2, nz, w) ? 0 : -1;
 }
 
@@ -140,13 +145,15 @@ static void solve_active(int nz, const feasctrl_real *l, const feasctrl_real *u,
 }
 
 /* For a side p to add: r = R^-1 Q_1' n_p (how the active multipliers move),
- * d = Q_2 Q_2' n_p (how z moves); returns n_p' d = |Q_2' n_p|^2. */
-static feasctrl_real directions(int nz, const feasctrl_real *C, int p, feasctrl_refine_work_t *w) {
+ * d = Q_2 Q_2' n_p (how z moves); returns n_p' d = |Q_2' n_p|^2. Q' n_p into qtn (nz): the new
+ * column's start where p enters the set with the factor unchanged (append_active). */
+static feasctrl_real directions(int nz, const feasctrl_real *C, int p, feasctrl_refine_work_t *w, feasctrl_real *qtn) {
     int a, j;
     feasctrl_real nd = 0;
     const feasctrl_real *c = C + (p / 2) * nz;
     for (j = 0; j < nz; ++j) w->d[j] = sgn(p) * c[j];
     feasctrl_qr_apply_qt_sized(nz, w->na, w->QR, w->tau, w->d);
+    for (j = 0; j < nz; ++j) qtn[j] = w->d[j];
     for (a = 0; a < w->na; ++a) {
         w->r[a] = w->d[a];
         w->d[a] = 0;
@@ -180,7 +187,7 @@ static int warm_start(int nz, int nc, const feasctrl_real *C, const feasctrl_rea
         else if (u[i] - cz < y0[i]) s = 2 * i;
         if (s >= 0 && side_exists(s, l, u) && w->na < nz) {
             w->act[w->na++] = s;
-            if (append_active(nz, C, nn2, w) != 0) --w->na; /* the others' factor is untouched */
+            if (append_active(nz, C, nn2, w, NULL) != 0) --w->na; /* the others' factor is untouched */
         }
     }
     for (guard = 0; guard <= nc; ++guard) {
@@ -213,7 +220,7 @@ static int iterate(int nz, int nc, const feasctrl_real *C, const feasctrl_real *
                    const feasctrl_real *u, feasctrl_real *z, feasctrl_real *y, int max_iter, int pause, int *iters,
                    feasctrl_refine_work_t *w) {
     int it = 0, i, j, a, pending = -1;
-    feasctrl_real lam_p = 0;
+    feasctrl_real lam_p = 0, qtn[FEASCTRL_REFINE_NZ];
 
     for (;;) {
         int k_drop = -1, full;
@@ -256,7 +263,7 @@ static int iterate(int nz, int nc, const feasctrl_real *C, const feasctrl_real *
         }
         if (it >= max_iter) return FEASCTRL_REFINE_CAP;
         ++it;
-        nd = directions(nz, C, pending, w);
+        nd = directions(nz, C, pending, w, qtn);
         t1 = nd > DEP_TOL * DEP_TOL * nn2[pending / 2]
                  ? (side_value(nz, C, pending, w->z) - side_bound(pending, l, u)) / nd
                  : -1;
@@ -277,7 +284,8 @@ static int iterate(int nz, int nc, const feasctrl_real *C, const feasctrl_real *
         if (full) {
             w->act[w->na++] = pending;
             pending = -1;
-            if (append_active(nz, C, nn2, w) != 0) return FEASCTRL_REFINE_NUMERICAL;
+            /* the factor is the one directions() saw: its Q' n_p starts the new column */
+            if (append_active(nz, C, nn2, w, qtn) != 0) return FEASCTRL_REFINE_NUMERICAL;
             /* Recompute the point from the new set: no drift from the steps. */
             solve_active(nz, l, u, w);
             for (a = 0; a < w->na; ++a)
