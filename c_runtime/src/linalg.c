@@ -78,7 +78,9 @@ void feasctrl_qr_apply_q(int m, int n, const feasctrl_real *QR, const feasctrl_r
     feasctrl_qr_apply_q_sized(m, n, QR, tau, y);
 }
 
-void feasctrl_tri_solve_r(int n, int ld, const feasctrl_real *R, feasctrl_real *b) { feasctrl_tri_solve_r_sized(n, ld, R, b); }
+void feasctrl_tri_solve_r(int n, int ld, const feasctrl_real *R, feasctrl_real *b) {
+    feasctrl_tri_solve_r_sized(n, ld, R, b);
+}
 
 void feasctrl_tri_solve_rt(int n, int ld, const feasctrl_real *R, feasctrl_real *b) {
     feasctrl_tri_solve_rt_sized(n, ld, R, b);

@@ -1,13 +1,14 @@
 /*
  * The bodies of linalg.c's LU, Cholesky and QR routines, static inline, for the tick's call sites
- * whose sizes are compile-time constants (NQ, NY + 1, NU, NZMP, the tick QP's NZ): there the compiler specialises them
- * (loops unrolled, vectorised without remainder loops or overlap checks), which linalg.c's
- * functions, whose sizes arrive at run time, cannot be. Each is linalg.h's function of the same
- * name without "_sized", operation for operation in the same order (linalg.c's functions are these
- * bodies), so the results are bit for bit the same: ISO C's floating point, no contraction and no
- * reassociation (a reduction is never vectorised); only the independent entries of a
- * multi-right-side update run side by side. On biped3d's bench states the tick's 10 x 10 and
- * 11 x 11 factorisations and solves cost 10 k of a median tick's 111 k x86 instructions less so.
+ * whose sizes are compile-time constants (NQ, NY + 1, NU, NZMP, the tick QP's NZ): there the
+ * compiler specialises them (loops unrolled, vectorised without remainder loops or overlap
+ * checks), which linalg.c's functions, whose sizes arrive at run time, cannot be. Each is
+ * linalg.h's function of the same name without "_sized", operation for operation in the same
+ * order (linalg.c's functions are these bodies), so the results are bit for bit the same: ISO C's
+ * floating point, no contraction and no reassociation (a reduction is never vectorised); only
+ * the independent entries of a multi-right-side update run side by side. On biped3d's bench
+ * states the LU and Cholesky calls alone took 10 k x86 instructions off a median tick of 111 k
+ * (Cortex-M7, -O2, no vector unit: all of the tick's specialisations together -5 %).
  */
 #ifndef FEASCTRL_LINALG_SIZED_H
 #define FEASCTRL_LINALG_SIZED_H
@@ -175,7 +176,8 @@ static inline void feasctrl_chol_solve_multi_sized(int n, const feasctrl_real *L
 
 /* The QR's reflectors and triangle (feasctrl_qr_factor's factors), for the active-set method at the
  * tick QP's size. */
-static inline void feasctrl_qr_reflect_sized(int m, int k, const feasctrl_real *QR, feasctrl_real tau, feasctrl_real *y) {
+static inline void feasctrl_qr_reflect_sized(int m, int k, const feasctrl_real *QR, feasctrl_real tau,
+                                             feasctrl_real *y) {
     int i;
     feasctrl_real s = y[k];
     for (i = k + 1; i < m; ++i) s += QR[i + k * m] * y[i];
