@@ -9,6 +9,7 @@
 #include <string.h>
 
 #include "linalg.h"
+#include "linalg_sized.h"
 #include "width_lp.h"
 
 #ifndef FEASCTRL_QP_STAGE0_LP_MAX_ITER
@@ -102,14 +103,14 @@ static int stage0_has_point(const feasctrl_t *c, const feasctrl_real *b2, const 
     stage0_point_t q, p1, pc;
     int piv[NY], i, j;
     memcpy(M, w->N, sizeof(M));
-    if (!(feasctrl_lu_factor(NY, M, piv) > SINGULAR_RATIO)) return 0;
+    if (!(feasctrl_lu_factor_sized(NY, M, piv) > SINGULAR_RATIO)) return 0;
     for (i = 0; i < NY; ++i) g[i] = w->A[i];
-    feasctrl_lu_solve_t(NY, M, piv, g);
+    feasctrl_lu_solve_t_sized(NY, M, piv, g);
     for (i = 0; i < NU; ++i) {
         q.u[i] = g[i] > 0 ? lo[i] : hi[i];
         q.mu[i] = q.u[i] - w->u0[i];
     }
-    feasctrl_lu_solve(NY, M, piv, q.mu);
+    feasctrl_lu_solve_sized(NY, M, piv, q.mu);
     if (evaluate(w, b2, lo, hi, &q)) return 1;
     if (!c->have_u_last || !w->have_width_mu) return 0;
     for (i = 0; i < NU; ++i) {
@@ -118,7 +119,7 @@ static int stage0_has_point(const feasctrl_t *c, const feasctrl_real *b2, const 
         pc.u[i] = w->u0[i];
         for (j = 0; j < NY; ++j) pc.u[i] += w->N[i + j * NU] * w->width_mu[j];
     }
-    feasctrl_lu_solve(NY, M, piv, p1.mu);
+    feasctrl_lu_solve_sized(NY, M, piv, p1.mu);
     for (i = 0; i < NY; ++i) pc.mu[i] = w->width_mu[i];
     if (evaluate(w, b2, lo, hi, &p1) || evaluate(w, b2, lo, hi, &pc)) return 1;
     return on_segment(w, b2, lo, hi, &p1, &pc);
