@@ -115,16 +115,18 @@ static int certificate(const feasctrl_lp_work_t *w, int nr, int m, const feasctr
  * leaves that basis feasible (y_B does not depend on b), so its objective b'y is the set's certificate
  * candidate at once, and every pivot lowers it towards the LP's optimum max w. It stops when the
  * certificate holds (1), when the basis' point x_B satisfies every row with w = 0 or is optimal with
- * w > 0 (0), or at the cap, a singular basis or an optimum within rounding of 0 (-1: undecided). */
-int feasctrl_width_lp_empty(int nr, int m, const feasctrl_real *A, const feasctrl_real *b2,
+ * w > 0 (0), or at the cap, a singular basis or an optimum within rounding of 0 (-1: undecided).
+ * Only at the tick's width LP's size, NROWS rows in NY unknowns (its caller's; any other: -1), which
+ * its loops are then compiled for. */
+int feasctrl_width_lp_empty(int nr_in, int m_in, const feasctrl_real *A, const feasctrl_real *b2,
                             const feasctrl_real *scales, int max_iter, feasctrl_lp_work_t *w, feasctrl_real *y,
                             int *iters) {
-    const int R = m + 1;
+    const int nr = FEASCTRL_NROWS, m = FEASCTRL_NY, R = m + 1;
     int n, r, j, k, it = 0;
     /* the entering column's direction and the rows' |a_k|_1, in the tableau (scratch here) */
     feasctrl_real lower, *d = w->T, *a1 = w->T + R;
     *iters = 0;
-    if (w->warm_n != nr || w->warm_m != m) return -1;
+    if (nr_in != nr || m_in != m || w->warm_n != nr || w->warm_m != m) return -1;
     n = setup_rows(nr, m, A, b2, scales, w, &lower);
     if (n != nr) return -1; /* a row dropped: not the width LP's rows */
     column_scales(w, n, m);
