@@ -38,7 +38,9 @@ int feasctrl_width_lp(int nr, int m, const feasctrl_real *A, const feasctrl_real
  * checked first, phase 2 from it when it is feasible but not optimal, the dual simplex when only
  * its point is, else a phase 1 from it (one artificial column), then phase 2; a cold solve
  * (feasctrl_width_lp) where none of these finishes within its cap; its optimal basis is kept for the next call. For the tick's
- * width LP, whose rows change little between ticks; ``iters`` is 0 when the basis was optimal. */
+ * width LP, whose rows change little between ticks; ``iters`` is 0 when the basis was optimal. The warm
+ * start only at the tick's size, nr = NROWS and m = NY with every row kept (compiled for it): any
+ * other solves cold. */
 int feasctrl_width_lp_warm(int nr, int m, const feasctrl_real *A, const feasctrl_real *b,
                            const feasctrl_real *scales, int max_iter, feasctrl_lp_work_t *w, feasctrl_real *width,
                            feasctrl_real *mu, int *iters);
@@ -49,7 +51,8 @@ int feasctrl_width_lp_warm(int nr, int m, const feasctrl_real *A, const feasctrl
  * other right sides. From that basis, a phase 2 of at most max_iter pivots. Returns 1 when a Farkas
  * certificate proves the set empty (y: its weights per row, y >= 0, A'y = 0 and b2'y < 0 beyond
  * rounding), 0 when the set is not empty (a point found, or the LP's optimum above rounding), -1
- * undecided (the cap, another basis size, a singular basis, an optimum within rounding of 0).
+ * undecided (the cap, another basis size, a size other than NROWS x NY, a singular basis, an optimum
+ * within rounding of 0).
  * ``iters`` counts pivots. w's tableau, rows and basis are overwritten, its warm_basis is not. */
 int feasctrl_width_lp_empty(int nr, int m, const feasctrl_real *A, const feasctrl_real *b2,
                             const feasctrl_real *scales, int max_iter, feasctrl_lp_work_t *w, feasctrl_real *y,
