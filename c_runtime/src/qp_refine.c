@@ -1,8 +1,10 @@
 #include "qp_refine.h"
 
 #include <math.h>
+#include <stddef.h>
 
 #include "linalg.h"
+#include "linalg_sized.h"
 
 #ifdef FEASCTRL_USE_FLOAT
 #define TOL 1e-6f
@@ -79,15 +81,18 @@ static int independent(const feasctrl_real *nn2, int nz, const feasctrl_refine_w
 
 /* Column k of the active normals' QR, the columns before it factored: the normal through their
  * reflectors, then its own reflector, which is the arithmetic feasctrl_qr_factor does on that
- * column (bit for bit the same factor, at O(nz k) instead of re-factorising). */
-static void factor_column(int nz, const feasctrl_real *C, feasctrl_refine_work_t *w, int k) {
+ * column (bit for bit the same factor, at O(nz k) instead of re-factorising). ``qtn``: that normal
+ * through those reflectors already (directions' Q' n_p, the same arithmetic), else NULL. */
+static void factor_column(int nz, const feasctrl_real *C, feasctrl_refine_work_t *w, int k, const feasctrl_real *qtn) {
     feasctrl_real *col = w->QR + k * nz, norm = 0;
     int i, j;
-    {
+    if (qtn) {
+        for (j = 0; j < nz; ++j) col[j] = qtn[j];
+    } else {
         const feasctrl_real *c = C + (w->act[k] / 2) * nz;
         for (j = 0; j < nz; ++j) col[j] = sgn(w->act[k]) * c[j];
+        feasctrl_qr_apply_qt_sized(nz, k, w->QR, w->tau, col);
     }
-    feasctrl_qr_apply_qt(nz, k, w->QR, w->tau, col);
     for (i = k; i < nz; ++i) norm += col[i] * col[i];
     norm = RSQRT(norm);
     if (norm == 0) {
@@ -103,11 +108,12 @@ static void factor_column(int nz, const feasctrl_real *C, feasctrl_refine_work_t
 /* The QR of the active normals after one was appended (the last, act[na - 1]), the others'
  * factor kept (factor_column: O(nz na) instead of O(nz na^2)); the same independence test.
  * Returns 0, or -1 when dependent. */
-static int append_active(int nz, const feasctrl_real *C, const feasctrl_real *nn2, feasctrl_refine_work_t *w) {
+static int append_active(int nz, const feasctrl_real *C, const feasctrl_real *nn2, feasctrl_refine_work_t *w,
+                         const feasctrl_real *qtn) {
     int k = w->na - 1;
     if (w->na > nz) return -1;
     if (k < 0) return 0;
-    factor_column(nz, C, w, k);
+    factor_column(nz, C, w, k, qtn);
     /* feasctrl_qr_factor's ratio: min |R_kk| over the largest column norm, against DEP_TOL */
     return independent(nn2, nz, w) ? 0 : -1;
 }
@@ -122,7 +128,7 @@ static int refactor_from(int nz, const feasctrl_real *C, const feasctrl_real *nn
     int a;
     if (w->na > nz) return -1;
     if (w->na == 0) return 0;
-    for (a = k; a < w->na; ++a) factor_column(nz, C, w, a);
+    for (a = k; a < w->na; ++a) factor_column(nz, C, w, a, NULL);
     return independent(nn2, nz, w) ? 0 : -1;
 }
 
@@ -130,29 +136,31 @@ static int refactor_from(int nz, const feasctrl_real *C, const feasctrl_real *nn
 static void solve_active(int nz, const feasctrl_real *l, const feasctrl_real *u, feasctrl_refine_work_t *w) {
     int a, j;
     for (a = 0; a < w->na; ++a) w->r[a] = side_bound(w->act[a], l, u);
-    feasctrl_tri_solve_rt(w->na, nz, w->QR, w->r);          /* R^-T beta */
+    feasctrl_tri_solve_rt_sized(w->na, nz, w->QR, w->r);          /* R^-T beta */
     for (j = 0; j < nz; ++j) w->d[j] = j < w->na ? w->r[j] : 0;
-    feasctrl_qr_apply_q(nz, w->na, w->QR, w->tau, w->d);    /* z = Q [R^-T beta; 0] */
+    feasctrl_qr_apply_q_sized(nz, w->na, w->QR, w->tau, w->d);    /* z = Q [R^-T beta; 0] */
     for (j = 0; j < nz; ++j) w->z[j] = w->d[j];
-    feasctrl_tri_solve_r(w->na, nz, w->QR, w->r);           /* R^-1 R^-T beta */
+    feasctrl_tri_solve_r_sized(w->na, nz, w->QR, w->r);           /* R^-1 R^-T beta */
     for (a = 0; a < w->na; ++a) w->lam[a] = -w->r[a];
 }
 
 /* For a side p to add: r = R^-1 Q_1' n_p (how the active multipliers move),
- * d = Q_2 Q_2' n_p (how z moves); returns n_p' d = |Q_2' n_p|^2. */
-static feasctrl_real directions(int nz, const feasctrl_real *C, int p, feasctrl_refine_work_t *w) {
+ * d = Q_2 Q_2' n_p (how z moves); returns n_p' d = |Q_2' n_p|^2. Q' n_p into qtn (nz): the new
+ * column's start where p enters the set with the factor unchanged (append_active). */
+static feasctrl_real directions(int nz, const feasctrl_real *C, int p, feasctrl_refine_work_t *w, feasctrl_real *qtn) {
     int a, j;
     feasctrl_real nd = 0;
     const feasctrl_real *c = C + (p / 2) * nz;
     for (j = 0; j < nz; ++j) w->d[j] = sgn(p) * c[j];
-    feasctrl_qr_apply_qt(nz, w->na, w->QR, w->tau, w->d);
+    feasctrl_qr_apply_qt_sized(nz, w->na, w->QR, w->tau, w->d);
+    for (j = 0; j < nz; ++j) qtn[j] = w->d[j];
     for (a = 0; a < w->na; ++a) {
         w->r[a] = w->d[a];
         w->d[a] = 0;
     }
     for (j = w->na; j < nz; ++j) nd += w->d[j] * w->d[j];
-    feasctrl_tri_solve_r(w->na, nz, w->QR, w->r);
-    feasctrl_qr_apply_q(nz, w->na, w->QR, w->tau, w->d);
+    feasctrl_tri_solve_r_sized(w->na, nz, w->QR, w->r);
+    feasctrl_qr_apply_q_sized(nz, w->na, w->QR, w->tau, w->d);
     return nd;
 }
 
@@ -179,7 +187,7 @@ static int warm_start(int nz, int nc, const feasctrl_real *C, const feasctrl_rea
         else if (u[i] - cz < y0[i]) s = 2 * i;
         if (s >= 0 && side_exists(s, l, u) && w->na < nz) {
             w->act[w->na++] = s;
-            if (append_active(nz, C, nn2, w) != 0) --w->na; /* the others' factor is untouched */
+            if (append_active(nz, C, nn2, w, NULL) != 0) --w->na; /* the others' factor is untouched */
         }
     }
     for (guard = 0; guard <= nc; ++guard) {
@@ -212,7 +220,7 @@ static int iterate(int nz, int nc, const feasctrl_real *C, const feasctrl_real *
                    const feasctrl_real *u, feasctrl_real *z, feasctrl_real *y, int max_iter, int pause, int *iters,
                    feasctrl_refine_work_t *w) {
     int it = 0, i, j, a, pending = -1;
-    feasctrl_real lam_p = 0;
+    feasctrl_real lam_p = 0, qtn[FEASCTRL_REFINE_NZ];
 
     for (;;) {
         int k_drop = -1, full;
@@ -255,7 +263,7 @@ static int iterate(int nz, int nc, const feasctrl_real *C, const feasctrl_real *
         }
         if (it >= max_iter) return FEASCTRL_REFINE_CAP;
         ++it;
-        nd = directions(nz, C, pending, w);
+        nd = directions(nz, C, pending, w, qtn);
         t1 = nd > DEP_TOL * DEP_TOL * nn2[pending / 2]
                  ? (side_value(nz, C, pending, w->z) - side_bound(pending, l, u)) / nd
                  : -1;
@@ -276,7 +284,8 @@ static int iterate(int nz, int nc, const feasctrl_real *C, const feasctrl_real *
         if (full) {
             w->act[w->na++] = pending;
             pending = -1;
-            if (append_active(nz, C, nn2, w) != 0) return FEASCTRL_REFINE_NUMERICAL;
+            /* the factor is the one directions() saw: its Q' n_p starts the new column */
+            if (append_active(nz, C, nn2, w, qtn) != 0) return FEASCTRL_REFINE_NUMERICAL;
             /* Recompute the point from the new set: no drift from the steps. */
             solve_active(nz, l, u, w);
             for (a = 0; a < w->na; ++a)
@@ -295,23 +304,35 @@ static int iterate(int nz, int nc, const feasctrl_real *C, const feasctrl_real *
     return FEASCTRL_REFINE_OK;
 }
 
-int feasctrl_qp_refine(int nz, int nc, const feasctrl_real *C, const feasctrl_real *l, const feasctrl_real *u,
-                       feasctrl_real *z, feasctrl_real *y, int max_iter, int *iters, feasctrl_refine_work_t *w) {
+static inline int refine(int nz, int nc, const feasctrl_real *C, const feasctrl_real *l, const feasctrl_real *u,
+                         feasctrl_real *z, feasctrl_real *y, int max_iter, int pause, int resume, int *iters,
+                         feasctrl_refine_work_t *w) {
     feasctrl_real nn2[FEASCTRL_REFINE_NC]; /* the rows' squared norms (independent()) */
     *iters = 0;
     row_norms(nz, nc, C, nn2);
-    if (warm_start(nz, nc, C, nn2, l, u, z, y, w) != 0) return FEASCTRL_REFINE_NUMERICAL;
-    return iterate(nz, nc, C, nn2, l, u, z, y, max_iter, max_iter, iters, w);
+    if (!resume && warm_start(nz, nc, C, nn2, l, u, z, y, w) != 0) return FEASCTRL_REFINE_NUMERICAL;
+    return iterate(nz, nc, C, nn2, l, u, z, y, max_iter, pause, iters, w);
+}
+
+/* The tick QP's sizes as the compiler's constants: the method's loops over nz (the reflectors, the
+ * triangle, the rows' products) compiled for them; any other size (the SQP's) at run time. */
+static int refine_sized(int nz, int nc, const feasctrl_real *C, const feasctrl_real *l, const feasctrl_real *u,
+                        feasctrl_real *z, feasctrl_real *y, int max_iter, int pause, int resume, int *iters,
+                        feasctrl_refine_work_t *w) {
+    if (nz == FEASCTRL_QP_TICK_NZ && nc == FEASCTRL_QP_TICK_NC)
+        return refine(FEASCTRL_QP_TICK_NZ, FEASCTRL_QP_TICK_NC, C, l, u, z, y, max_iter, pause, resume, iters, w);
+    return refine(nz, nc, C, l, u, z, y, max_iter, pause, resume, iters, w);
+}
+
+int feasctrl_qp_refine(int nz, int nc, const feasctrl_real *C, const feasctrl_real *l, const feasctrl_real *u,
+                       feasctrl_real *z, feasctrl_real *y, int max_iter, int *iters, feasctrl_refine_work_t *w) {
+    return refine_sized(nz, nc, C, l, u, z, y, max_iter, max_iter, 0, iters, w);
 }
 
 int feasctrl_qp_refine_paused(int nz, int nc, const feasctrl_real *C, const feasctrl_real *l, const feasctrl_real *u,
                               feasctrl_real *z, feasctrl_real *y, int max_iter, int pause, int resume, int *iters,
                               feasctrl_refine_work_t *w) {
-    feasctrl_real nn2[FEASCTRL_REFINE_NC];
-    *iters = 0;
-    row_norms(nz, nc, C, nn2);
-    if (!resume && warm_start(nz, nc, C, nn2, l, u, z, y, w) != 0) return FEASCTRL_REFINE_NUMERICAL;
-    return iterate(nz, nc, C, nn2, l, u, z, y, max_iter, pause, iters, w);
+    return refine_sized(nz, nc, C, l, u, z, y, max_iter, pause, resume, iters, w);
 }
 
 void feasctrl_qp_unit_diag(int nz, int nc, const feasctrl_real *p, const feasctrl_real *A, feasctrl_real *C) {

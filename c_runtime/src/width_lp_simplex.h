@@ -12,6 +12,7 @@
 #include <math.h>
 
 #include "linalg.h"
+#include "linalg_sized.h"
 
 #ifdef FEASCTRL_USE_FLOAT
 #define LP_TOL_PIVOT 1e-6f
@@ -31,6 +32,22 @@
 #define T_(r, j) (w->T[(r) * LP_STRIDE + (j)])
 
 static inline feasctrl_real absval(feasctrl_real v) { return v < 0 ? -v : v; }
+
+/* The basis' LU and its solves: linalg_sized.h's bodies at the size of every width LP the library
+ * solves (R = NY + 1, FEASCTRL_LP_ROWS), compiled for that size; linalg.c's at any other. */
+static inline feasctrl_real lp_lu_factor(int R, feasctrl_real *B, int *piv) {
+    return R == FEASCTRL_LP_ROWS ? feasctrl_lu_factor_sized(FEASCTRL_LP_ROWS, B, piv) : feasctrl_lu_factor(R, B, piv);
+}
+
+static inline void lp_lu_solve(int R, const feasctrl_real *B, const int *piv, feasctrl_real *x) {
+    if (R == FEASCTRL_LP_ROWS) feasctrl_lu_solve_sized(FEASCTRL_LP_ROWS, B, piv, x);
+    else feasctrl_lu_solve(R, B, piv, x);
+}
+
+static inline void lp_lu_solve_t(int R, const feasctrl_real *B, const int *piv, feasctrl_real *x) {
+    if (R == FEASCTRL_LP_ROWS) feasctrl_lu_solve_t_sized(FEASCTRL_LP_ROWS, B, piv, x);
+    else feasctrl_lu_solve_t(R, B, piv, x);
+}
 
 static inline void pivot(feasctrl_lp_work_t *w, int R, int C, int r, int j) {
     int rr, k;
@@ -118,7 +135,7 @@ static inline int simplex(feasctrl_lp_work_t *w, int R, int C, int n_enter, int 
     }
 }
 
-/* The rows as solved: copied, divided by their scales, and the dual columns' scaling.
+/* The rows as solved: copied, divided by their scales (the dual columns' scaling is column_scales').
  * Returns the number n of rows kept (> 0), or -1 (empty: *width set) / -2 (unbounded). */
 static inline int setup_rows(int nr, int m, const feasctrl_real *A, const feasctrl_real *b, const feasctrl_real *scales,
                       feasctrl_lp_work_t *w, feasctrl_real *lower) {
@@ -147,14 +164,21 @@ static inline int setup_rows(int nr, int m, const feasctrl_real *A, const feasct
     }
     w->n_kept = n;
     if (n == 0) return -2;
-    /* Dual columns [a_i; 1] scaled to unit max-norm (y_i = s_i y'_i leaves the LP unchanged). */
+    return n;
+}
+
+/* The dual columns [a_i; 1] of setup_rows' n rows scaled to unit max-norm (y_i = s_i y'_i leaves the
+ * LP unchanged): w->scale, which only the tableau (dual_col's scaled columns, the phase-2 costs) and
+ * the float build's warm test read. Apart from setup_rows so that a warm basis found optimal
+ * without a tableau skips it (biped3d: 1.6 k x86 instructions of a median tick). */
+static inline void column_scales(feasctrl_lp_work_t *w, int n, int m) {
+    int i, j;
     for (i = 0; i < n; ++i) {
         feasctrl_real s = 1;
         for (j = 0; j < m; ++j)
             if (absval(w->A[i * m + j]) > s) s = absval(w->A[i * m + j]);
         w->scale[i] = 1 / s;
     }
-    return n;
 }
 
 /* Dual column k (structural k < n: [a_k; 1], times the column scale if ``scaled``;
@@ -179,11 +203,11 @@ static inline int primal_point(int n, int m, feasctrl_lp_work_t *w, feasctrl_rea
             for (j = 0; j < R; ++j) w->B[r + j * R] = dual_col(w, n, m, k, j, 0);
         w->pi[r] = (k < n) ? w->b[k] : 0;
     }
-    if (!factored && feasctrl_lu_factor(R, w->B, w->piv) <= 0) {
+    if (!factored && lp_lu_factor(R, w->B, w->piv) <= 0) {
         *width = fallback;
         return FEASCTRL_LP_NUMERICAL;
     }
-    feasctrl_lu_solve(R, w->B, w->piv, w->pi);
+    lp_lu_solve(R, w->B, w->piv, w->pi);
     *width = w->pi[m];
     if (mu)
         for (j = 0; j < m; ++j) mu[j] = w->pi[j];
@@ -205,13 +229,15 @@ static inline int primal_point(int n, int m, feasctrl_lp_work_t *w, feasctrl_rea
 static inline void phase2_costs(int n, int m, feasctrl_lp_work_t *w) {
     const int R = m + 1, C = n + R;
     int j, r;
-    for (j = 0; j <= C; ++j) {
-        feasctrl_real s = (j < n) ? w->b[j] * w->scale[j] : 0;
-        for (r = 0; r < R; ++r) {
-            int k = w->basis[r];
-            if (k < n) s -= w->b[k] * w->scale[k] * T_(r, j);
-        }
-        w->obj[j] = s;
+    /* obj_j = c_j - sum_r c_B(r) T_rj with c_k = b_k scale_k, the terms subtracted in the order of r for
+     * every j; r outermost, so that the columns j (a row of T) are updated side by side. */
+    for (j = 0; j <= C; ++j) w->obj[j] = (j < n) ? w->b[j] * w->scale[j] : 0;
+    for (r = 0; r < R; ++r) {
+        int k = w->basis[r];
+        feasctrl_real cb;
+        if (k >= n) continue;
+        cb = w->b[k] * w->scale[k];
+        for (j = 0; j <= C; ++j) w->obj[j] -= cb * T_(r, j);
     }
 }
 

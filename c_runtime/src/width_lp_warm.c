@@ -117,21 +117,26 @@ static int repair_phase1(feasctrl_lp_work_t *w, int R, int n, int *iters, int ma
     return 0;
 }
 
-/* Returns a status, or -100 when the warm start does not apply (then solve cold). */
-static int solve_warm(int nr, int m, const feasctrl_real *A, const feasctrl_real *b, const feasctrl_real *scales,
+/* Returns a status, or -100 when the warm start does not apply (then solve cold). Only for the
+ * library's width LP, NROWS rows in NY unknowns, every row kept (every caller's; any other solves
+ * cold): its sizes are then the compiler's constants, and the inlined loops over the rows, m, R
+ * and the tableau's n + R + 1 columns (the pivots) are compiled for them. */
+static int solve_warm(int nr_in, int m_in, const feasctrl_real *A, const feasctrl_real *b, const feasctrl_real *scales,
                       int max_iter, feasctrl_lp_work_t *w, feasctrl_real *width, feasctrl_real *mu, int *iters) {
-    const int R = m + 1, cap = 3 * (nr + m + 1) < max_iter ? 3 * (nr + m + 1) : max_iter;
-    int n, r, j, k, st, it = 0, feasible = 1, rule = 0;
+    const int nr = FEASCTRL_NROWS, n = nr, m = FEASCTRL_NY, R = m + 1;
+    const int cap = 3 * (nr + m + 1) < max_iter ? 3 * (nr + m + 1) : max_iter;
+    int r, j, k, st, it = 0, feasible = 1, rule = 0;
     feasctrl_real lower, ymax = 0;
-    n = setup_rows(nr, m, A, b, scales, w, &lower);
-    if (n < 0 || !warm_basis_usable(w, n, m)) return -100;
+    if (m_in != m || nr_in != nr) return -100;
+    if (setup_rows(nr, m, A, b, scales, w, &lower) != n || !warm_basis_usable(w, n, m)) return -100;
+    if (FEASCTRL_LP_WARM_SCALED_Y) column_scales(w, n, m); /* warm_y's */
     for (r = 0; r < R; ++r) w->basis[r] = w->warm_basis[r];
     /* The basis' LU (the columns unscaled, as primal_point factors them) and y_B. */
     for (r = 0; r < R; ++r)
         for (j = 0; j < R; ++j) w->B[r + j * R] = dual_col(w, n, m, w->basis[r], j, 0);
-    if (!(feasctrl_lu_factor(R, w->B, w->piv) > LP_TOL_RATIO)) return -100;
+    if (!(lp_lu_factor(R, w->B, w->piv) > LP_TOL_RATIO)) return -100;
     for (r = 0; r < R; ++r) w->obj[r] = (r == m) ? 1 : 0;
-    feasctrl_lu_solve_t(R, w->B, w->piv, w->obj); /* Bdual y_B = e_m: w->B rows are the basic columns */
+    lp_lu_solve_t(R, w->B, w->piv, w->obj); /* Bdual y_B = e_m: w->B rows are the basic columns */
     if (!feasctrl_all_finite(R, w->obj)) return -100;
     for (r = 0; r < R; ++r)
         if (absval(warm_y(w, n, r)) > ymax) ymax = absval(warm_y(w, n, r));
@@ -147,15 +152,16 @@ static int solve_warm(int nr, int m, const feasctrl_real *A, const feasctrl_real
         }
     }
     /* Not optimal: this basis' tableau, B^-1 [scaled columns | I | e_m]. */
+    if (!FEASCTRL_LP_WARM_SCALED_Y) column_scales(w, n, m);
     for (r = 0; r < R; ++r)
         for (j = 0; j < R; ++j) w->B[r + j * R] = dual_col(w, n, m, w->basis[r], j, 1);
-    if (!(feasctrl_lu_factor(R, w->B, w->piv) > LP_TOL_RATIO)) return -100;
+    if (!(lp_lu_factor(R, w->B, w->piv) > LP_TOL_RATIO)) return -100;
     /* B^-1 by columns (the artificial columns' tableau: R solves, in place, at once), then the structural
      * columns as B^-1 times each (R x R multiply-adds, not a solve's 2 R x R) and the rhs, B^-1's column m:
      * 6.3 k multiply-adds instead of 10.4 k on biped3d (R = 11, n = 30) */
     for (r = 0; r < R; ++r)
         for (k = 0; k < R; ++k) T_(r, n + k) = (r == k) ? 1 : 0;
-    feasctrl_lu_solve_t_multi(R, w->B, w->piv, &T_(0, n), R, LP_STRIDE);
+    feasctrl_lu_solve_t_multi_sized(R, w->B, w->piv, &T_(0, n), R, LP_STRIDE);
     for (j = 0; j < n; ++j) {
         const feasctrl_real *a = w->A + j * m;
         for (r = 0; r < R; ++r) {
