@@ -77,7 +77,7 @@ def test_vdot_gap_is_the_measured_rate_minus_the_last_prediction(pushed):
 def test_the_gap_says_the_plant_leaves_the_model_after_touchdown(pushed):
     """What the field is for: on MuJoCo, in a step's first 15 ms (the trailing sole still loaded, which the model does
     not have) the plant's V-rate exceeds the model's by far more than after 60 ms (docs/mujoco.md, 'Why V rises after
-    the rate guard's resets': medians over V 13-33 /s against 0.05-0.19 /s, measured over 4 runs)."""
+    the rate guard's resets': medians over V 13-33 /s in the pushed walk's 0-5 and 5-15 ms windows against 0.05-0.19 /s after 60 ms, over 4 runs)."""
     _, _, ticks = pushed
     early, late = [], []
     for tk in ticks[1:]:
