@@ -55,21 +55,23 @@ def walk(s, g: Gait, x0: np.ndarray, enable_reset: int, steps: int, push: bool) 
 
 
 def v_rates(s, g: Gait, ticks: list[dict]) -> np.ndarray:
-    """Rows (step clock t, model V-rate, plant V-rate, V, qp_relaxed) of every tick followed by one of the same step
-    and alpha (no reset on the next tick), error ticks left out."""
+    """Rows (step clock t, model V-rate, plant V-rate, V, qp_relaxed, the tick's index in ``ticks``) of every tick
+    followed by one of the same step and alpha with the clock running (no reset on the next tick, not held at T
+    between touchdown and begin_step), error ticks left out."""
     py = MujocoReference(s.robot, alpha0=g.alpha, u_max=g.u_max, enable_reset=False)
     FP = py.F.T @ py.P_eps + py.P_eps @ py.F
     dt = s.scenario.control_dt
     rows = []
-    for tk, tn in zip(ticks[:-1], ticks[1:]):
-        if tn["t"] < tk["t"] or tk["info"].status < 0 or tn["info"].reset:
+    for k, (tk, tn) in enumerate(zip(ticks[:-1], ticks[1:])):
+        # a new step (the clock restarts), the clock held at T before begin_step, an error, a reset next
+        if tn["t"] <= tk["t"] or tk["info"].status < 0 or tn["info"].reset:
             continue
         py.alpha = tk["alpha"].copy()
         py.set_stance(tk["leg"])
         A, _, d = py.constraint_rows(tk["t"], tk["x"])
         e = d["eta"]
         model = float(e @ FP @ e + A[0] @ np.array(tk["info"].mu))
-        rows.append((tk["t"], model, (tn["info"].V - tk["info"].V) / dt, tk["info"].V, tk["info"].qp_relaxed))
+        rows.append((tk["t"], model, (tn["info"].V - tk["info"].V) / dt, tk["info"].V, tk["info"].qp_relaxed, k))
     return np.array(rows, float)
 
 

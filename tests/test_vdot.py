@@ -77,7 +77,7 @@ def test_vdot_gap_is_the_measured_rate_minus_the_last_prediction(pushed):
 def test_the_gap_says_the_plant_leaves_the_model_after_touchdown(pushed):
     """What the field is for: on MuJoCo, in a step's first 15 ms (the trailing sole still loaded, which the model does
     not have) the plant's V-rate exceeds the model's by far more than after 60 ms (docs/mujoco.md, 'Why V rises after
-    the rate guard's resets': medians over V 13-33 /s in the pushed walk's 0-5 and 5-15 ms windows against 0.05-0.19 /s after 60 ms, over 4 runs)."""
+    the rate guard's resets': medians over V 13-33 /s in the pushed walk's 0-5 and 5-15 ms windows against 0.07-0.19 /s after 60 ms, over 4 runs)."""
     _, _, ticks = pushed
     early, late = [], []
     for tk in ticks[1:]:
@@ -106,3 +106,21 @@ def test_vdot_is_nan_on_an_error_tick_and_after_a_new_stance(pushed):
     assert c.set_stance(1) == 0
     _, i3 = c.step(0.003, x)
     assert math.isnan(i3.vdot_gap)
+
+
+def test_touchdown_study_rows_are_the_c_fields(pushed):
+    """sim_harness.touchdown_study's table (the docs' figures) computes the model's V-rate from the reference and the
+    plant's from V: on the same walk they are the C's vdot_model and, one tick on, vdot_gap + the last vdot_model."""
+    from sim_harness.touchdown_study import resets_early, v_rates
+    s, g, ticks = pushed
+    R = v_rates(s, g, ticks)
+    dt = s.scenario.control_dt
+    assert len(R) > 0.9 * len(ticks)
+    for t, model, plant, V, relaxed, k in R:
+        prev, tk = ticks[int(k)], ticks[int(k) + 1]
+        assert abs(prev["info"].vdot_model - model) <= 1e-9 * (1 + abs(model)), t
+        if tk["t"] - prev["t"] >= 1e-6:         # the C gap is over the ticks' own interval; the study's over dt
+            c_plant = tk["info"].vdot_gap + prev["info"].vdot_model
+            assert abs(c_plant * (tk["t"] - prev["t"]) / dt - plant) <= 1e-9 * (1 + abs(plant)), t
+    early = resets_early(ticks, s.robot.spec.rate_guard_until)
+    assert early and all(vb > 0 and va > 0 and 0 <= ex <= 50 for _, vb, va, _, ex in early), early
