@@ -45,9 +45,13 @@ class Recorder:
         return getattr(self.c, k)
 
 
+def phase06_push(ws) -> PushSpec:
+    """The pushed walk of the rate guard's studies: 100 N along x at phase 0.6 of the scenario's push step."""
+    return PushSpec(ws.push_frame, np.array([100.0, 0.0, 0.0]), ws.push_step, 0.6, ws.push_duration)
+
+
 def walk(s, g: Gait, x0: np.ndarray, enable_reset: int, steps: int, push: bool) -> list[dict]:
-    ws = g.ws
-    p = PushSpec(ws.push_frame, np.array([100.0, 0.0, 0.0]), ws.push_step, 0.6, ws.push_duration) if push else None
+    p = phase06_push(g.ws) if push else None
     rec = Recorder(CController(s.lib, alpha0=g.alpha, enable_reset=enable_reset, u_max=g.u_max))
     run_mujoco(rec, s.robot, x0, steps, u_max=g.u_max, control_dt=s.scenario.control_dt,
                touchdown_after=s.scenario.touchdown_after, push=p)

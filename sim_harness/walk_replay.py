@@ -23,7 +23,8 @@ import numpy as np
 
 from .keep_study import setup_with
 from .library import CController
-from .mujoco_loop import PushSpec, run_mujoco
+from .mujoco_loop import run_mujoco
+from .touchdown_study import phase06_push
 from .walk_demo import Gait
 
 FIELDS = ("t", "x", "begin", "u", "status", "reset", "guard", "alpha", "rate_width")
@@ -59,8 +60,7 @@ class Recorder:
 def record(robot: str, out: Path, build: Path | None, enable_reset: int, steps: int) -> int:
     s = setup_with(robot, build)
     g = Gait(s)
-    ws = g.ws
-    push = PushSpec(ws.push_frame, np.array([100.0, 0.0, 0.0]), ws.push_step, 0.6, ws.push_duration)
+    push = phase06_push(g.ws)
     rec = Recorder(CController(s.lib, alpha0=g.alpha, enable_reset=enable_reset, u_max=g.u_max))
     run_mujoco(rec, s.robot, g.x0, steps, u_max=g.u_max, control_dt=s.scenario.control_dt,
                touchdown_after=s.scenario.touchdown_after, push=push)
