@@ -82,9 +82,10 @@ def ensure_built(robot: str) -> None:
     """``make build ROBOT=robot`` with the running interpreter's venv, so that run from another checkout's
     venv (a git worktree using the main checkout's) make does not create and install a second one; from
     the checkout's own .venv (``make demo`` on a fresh clone) or outside any venv, the command is as before."""
+    from feasctrl_tools.venv import override
     cmd = ["make", "--no-print-directory", "-s", "build", f"ROBOT={robot}"]
-    venv = Path(sys.prefix).resolve()
-    if sys.prefix != sys.base_prefix and venv != (ROOT / ".venv").resolve() and (venv / "bin" / "python").exists():
+    venv = override(ROOT)
+    if venv:
         cmd.append(f"VENV={venv}")
     subprocess.run(cmd, cwd=ROOT, check=True, stdout=subprocess.DEVNULL)
 

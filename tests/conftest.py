@@ -26,6 +26,13 @@ from sim_harness.initial_state import nominal_initial_state
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT / "tests" / "c"))
 from pyhelpers import file_lock  # noqa: E402
+from feasctrl_tools.venv import override as _venv_override  # noqa: E402
+
+# The make calls of the tests (make build, bench-prep, firmware-images, ...) use the venv running the suite:
+# make reads VENV from the environment, so a worktree's suite run from the main checkout's venv does not
+# create and install a second .venv (feasctrl_tools.venv). From the checkout's own .venv nothing is set.
+if _venv_override(ROOT):
+    os.environ.setdefault("VENV", _venv_override(ROOT))
 
 # ---- running in parallel (pytest-xdist, `make test`: -n TEST_JOBS --dist loadgroup) ----------------------------------
 # Every test module is one xdist group, so its module fixtures (a sanitizer build, the firmware images, the
