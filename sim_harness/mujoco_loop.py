@@ -187,8 +187,11 @@ def run_mujoco(controller, robot: RobotModel, x0: np.ndarray, steps: int, *, u_m
                on_tick: Callable[[float, np.ndarray, np.ndarray, Any], None] | None = None,
                t_max: float | None = None, touchdown_delay: float = TOUCHDOWN_DELAY,
                handover_fraction: float | None = None, hold_step_end: bool | None = None,
-               touchdown_projection: bool | None = None, touchdown_rearm: bool | None = None) -> MjRun:
-    """Run ``steps`` steps from the controller's state x0 on the ground (see the module docstring)."""
+               touchdown_projection: bool | None = None, touchdown_rearm: bool | None = None,
+               count_diverged: bool = True) -> MjRun:
+    """Run ``steps`` steps from the controller's state x0 on the ground (see the module docstring);
+    ``count_diverged=False`` stops only on the physical failures (and controller errors): a run whose tracking
+    leaves the bound goes on, to show whether the robot falls, tips or slips, or lands."""
     spec = robot.spec
     hold_step_end = HOLD_STEP_END if hold_step_end is None else hold_step_end
     touchdown_projection = TOUCHDOWN_PROJECTION if touchdown_projection is None else touchdown_projection
@@ -293,7 +296,8 @@ def run_mujoco(controller, robot: RobotModel, x0: np.ndarray, steps: int, *, u_m
             failure, detail = "tipped", f"stance sole tilted {tilt:.2f} deg"
         elif settled and slip > SLIP_M:
             failure, detail = "slipped", f"stance sole moved {slip * 100:.2f} cm"
-        elif (np.isfinite(err) and err > DIVERGED_TRACKING) or (settled and V > DIVERGED_V_FACTOR * max(V0, DIVERGED_V_FLOOR)):
+        elif count_diverged and ((np.isfinite(err) and err > DIVERGED_TRACKING) or
+                                 (settled and V > DIVERGED_V_FACTOR * max(V0, DIVERGED_V_FLOOR))):
             failure, detail = "diverged", f"|y - y^d| = {err:.3f}, V = {V:.3g}"
         if failure is not None:
             t_fail = t_walk

@@ -154,6 +154,29 @@ def test_figs23_step_on_mujoco_the_reset_prevents_the_failure():
     assert done["hybrid"] >= 5 and done["hybrid"] >= done["relaxed"] + 3, outcome
 
 
+def test_figs23_step_on_mujoco_only_naive_fails_physically():
+    """The same 8 runs with the tracking bound not counted (run_mujoco's count_diverged=False: only falling,
+    tipping, slipping or a controller error ends a run). What "diverged" means on this step: naive slips or
+    tips in every run; relaxed and hybrid land in every run, relaxed's |y - y^d| peaking above the 0.2 bound
+    in most. So the reset's gain here is tracking, not the robot staying up. Measured 2026-12-21 on 32 runs
+    (`python -m sim_harness.figs23_study --runs 32 --physical`): naive slipped 30, tipped 2; relaxed and
+    hybrid landed 32 of 32, relaxed's peak tracking 0.194-0.252, root height at the end 0.77-0.85 m (1.01 m
+    with the robot's own bounds: every controller crouches)."""
+    from sim_harness.experiments import perturbed
+    from sim_harness.figs23_study import run_one
+
+    s = setup("biped3d")
+    rows = {"naive": [], "relaxed": [], "hybrid": []}
+    for si in perturbed(s, 8, 1e-6, seed=3):
+        for name in rows:
+            rows[name].append(run_one(si, name, physical=True))
+    physical = ("fell", "tipped", "slipped")
+    assert sum(r["failure"] in physical for r in rows["naive"]) >= 7, rows["naive"]
+    for name in ("relaxed", "hybrid"):
+        assert sum(r["failure"] is None and r["touchdown"] is not None for r in rows[name]) >= 7, rows[name]
+    assert sum(r["max_tracking"] > 0.2 for r in rows["relaxed"]) >= 5, [r["max_tracking"] for r in rows["relaxed"]]
+
+
 @pytest.mark.xfail(strict=True, reason="MuJoCo's Figs. 2-3 step (swing ankle 10 N m) is chaotic before any guard: "
                    "over x0 and 7 states 1e-6 apart (2026-12-20) hybrid's first reset falls anywhere in 0.29-0.42 s, "
                    "and one run fires none and diverges with relaxed")
