@@ -1,6 +1,6 @@
 """biped3d's Figs. 2-3 step on MuJoCo over perturbed runs: what each controller's outcome is, physically.
 
-    python -m sim_harness.figs23_study [--build DIR] [--runs N] [--seed S] [--physical]
+    python -m sim_harness.figs23_study [--build DIR] [--runs N] [--seed S] [--physical] [--own-bounds]
         [--controllers naive,relaxed,hybrid]
 
 The scenario's step (90 N m, the swing ankle 10 N m; its x0, touchdown and omega*) from x0 and N - 1 states
@@ -15,7 +15,9 @@ the footfall and the root (pelvis) height at the end. Then one summary line per 
 count_diverged=False), so that only falling, tipping, slipping or a controller error ends it: whether a
 "diverged" run would have landed. Measured 2026-12-21 (docs/mujoco.md, "Figs. 2-3 on MuJoCo"): with the
 bound, naive fails all, relaxed completes 2 of 32 and hybrid 17 of 32; with --physical relaxed and hybrid
-land in 16 of 16 and naive slips or tips in 16 of 16.
+land in 32 of 32 and naive slips or tips in 32 of 32. --own-bounds: the same step with the robot's own
+torque bounds instead of the scenario's (the step as planned: touchdown 0.50 s, footfall 0.20 m forward,
+root 1.01 m at the end).
 """
 from __future__ import annotations
 
@@ -35,11 +37,12 @@ CONTROLLERS = {"naive": ("naive", 0), "relaxed": ("relaxed", 0), "hybrid": ("rel
 AT_LIMIT = 0.099   # |du| / u_max at the slew-rate rows' 0.1 (to rounding)
 
 
-def run_one(s, name: str, physical: bool) -> dict:
+def run_one(s, name: str, physical: bool, own_bounds: bool = False) -> dict:
     sc = s.scenario
+    u_max = s.robot.u_max if own_bounds else sc.u_max
     policy, er = CONTROLLERS[name]
-    ctrl = CController(s.lib, enable_reset=er, u_max=sc.u_max, infeasible_policy=policy)
-    r = run_mujoco(ctrl, s.robot, s.x0, 1, u_max=sc.u_max, control_dt=sc.control_dt,
+    ctrl = CController(s.lib, enable_reset=er, u_max=u_max, infeasible_policy=policy)
+    r = run_mujoco(ctrl, s.robot, s.x0, 1, u_max=u_max, control_dt=sc.control_dt,
                    touchdown_after=sc.touchdown_after, count_diverged=not physical)
     tk = r.ticks
     te = tk["tracking_error"][np.isfinite(tk["tracking_error"])]
@@ -78,6 +81,7 @@ def main(argv=None) -> int:
     ap.add_argument("--runs", type=int, default=8)
     ap.add_argument("--seed", type=int, default=3)
     ap.add_argument("--physical", action="store_true")
+    ap.add_argument("--own-bounds", action="store_true")
     ap.add_argument("--controllers", default="naive,relaxed,hybrid")
     a = ap.parse_args(argv)
     names = a.controllers.split(",")
@@ -88,11 +92,12 @@ def main(argv=None) -> int:
     rows: dict[str, list[dict]] = {n: [] for n in names}
     for k, si in enumerate(perturbed(s, a.runs, 1e-6, seed=a.seed)):
         for n in names:
-            row = run_one(si, n, a.physical)
+            row = run_one(si, n, a.physical, a.own_bounds)
             rows[n].append(row)
             print(json.dumps({"run": k, **row}), flush=True)
     for n in names:
-        print(json.dumps({"summary": summary(rows[n]), "build": str(a.build), "physical": a.physical}), flush=True)
+        print(json.dumps({"summary": summary(rows[n]), "build": str(a.build), "physical": a.physical,
+                          "own_bounds": a.own_bounds}), flush=True)
     return 0
 
 
