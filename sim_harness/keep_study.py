@@ -3,7 +3,7 @@
 
     python -m sim_harness.keep_study ROBOT CONTROLLER [--build DIR] [--runs N] [--eps E] [--experiments ...]
         [--omega-star W] [--push-force FX FY FZ] [--push-step K] [--push-phase P] [--push-duration S]
-        [--ground-height H] [--tight-scale F | --tight-u-max U1 .. Un] [--start-run K]
+        [--ground-height H] [--tight-scale F | --tight-u-max U1 .. Un] [--start-run K] [--physical]
 
 ROBOT is the asking robot of mujoco_demo (biped2d walks on biped2d_flat with biped2d's push); CONTROLLER
 relaxed or hybrid; --build a libfeasctrl build of the plant robot (default build/<plant>), e.g. one
@@ -117,6 +117,9 @@ def main(argv=None) -> int:
     ap.add_argument("--tight-u-max", type=float, nargs="+", default=None,
                     help="the tight walk's bounds as given (one per joint, the physical motors'), instead")
     ap.add_argument("--start-run", type=int, default=0, help="print runs start-run .. runs-1 only")
+    ap.add_argument("--physical", action="store_true",
+                    help="a walk ends only on a physical failure (fell, tipped, slipped) or a controller error, "
+                         "not when its tracking leaves the bound (run_mujoco's count_diverged=False)")
     ap.add_argument("--touchdown-delay", type=float, default=None,
                     help="s from the swing sole's contact to begin_step (default: mujoco_loop.TOUCHDOWN_DELAY)")
     a = ap.parse_args(argv)
@@ -127,7 +130,9 @@ def main(argv=None) -> int:
     policy = "naive" if a.controller == "naive" else "relaxed"
     x0s = c.x0s
     ground = None
-    delay = {} if a.touchdown_delay is None else {"touchdown_delay": a.touchdown_delay}
+    extra = {} if a.touchdown_delay is None else {"touchdown_delay": a.touchdown_delay}   # run_mujoco options
+    if a.physical:
+        extra["count_diverged"] = False
     for exp in a.experiments:
         for k, x0 in enumerate(x0s):
             if k < a.start_run:
@@ -139,7 +144,7 @@ def main(argv=None) -> int:
                 if ground is None:   # the edge from the nominal flat walk (relaxed: the guard does not fire there)
                     flat = run_mujoco(CController(s.lib, alpha0=g.alpha, enable_reset=0, u_max=g.u_max), s.robot,
                                       g.x0, steps, u_max=g.u_max, control_dt=sc.control_dt,
-                                      touchdown_after=sc.touchdown_after, **delay)
+                                      touchdown_after=sc.touchdown_after, **extra)
                     ground = ground_step(ground_source, flat, s.robot.spec.contact.x_min)
                     if a.ground_height is not None:
                         ground = GroundStep(edge=ground.edge, height=a.ground_height)
@@ -157,7 +162,7 @@ def main(argv=None) -> int:
                     guards[key] = guards.get(key, 0) + 1
 
             r = run_mujoco(ctrl, s.robot, x0, steps, control_dt=sc.control_dt, touchdown_after=sc.touchdown_after,
-                           on_tick=tick, **kw, **delay)
+                           on_tick=tick, **kw, **extra)
             summ = run_summary(r, a.controller, exp)
             tk = r.ticks
             rec = {"robot": a.robot, "plant": name, "experiment": exp, "controller": a.controller,

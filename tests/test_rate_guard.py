@@ -202,6 +202,32 @@ def test_rate_guard_resets_reach_the_target_or_report_status_6():
     assert promised >= 2 and refused >= 2, (applied, promised, refused)
 
 
+def test_the_rate_guard_keeps_the_pushed_walk_standing():
+    """Issue 13's walking claim, judged physically: the 20-step walk with 100 N along x at phase 0.6 of the push
+    step, from keep_study's first 6 states (x0, then x0 + 1e-6 N(0, I), seed 0), run until it falls, tips or
+    slips (run_mujoco's count_diverged=False: the tracking bound does not end it). Relaxed falls, tips or
+    slips in most runs, hybrid (the rate guard) in at most one, and walks more steps. Measured 2026-12-21
+    (`python -m sim_harness.keep_study biped2d relaxed|hybrid --runs 16 --experiments push --push-force 100 0 0
+    --push-phase 0.6 --physical`): relaxed fell 3, tipped 5, slipped 1 and stopped at t_max 1 of 16 (190
+    steps), hybrid slipped 1 of 16 (305 steps); of these 6 runs relaxed 4 (64 steps), hybrid none (120)."""
+    from sim_harness.touchdown_study import phase06_push
+    s = setup(ROBOT)
+    g = Gait(s)
+    rng = np.random.default_rng(0)
+    x0s = [g.x0] + [g.x0 + 1e-6 * rng.standard_normal(len(g.x0)) for _ in range(5)]
+    physical = ("fell", "tipped", "slipped")
+    out = {}
+    for label, er in (("relaxed", 0), ("hybrid", 1)):
+        runs = [run_mujoco(CController(s.lib, alpha0=g.alpha, enable_reset=er, u_max=g.u_max), s.robot, x0,
+                           g.ws.steps, u_max=g.u_max, control_dt=s.scenario.control_dt,
+                           touchdown_after=s.scenario.touchdown_after, push=phase06_push(g.ws), count_diverged=False)
+                for x0 in x0s]
+        out[label] = ([r.failure for r in runs], sum(r.steps_completed for r in runs))
+    assert sum(f in physical for f in out["relaxed"][0]) >= 3, out
+    assert sum(f is not None for f in out["hybrid"][0]) <= 1, out
+    assert out["hybrid"][1] >= out["relaxed"][1] + 30, out
+
+
 def test_clf_row_stays_exact_after_every_rate_guard_reset():
     """What the reset does promise: after each applied reset in a step's first 30 ms on the pushed walk, the tick QP
     keeps the CLF row exact (qp_relaxed 0) on every one of the next 50 ticks, so the model's V decreases at the RES-CLF
