@@ -9,7 +9,8 @@ the C library of --build (default build/biped3d: a FLOAT=1 build, or a variant g
 Per run one JSON line: the failure (mujoco_loop.FAILURES) and when, the resets, the first reset's time, V's
 maximum, the tracking error's maximum and RMS (|y - y^d| against the y^d in force, so after a reset the
 re-planned one), the fraction of ticks at the slew-rate limit (|du| >= 0.099 u_max), the touchdown time,
-the footfall and the root (pelvis) height at the end. Then one summary line per controller.
+the footfall and the root (pelvis) height at the end. Then one summary line per controller, and relaxed
+against hybrid on the runs where hybrid resets ("paired").
 
 --physical: the run goes on when the tracking leaves mujoco_loop.DIVERGED_TRACKING (run_mujoco's
 count_diverged=False), so that only falling, tipping, slipping or a controller error ends it: whether a
@@ -75,6 +76,22 @@ def summary(rows: list[dict]) -> dict:
             "root_height_end": span("root_height_end")}
 
 
+def paired(relaxed: list[dict], hybrid: list[dict]) -> dict:
+    """Relaxed against hybrid on the runs where hybrid resets (elsewhere the two are the same loop, tick for
+    tick): V's maximum, the tracking error's peak and RMS (hybrid's against its re-planned y^d), and the
+    fraction of ticks at the slew-rate limit (a property of the torques alone). Medians, and the runs where
+    hybrid's is lower."""
+    ks = [k for k, h in enumerate(hybrid) if h["resets"] > 0]
+    out: dict = {"runs_with_reset": len(ks)}
+    for key in ("max_V", "max_tracking", "rms_tracking", "at_rate_limit"):
+        r = np.array([relaxed[k][key] for k in ks], float)
+        h = np.array([hybrid[k][key] for k in ks], float)
+        out[key] = {"relaxed_median": round(float(np.median(r)), 4) if ks else None,
+                    "hybrid_median": round(float(np.median(h)), 4) if ks else None,
+                    "hybrid_lower": int(np.sum(h < r))}
+    return out
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--build", type=Path, default=None)
@@ -98,6 +115,8 @@ def main(argv=None) -> int:
     for n in names:
         print(json.dumps({"summary": summary(rows[n]), "build": str(a.build), "physical": a.physical,
                           "own_bounds": a.own_bounds}), flush=True)
+    if "relaxed" in rows and "hybrid" in rows:
+        print(json.dumps({"paired": paired(rows["relaxed"], rows["hybrid"])}), flush=True)
     return 0
 
 

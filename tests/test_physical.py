@@ -175,6 +175,15 @@ def test_figs23_step_on_mujoco_only_naive_fails_physically():
     for name in ("relaxed", "hybrid"):
         assert sum(r["failure"] is None and r["touchdown"] is not None for r in rows[name]) >= 7, rows[name]
     assert sum(r["max_tracking"] > 0.2 for r in rows["relaxed"]) >= 5, [r["max_tracking"] for r in rows["relaxed"]]
+    # where hybrid resets (elsewhere it is relaxed's loop): its tracking peak lower in every run (against the
+    # y^d it re-planned), and fewer ticks at the slew-rate limit in most (the torques alone). Measured on 32
+    # runs (figs23_study's "paired"): peak 0.152 against 0.220 (median, lower in 19 of 19), ticks at the
+    # limit 78 % against 91 % (lower in 17 of 19), V max 12.9 against 17.0 (lower in 15 of 19).
+    ks = [k for k, h in enumerate(rows["hybrid"]) if h["resets"] > 0]
+    assert len(ks) >= 3, ks
+    for k in ks:
+        assert rows["hybrid"][k]["max_tracking"] < rows["relaxed"][k]["max_tracking"], k
+    assert sum(rows["hybrid"][k]["at_rate_limit"] < rows["relaxed"][k]["at_rate_limit"] for k in ks) > len(ks) / 2
 
 
 @pytest.mark.xfail(strict=True, reason="MuJoCo's Figs. 2-3 step (swing ankle 10 N m) is chaotic before any guard: "
