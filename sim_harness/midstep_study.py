@@ -207,7 +207,9 @@ def main(argv=None) -> None:
     ap.add_argument("--verbose", action="store_true", help="one line per run on stderr")
     a = ap.parse_args(argv)
     s = setup(a.robot)
-    um = np.array([float(v) for v in a.u_max.split(",")]) if a.u_max else s.scenario.u_max
+    # a scenario without its own bounds (g1, talos) runs on the robot's
+    own = s.scenario.u_max if s.scenario.u_max is not None else s.robot.u_max
+    um = np.array([float(v) for v in a.u_max.split(",")]) if a.u_max else np.asarray(own, float)
     if len(um) != s.robot.n:
         ap.error(f"--u-max: {len(um)} bounds for {s.robot.n} joints")
     head = dict(robot=a.robot, u_max=um.tolist(), omega_star=s.robot.spec.omega_star)

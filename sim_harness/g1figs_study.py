@@ -1,0 +1,166 @@
+"""Issue 13's Figs. 1-3 events on the published humanoids g1 and talos: a screen with midstep_study.
+
+    python -m sim_harness.g1figs_study ROBOT series [--u-max a,b,...] [--every 0.025]
+    python -m sim_harness.g1figs_study ROBOT many --cands "4=33;5=8;4=33,5=8" [--runs 3] [--out FILE.jsonl]
+    python -m sim_harness.midstep_study ROBOT profile|screen|runs|parts --u-max a,b,...   (the screens themselves)
+
+series: the demand along the scenario's single step at a finer grain than midstep_study's profile (the same
+run: the relaxed C controller with the robot's own bounds on the welded plant, from x0): per joint the
+applied |u| and the feed-forward |u0| (the torque at mu = 0) every --every s, the time and value of each
+joint's minimum and maximum, and with --u-max, per joint, the intervals where the applied demand is above
+the candidate bound. Prints one JSON line.
+
+many: midstep_study's screen (campaign) for several candidates, each given as changes to the robot's own bounds
+("joint=bound,..."; "own" for none): one compact line per candidate and plant/controller on stdout (completed,
+failures, guard runs and min-max, V max, the width 50/20/10/0 ms before the guard in the first two runs, the
+first tick each joint is at its bound after 50 ms in run 0, the guard tick's status / SQP status), and the
+full rows as JSON lines to --out.
+
+midstep_study runs unchanged on g1 and talos but for one line (their scenarios have no torque bounds of
+their own, so the default bounds are the robot's).
+"""
+from __future__ import annotations
+
+import argparse
+import json
+
+import numpy as np
+
+from . import midstep_study as _ms
+from .experiments import setup
+from .smoothness import clf_torque_width
+
+
+def series(s, u_max=None, every: float = 0.025) -> dict:
+    """The demand along the step (see the module docstring)."""
+    from .closed_loop import run_step
+    from .library import CController
+    from .reference import ReferenceController
+    um = s.robot.u_max
+    ctrl = CController(s.lib, enable_reset=0, u_max=um)
+    ref = ReferenceController(s.robot, u_max=um)
+    u0 = []
+
+    def tick(t, x, u, info):
+        A, b, d = ref.constraint_rows(t, x)
+        u0.append(clf_torque_width(ref, A, b, d)[2] * um)
+    tr = run_step(ctrl, s.robot, s.scenario, s.x0, on_tick=tick)
+    u, u0, t = np.abs(tr.u), np.abs(np.array(u0)), np.asarray(tr.t)
+    ts = np.arange(0.0, t[-1] + 1e-9, every)
+    ks = [int(np.argmin(np.abs(t - v))) for v in ts]
+    out = dict(completed=bool(tr.step_completed), t_end=float(tr.t_end), Vmax=float(tr.V.max()),
+               at=[round(float(v), 3) for v in ts], own_u_max=um.tolist(), joints=[])
+    for i in range(s.robot.n):
+        j = dict(joint=i, name=s.robot.spec.joints[i] if hasattr(s.robot.spec, "joints") else None,
+                 u=[round(float(u[k, i]), 1) for k in ks], u0=[round(float(u0[k, i]), 1) for k in ks],
+                 max=[round(float(t[np.argmax(u[:, i])]), 3), round(float(u[:, i].max()), 1)],
+                 min=[round(float(t[np.argmin(u[:, i])]), 3), round(float(u[:, i].min()), 1)])
+        if u_max is not None:
+            over = u[:, i] > u_max[i]
+            iv, k = [], 0
+            while k < len(t):
+                if over[k]:
+                    k1 = k
+                    while k1 + 1 < len(t) and over[k1 + 1]:
+                        k1 += 1
+                    iv.append([round(float(t[k]), 3), round(float(t[k1]), 3)])
+                    k = k1 + 1
+                else:
+                    k += 1
+            j["over_bound"] = iv
+        out["joints"].append(j)
+    return out
+
+
+def parse_cand(own, text: str) -> np.ndarray:
+    """'4=33,5=8' -> the robot's own bounds with joint 4 at 33 and joint 5 at 8 N m ('own': unchanged)."""
+    um = np.array(own, float)
+    if text.strip() not in ("", "own"):
+        for kv in text.split(","):
+            k, v = kv.split("=")
+            um[int(k)] = float(v)
+    return um
+
+
+def compact(key: str, v: dict) -> str:
+    g = v["first_guard_min_max"]
+    d0 = v["runs_detail"][0]
+    wb = ["/".join(f"{x:.2f}" for x in w.values()) for w in v["width_before_guard"]]
+    st = [r.get("guard_tick_status") for r in v["runs_detail"] if "guard_tick_status" in r]
+    return (f"  {key:16s} done {v['completed']}/{v['runs']} {','.join(v['failures']) or '-':24s} "
+            f"guard {v['guard_runs']}/{v['runs']} {'-' if g is None else f'{g[0]:.3f}-{g[1]:.3f}':12s} "
+            f"Vmax {v['Vmax_min_max'][0]:.3g}-{v['Vmax_min_max'][1]:.3g} "
+            f"V>50ms {min(r['Vmax_after_50ms'] for r in v['runs_detail']):.3g}-"
+            f"{max(r['Vmax_after_50ms'] for r in v['runs_detail']):.3g} "
+            f"wmin {min(r['width_min'][1] for r in v['runs_detail']):.3f} wb {';'.join(wb) or '-'} "
+            f"atb0 {d0['first_at_bound_after_50ms']} st {st[:3]} resets {[len(r['resets']) for r in v['runs_detail']]}"
+            f" s6 {[r['reset_failed_ticks'] for r in v['runs_detail']]}")
+
+
+_ORIG_ONE_RUN = _ms.one_run
+
+
+def one_run_plus(si, plant: str, label: str):
+    """midstep_study.one_run, plus V's max after the first 50 ms (MuJoCo's first ticks carry the placement
+    transient: V 47-305 at t = 0 on g1, whatever the bounds) and the width's minimum and where."""
+    row, p = _ORIG_ONE_RUN(si, plant, label)
+    t, V, w = np.array(p.t), np.array(p.V), np.array(p.width)
+    late = t > 0.05
+    row["Vmax_after_50ms"] = float(V[late].max()) if late.any() else None
+    fin = np.isfinite(w)
+    if fin.any():
+        k = int(np.flatnonzero(fin)[np.argmin(w[fin])])
+        row["width_min"] = [round(float(t[k]), 3), round(float(w[k]), 4)]
+    return row, p
+
+
+def many(robot: str, cands: list[str], runs: int, plants, labels, out=None, seed: int = 3) -> None:
+    import sys
+    import time
+    from . import midstep_study as ms
+    from .midstep_study import campaign, with_bounds
+    from .smoothness import divergence
+    ms.one_run = one_run_plus      # campaign calls it by this name
+    s = setup(robot)
+    for c in cands:
+        t0 = time.time()
+        um = parse_cand(s.robot.u_max, c)
+        sc = with_bounds(s, um)
+        res = campaign(sc, runs, plants, labels, seed=seed)
+        div = divergence(sc)
+        print(f"{robot} [{c}] u_max={','.join(f'{x:g}' for x in um)} div {div} ({time.time() - t0:.0f} s)", flush=True)
+        for k, v in res.items():
+            print(compact(k, v), flush=True)
+        if out:
+            with open(out, "a") as f:
+                f.write(json.dumps(dict(robot=robot, cand=c, u_max=um.tolist(), runs=runs, seed=seed,
+                                        divergence_welded_relaxed=div, results=res)) + "\n")
+        sys.stdout.flush()
+
+
+def main(argv=None) -> None:
+    ap = argparse.ArgumentParser(prog="python -m sim_harness.g1figs_study", description=__doc__.split("\n")[0])
+    ap.add_argument("robot")
+    ap.add_argument("what", choices=("series", "many"))
+    ap.add_argument("--cands", help="many: candidates, ';'-separated, each 'joint=bound,...' on the own bounds")
+    ap.add_argument("--runs", type=int, default=3)
+    ap.add_argument("--plants", default="welded,mujoco")
+    ap.add_argument("--labels", default="naive,relaxed,hybrid")
+    ap.add_argument("--seed", type=int, default=3)
+    ap.add_argument("--out", help="many: append the full rows here (JSON lines)")
+    ap.add_argument("--u-max", help="comma-separated per-joint torque bounds (N m) to compare the demand with")
+    ap.add_argument("--every", type=float, default=0.025)
+    a = ap.parse_args(argv)
+    if a.what == "many":
+        many(a.robot, a.cands.split(";"), a.runs, tuple(a.plants.split(",")), tuple(a.labels.split(",")), a.out,
+             a.seed)
+        return
+    s = setup(a.robot)
+    um = np.array([float(v) for v in a.u_max.split(",")]) if a.u_max else None
+    if um is not None and len(um) != s.robot.n:
+        ap.error(f"--u-max: {len(um)} bounds for {s.robot.n} joints")
+    print(json.dumps(dict(robot=a.robot, u_max=None if um is None else um.tolist(), **series(s, um, a.every))))
+
+
+if __name__ == "__main__":
+    main()
