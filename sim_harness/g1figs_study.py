@@ -1,7 +1,7 @@
 """Issue 13's Figs. 1-3 events on the published humanoids g1 and talos: a screen with midstep_study.
 
     python -m sim_harness.g1figs_study ROBOT series [--u-max a,b,...] [--every 0.025]
-    python -m sim_harness.g1figs_study ROBOT many --cands "4=33;5=8;4=33,5=8" [--runs 3] [--out FILE.jsonl]
+    python -m sim_harness.g1figs_study ROBOT many --cands "4=33;5=8;4=33,5=8" [--runs 3] [--out FILE.jsonl] [--omega-star W]
     python -m sim_harness.midstep_study ROBOT profile|screen|runs|parts --u-max a,b,...   (the screens themselves)
 
 series: the demand along the scenario's single step at a finer grain than midstep_study's profile (the same
@@ -14,7 +14,8 @@ many: midstep_study's screen (campaign) for several candidates, each given as ch
 ("joint=bound,..."; "own" for none): one compact line per candidate and plant/controller on stdout (completed,
 failures, guard runs and min-max, V max, the width 50/20/10/0 ms before the guard in the first two runs, the
 first tick each joint is at its bound after 50 ms in run 0, the guard tick's status / SQP status), and the
-full rows as JSON lines to --out.
+full rows as JSON lines to --out. --omega-star: the C guard's threshold at run time (the config's omega_star;
+the reset's target stays the built one) and the guard times found at it.
 
 midstep_study runs unchanged on g1 and talos but for one line (their scenarios have no torque bounds of
 their own, so the default bounds are the robot's).
@@ -86,24 +87,61 @@ def compact(key: str, v: dict) -> str:
     g = v["first_guard_min_max"]
     d0 = v["runs_detail"][0]
     wb = ["/".join(f"{x:.2f}" for x in w.values()) for w in v["width_before_guard"]]
+    late = [r["Vmax_after_50ms"] for r in v["runs_detail"] if r.get("Vmax_after_50ms") is not None]
+    wmin = [r["width_min"][1] for r in v["runs_detail"] if "width_min" in r]
+
+    def fmt(xs, f):
+        return f"{f(xs):.3g}" if xs else "-"
     st = [r.get("guard_tick_status") for r in v["runs_detail"] if "guard_tick_status" in r]
     return (f"  {key:16s} done {v['completed']}/{v['runs']} {','.join(v['failures']) or '-':24s} "
             f"guard {v['guard_runs']}/{v['runs']} {'-' if g is None else f'{g[0]:.3f}-{g[1]:.3f}':12s} "
             f"Vmax {v['Vmax_min_max'][0]:.3g}-{v['Vmax_min_max'][1]:.3g} "
-            f"V>50ms {min(r['Vmax_after_50ms'] for r in v['runs_detail']):.3g}-"
-            f"{max(r['Vmax_after_50ms'] for r in v['runs_detail']):.3g} "
-            f"wmin {min(r['width_min'][1] for r in v['runs_detail']):.3f} wb {';'.join(wb) or '-'} "
+            f"V>50ms {fmt(late, min)}-{fmt(late, max)} wmin {fmt(wmin, min)} "
+            f"end {[r['t_end'] for r in v['runs_detail']][:4]} wb {';'.join(wb) or '-'} "
             f"atb0 {d0['first_at_bound_after_50ms']} st {st[:3]} resets {[len(r['resets']) for r in v['runs_detail']]}"
             f" s6 {[r['reset_failed_ticks'] for r in v['runs_detail']]}")
 
 
 _ORIG_ONE_RUN = _ms.one_run
+OMEGA_STAR = None      # many --omega-star: the guard's threshold at run time instead of the spec's
+
+
+def _with_omega(cls, omega):
+    """CController whose omega_star defaults to `omega` (smoothness.run_fig builds it without one)."""
+    class C(cls):
+        def __init__(self, *a, **k):
+            k.setdefault("omega_star", omega)
+            super().__init__(*a, **k)
+    return C
 
 
 def one_run_plus(si, plant: str, label: str):
     """midstep_study.one_run, plus V's max after the first 50 ms (MuJoCo's first ticks carry the placement
     transient: V 47-305 at t = 0 on g1, whatever the bounds) and the width's minimum and where."""
-    row, p = _ORIG_ONE_RUN(si, plant, label)
+    if OMEGA_STAR is None:
+        row, p = _ORIG_ONE_RUN(si, plant, label)
+    else:
+        from . import library
+        saved = library.CController
+        library.CController = _with_omega(saved, OMEGA_STAR)    # run_fig imports it at call time
+        try:
+            row, p = _ORIG_ONE_RUN(si, plant, label)
+        finally:
+            library.CController = saved
+        # the guard at the run's omega*, as one_run finds it at the spec's
+        from .smoothness import first_crossing
+        t, w, r = np.array(p.t), np.array(p.width), np.array(p.reset)
+        rs = np.flatnonzero(r)
+        g = [v for v in (first_crossing(t, w, OMEGA_STAR), float(t[rs[0]]) if len(rs) else None) if v is not None]
+        row["first_guard"] = min(g) if g else None
+        row.pop("guard_tick_status", None)
+        row.pop("width_before_guard", None)
+        if g:
+            kg = int(np.argmin(np.abs(t - row["first_guard"])))
+            row["guard_tick_status"] = [p.status[kg], p.sqp_status[kg]]
+            dt = float(t[1] - t[0]) if len(t) > 1 else 1e-3
+            row["width_before_guard"] = {f"{int(l * 1000)}ms": round(float(w[max(0, kg - int(round(l / dt)))]), 4)
+                                         for l in _ms.LAGS}
     t, V, w = np.array(p.t), np.array(p.V), np.array(p.width)
     late = t > 0.05
     row["Vmax_after_50ms"] = float(V[late].max()) if late.any() else None
@@ -147,11 +185,14 @@ def main(argv=None) -> None:
     ap.add_argument("--plants", default="welded,mujoco")
     ap.add_argument("--labels", default="naive,relaxed,hybrid")
     ap.add_argument("--seed", type=int, default=3)
+    ap.add_argument("--omega-star", type=float, help="many: the guard's threshold at run time (default the spec's)")
     ap.add_argument("--out", help="many: append the full rows here (JSON lines)")
     ap.add_argument("--u-max", help="comma-separated per-joint torque bounds (N m) to compare the demand with")
     ap.add_argument("--every", type=float, default=0.025)
     a = ap.parse_args(argv)
     if a.what == "many":
+        global OMEGA_STAR
+        OMEGA_STAR = a.omega_star
         many(a.robot, a.cands.split(";"), a.runs, tuple(a.plants.split(",")), tuple(a.labels.split(",")), a.out,
              a.seed)
         return
