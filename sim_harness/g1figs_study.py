@@ -17,6 +17,23 @@ first tick each joint is at its bound after 50 ms in run 0, the guard tick's sta
 full rows as JSON lines to --out. --omega-star: the C guard's threshold at run time (the config's omega_star;
 the reset's target stays the built one) and the guard times found at it.
 
+The report's commands (/work/notes/g1figs-report.md; from the worktree, PYTHONPATH=$PWD nice -n 15 python -m ...;
+bounds as changes to the robot's own, joint indices in robot.toml's [robot].joints order):
+
+    sim_harness.midstep_study g1 profile                        # and talos: the demand along the step
+    sim_harness.g1figs_study g1 series                          # the same every 25 ms, min / max and where
+    sim_harness.g1figs_study g1 many --runs 1 --cands "4=32;4=31;4=30;4=28;5=7;5=6;5=5;1=18;1=16;1=14;6=4;6=3"
+    sim_harness.g1figs_study g1 many --runs 3 --cands "4=31;4=32;5=8;5=6;1=16;6=4;4=31,5=8,1=17;3=18"
+    sim_harness.g1figs_study talos many --runs 3 --cands "1=72;1=75,8=6;8=6;0=2.3"
+    sim_harness.midstep_study g1 runs --u-max 35,35,139,88,31,88,88,139,88,139,35,35        # hip roll 31
+    sim_harness.midstep_study g1 runs --u-max 35,35,139,18,139,88,88,139,88,139,35,35        # hip yaw 18
+    sim_harness.midstep_study g1 runs --u-max 25,25,25,25,25,25,25,25,25,25,25,25            # uniform 25
+    sim_harness.midstep_study talos runs --u-max 100,72,300,160,160,100,100,160,160,300,160,100
+    sim_harness.midstep_study talos runs --u-max 90,90,90,90,90,90,90,90,90,90,10,10        # biped3d's Figs. 2-3 bounds
+    sim_harness.midstep_study g1 parts --u-max ...              # the width's split (input rows' cap, CLF + torque rows)
+    sim_harness.g1figs_study g1 many --runs 8 --omega-star 0.35 --cands "3=18" [--seed 7 --labels relaxed,hybrid]
+    sim_harness.g1figs_study g1 many --runs 8 --omega-star 0.175 --cands "0=25,1=25,...,11=25" [--seed 7 ...]
+
 midstep_study runs unchanged on g1 and talos but for one line (their scenarios have no torque bounds of
 their own, so the default bounds are the robot's).
 """
