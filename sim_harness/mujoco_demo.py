@@ -122,6 +122,14 @@ def run(robot: str, steps: int | None, out: Path, animation: bool = True,
                            touchdown_after=sc.touchdown_after, params=params,
                            on_tick=lambda *a: bar.update(1), **kw)
         summ = run_summary(r, label, exp)
+        if r.failure == "diverged":
+            # What the tracking bound hides: the same run again, ended only by a fall, a tipped or slipped sole,
+            # a controller error or t_max (run_mujoco's count_diverged=False); docs/mujoco.md, "Judged physically".
+            rp = run_mujoco(CController(s.lib, alpha0=alpha, enable_reset=er, u_max=u_max, infeasible_policy=policy),
+                            s.robot, x0, n_steps, u_max=u_max, control_dt=sc.control_dt,
+                            touchdown_after=sc.touchdown_after, params=params, count_diverged=False, **kw)
+            summ["physically"] = {"completed": bool(rp.completed), "failure": rp.failure, "t_failure": rp.t_failure,
+                                  "steps_completed": int(rp.steps_completed)}
         summ["robot"] = robot
         summ["plant_robot"] = name
         summ["u_max"] = [float(v) for v in u_max]
@@ -220,10 +228,20 @@ def ground_step(ws, flat_run, x_heel: float) -> GroundStep:
     return GroundStep(edge=float(x_land + x_heel - 0.005), height=ws.ground_height)
 
 
+def physically(r: dict) -> str:
+    """A diverged run's outcome when run on until it falls, tips or slips (or lands): "-" for other runs."""
+    p = r.get("physically")
+    if not p:
+        return "-"
+    if p["completed"]:
+        return f"completed {p['steps_completed']}/{r['steps_asked']}"
+    return f"{p['failure']} @ {p['t_failure']:.3f} s ({p['steps_completed']})"
+
+
 def table(summary: dict) -> str:
     rows = [f"{'experiment':10s} {'controller':9s} {'result':22s} {'steps':>6s} {'max V':>9s} {'rms |e|':>8s} "
             f"{'max du/umax':>11s} {'min ZMP m':>9s} {'max f_t/f_n':>11s} {'min width':>9s} {'resets':>6s} "
-            f"{'gap/V 15ms':>10s}"]
+            f"{'gap/V 15ms':>10s} {'past diverged':26s}"]
     for exp, by in summary["runs"].items():
         for label, r in by.items():
             res = "completed" if r["completed"] else f"{r['failure']} @ {r['t_failure']:.3f} s"
@@ -232,7 +250,7 @@ def table(summary: dict) -> str:
                         f"{f(r['max_V'], '9.3g')} {f(r['rms_tracking_error'], '8.4f')} "
                         f"{f(r['max_torque_rate'], '11.3f')} {f(r['min_zmp_margin'], '9.4f')} "
                         f"{f(r['max_friction_ratio'], '11.3f')} {f(r['min_width'], '9.2f')} {r['resets']:>6d} "
-                        f"{f((r.get('vdot_gap_over_V') or {}).get('first_15ms'), '10.3g')}")
+                        f"{f((r.get('vdot_gap_over_V') or {}).get('first_15ms'), '10.3g')} {physically(r):26s}")
     for exp, why in (summary.get("not_run") or {}).items():
         rows.append(f"{exp:10s} not run: {why}")
     return "\n".join(rows)
