@@ -10,6 +10,7 @@ tick mu is the closed form of the CLF QP alone, status 1, u within bounds.
 
 from __future__ import annotations
 
+import json
 from types import SimpleNamespace
 
 import numpy as np
@@ -20,7 +21,7 @@ from feasctrl_tools.capi import public_header
 from sim_harness.closed_loop import run_step
 from sim_harness.experiments import perturbed, setup
 from sim_harness.library import CController
-from sim_harness.mujoco_loop import run_mujoco, run_summary
+from sim_harness.mujoco_loop import FAILURES, run_mujoco, run_summary
 from sim_harness.mujoco_model import mjcf, published_model
 from sim_harness.mujoco_plant import MujocoPlant
 from sim_harness.mujoco_timestep import open_loop_vs_welded
@@ -243,3 +244,28 @@ def test_demo_closing_line_names_the_folder_and_counts_what_it_wrote(tmp_path):
     line = written_line(tmp_path, [str(tmp_path / n) for n in names])
     assert line.startswith(f"wrote {tmp_path}/: ") and "\n" not in line
     assert "2 runs" in line and "summary.json" in line and "2 plots" in line and line.endswith("walk.gif")
+
+
+def test_demo_runs_a_diverged_run_on_to_its_physical_outcome(tmp_path):
+    """make demo's MuJoCo job: a run the tracking bound stopped (diverged) is run again with count_diverged=False,
+    and its physical outcome is in its JSON and the table (biped3d's Figs. 2-3 step: relaxed diverges at
+    ~0.5 s and, run on, lands, measured 2026-12-21; naive slips, which is physical already)."""
+    from sim_harness.mujoco_demo import physically, run, table
+    summary = run("biped3d", None, tmp_path, animation=False, experiments=("step",))
+    runs = summary["runs"]["step"]
+    assert any(r["failure"] == "diverged" for r in runs.values()), {k: r["failure"] for k, r in runs.items()}
+    for label, r in runs.items():
+        if r["failure"] == "diverged":
+            p = r["physically"]
+            assert p["failure"] != "diverged" and (p["completed"] or p["failure"] in FAILURES), (label, p)
+            saved = json.loads((tmp_path / f"step-{label}.json").read_text())
+            assert saved["physically"] == p
+        else:
+            assert "physically" not in r
+    lines = table(summary).splitlines()
+    assert lines[0].rstrip().endswith("past diverged")
+    for label, r in runs.items():
+        line = next(ln for ln in lines[1:] if ln.split()[1] == label)
+        p = r.get("physically")
+        want = "-" if p is None else (f"completed {p['steps_completed']}/1" if p["completed"] else f"{p['failure']} @ ")
+        assert physically(r).startswith(want) and line.rstrip().endswith(physically(r).rstrip()), (label, line)
