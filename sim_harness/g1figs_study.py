@@ -46,24 +46,12 @@ import numpy as np
 
 from . import midstep_study as _ms
 from .experiments import setup
-from .smoothness import clf_torque_width
 
 
 def series(s, u_max=None, every: float = 0.025) -> dict:
     """The demand along the step (see the module docstring)."""
-    from .closed_loop import run_step
-    from .library import CController
-    from .reference import ReferenceController
     um = s.robot.u_max
-    ctrl = CController(s.lib, enable_reset=0, u_max=um)
-    ref = ReferenceController(s.robot, u_max=um)
-    u0 = []
-
-    def tick(t, x, u, info):
-        A, b, d = ref.constraint_rows(t, x)
-        u0.append(clf_torque_width(ref, A, b, d)[2] * um)
-    tr = run_step(ctrl, s.robot, s.scenario, s.x0, on_tick=tick)
-    u, u0, t = np.abs(tr.u), np.abs(np.array(u0)), np.asarray(tr.t)
+    tr, u, u0, t = _ms.demand(s)
     ts = np.arange(0.0, t[-1] + 1e-9, every)
     ks = [int(np.argmin(np.abs(t - v))) for v in ts]
     out = dict(completed=bool(tr.step_completed), t_end=float(tr.t_end), Vmax=float(tr.V.max()),

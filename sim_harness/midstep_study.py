@@ -47,8 +47,9 @@ def with_bounds(s: Setup, u_max) -> Setup:
     return replace(s, scenario=replace(s.scenario, u_max=np.asarray(u_max, float)))
 
 
-def profile(s: Setup, u_max=None) -> dict:
-    """The demand profile (see the module docstring); u_max: a candidate to compare it with."""
+def demand(s: Setup):
+    """The relaxed C step with the robot's own bounds on the welded plant: (its trace, the applied |u| and the
+    feed-forward |u0| per tick and joint, the ticks' times)."""
     from .closed_loop import run_step
     from .library import CController
     from .reference import ReferenceController
@@ -61,7 +62,13 @@ def profile(s: Setup, u_max=None) -> dict:
         A, b, d = ref.constraint_rows(t, x)
         u0.append(clf_torque_width(ref, A, b, d)[2] * um)
     tr = run_step(ctrl, s.robot, s.scenario, s.x0, on_tick=tick)
-    u, u0, t = np.abs(tr.u), np.abs(np.array(u0)), tr.t
+    return tr, np.abs(tr.u), np.abs(np.array(u0)), np.asarray(tr.t)
+
+
+def profile(s: Setup, u_max=None) -> dict:
+    """The demand profile (see the module docstring); u_max: a candidate to compare it with."""
+    um = s.robot.u_max
+    tr, u, u0, t = demand(s)
     ks = [int(np.argmin(np.abs(t - v))) for v in PROFILE_TIMES] + [len(t) - 1]
     names = [f"{v:g}" for v in PROFILE_TIMES] + [f"T={t[-1]:.3f}"]
     out = dict(completed=bool(tr.step_completed), t_end=float(tr.t_end), Vmax=float(tr.V.max()),
