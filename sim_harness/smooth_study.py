@@ -3,7 +3,7 @@ tight-bound loop chaotic and the width jump, and does a relaxed formulation with
 give a non-chaotic loop? Python reference only (the C tick QP is not touched); report in
 /work/notes/smooth-report.md.
 
-Candidates (``SmoothController``, a ReferenceController whose tick QP is replaced; no resets):
+Candidates (``SmoothController``, a ReferenceController whose tick QP is replaced; no resets unless ``reset``):
 
     ref            today's reference relaxed loop (min mu'mu + p delta^2, p = [solver].relax_weight = 1e4)
     p=P            the same with relax_weight P (candidate a): only the relaxed ticks (width < 0) change
@@ -14,6 +14,8 @@ Candidates (``SmoothController``, a ReferenceController whose tick QP is replace
     projall        the projection on every tick (the CLF row never hard)
     rate=L,p=P     the relaxed QP with L |diag(u_max)^-1 (u - u_prev)|^2 added on every tick, p = P (candidate c)
     vrate=P        delta penalised in V-rate units: p_tick = P / (kappa (V + V_f))^2, kappa = c3 / eps (c)
+    ...,reset      any QP candidate with the reference's guard and reset map (hybrid): the reference's own step,
+                   its solve_clf_qp wrapped for the tick (first_reset: the guard tick's spread over runs)
     soft,afrac=P   the CLF row always soft with p_tick = P / |a|^2 (a the CLF row's normal): where no input row
                    binds, the QP meets the fraction P / (1 + P) of the CLF row's demand, at any |eta| (c)
 
@@ -58,8 +60,8 @@ def parse_candidate(name: str) -> dict:
         return {"mode": name}
     kw: dict = {}
     for part in name.split(","):
-        if part == "soft":
-            kw["soft"] = True
+        if part in ("soft", "reset"):
+            kw[part] = True
             continue
         k, v = part.split("=")
         if k == "p":
@@ -81,8 +83,10 @@ class SmoothController(ReferenceController):
     Per tick ``self.log`` gets (t, stage, delta, |y - y^d|, V, width)."""
 
     def __init__(self, robot, u_max=None, mode: str = "qp", p: float | None = None, lam: float = 0.0,
-                 vrate: float | None = None, soft: bool = False, afrac: float | None = None):
-        super().__init__(robot, u_max=u_max, enable_reset=False)
+                 vrate: float | None = None, soft: bool = False, afrac: float | None = None, reset: bool = False):
+        super().__init__(robot, u_max=u_max, enable_reset=reset)
+        if reset and mode != "qp":
+            raise ValueError("the reset only with the QP candidates")
         if p is not None:
             # relax_weight is a spec field the reference reads: a copy of the spec with another p
             self.spec = replace(self.spec, solver=replace(self.spec.solver, relax_weight=float(p)))
@@ -171,7 +175,42 @@ class SmoothController(ReferenceController):
         delta = max(0.0, float(a @ mu - bc))
         return u, mu, delta, 0.0, stage
 
+    def constraint_rows(self, t, x):
+        A, b, d = super().constraint_rows(t, x)
+        self._last_d = d
+        return A, b, d
+
+    def _step_with_reset(self, t, x):
+        """The reference's own step (its guard and reset map (31), then its staged QP), with this candidate's QP:
+        the reference's solve_clf_qp wrapped for the tick (the CLF row soft on every stage, p per tick)."""
+        import sim_harness.reference as refmod
+        orig = refmod.solve_clf_qp
+        me = self
+
+        def wrapped(A, b, stage, relax_weight, *args):
+            if me.soft:
+                stage = max(stage, 1)
+            if me.vrate is not None:
+                relax_weight = me.vrate / (me.kappa * (me._last_d["V"] + me.spec.v_floor)) ** 2
+            if me.afrac is not None:
+                relax_weight = me.afrac / max(float(A[0] @ A[0]), 1e-12)
+            out = orig(A, b, stage, relax_weight, *args)
+            me._stage = stage
+            return out
+
+        refmod.solve_clf_qp = wrapped
+        try:
+            u, info = super().step(t, x)
+        finally:
+            refmod.solve_clf_qp = orig
+        d = self._last_d
+        self.log.append((t, self._stage, info.delta, float(np.linalg.norm(d["eta"][:self.m])), float(d["V"]),
+                         info.width, info.reset))
+        return u, info
+
     def step(self, t, x):
+        if self.enable_reset:
+            return self._step_with_reset(t, x)
         A, b, d = self.constraint_rows(t, x)
         width = self.width(A, b, d)
         feasible = width >= -width_tolerance(b)
@@ -195,7 +234,7 @@ class SmoothController(ReferenceController):
         status = OK if stage == 0 or (self.mode == "projall" and delta <= 1e-9) else WARN_QP_INFEASIBLE
         if stage == 3 and zeta > 1e-6 * (1 + np.max(np.abs(b))):
             status = WARN_CONTACT_RELAXED
-        self.log.append((t, stage, delta, float(np.linalg.norm(d["eta"][:self.m])), float(d["V"]), width))
+        self.log.append((t, stage, delta, float(np.linalg.norm(d["eta"][:self.m])), float(d["V"]), width, 0))
         return u, ReferenceInfo(status=status, width=width, V=float(d["V"]), mu=mu, delta=delta, zeta=zeta)
 
 
@@ -222,7 +261,7 @@ def run_one(s, cand: str, plant: str, x0) -> dict:
     um = sc.u_max
     du = np.abs(np.diff(u, axis=0)) / um
     rate = du.max(axis=1) if len(du) else np.zeros(0)
-    jump, kj = max_jump(w, np.zeros(len(w), int))
+    jump, kj = max_jump(w, log[:len(w), 6].astype(int))
     stage = log[:, 1].astype(int)
     w = np.asarray(w, float)
     dw = np.abs(np.diff(w))
@@ -230,7 +269,9 @@ def run_one(s, cand: str, plant: str, x0) -> dict:
     # before the guard: the ticks up to the first width <= omega* (the guard's approach), relative to their median
     kg = len(w) if fo is None else int(np.flatnonzero(w <= s.robot.spec.omega_star)[0]) + 1
     pre = float(dw[:kg - 1].max() / abs(np.median(w[:kg]))) if kg > 1 else 0.0
-    return dict(width_jump_abs=round(float(dw.max()), 4), width_jump_pre_guard=round(pre, 4),
+    rs = np.flatnonzero(log[:, 6] == 1)
+    return dict(resets=int(len(rs)), first_reset=round(float(log[rs[0], 0]), 3) if len(rs) else None,
+                width_jump_abs=round(float(dw.max()), 4), width_jump_pre_guard=round(pre, 4),
                 width_neg_frac=round(float(np.mean(w < 0)), 4),failure=failure, t_end=round(float(t_end), 4), ticks=int(len(t)),
                 width_jump=round(float(jump), 4), width_jump_t=None if kj is None else round(float(t[kj]), 3),
                 width_median=round(float(np.median(w)), 4), width_min=round(float(np.min(w)), 4),
@@ -267,12 +308,13 @@ def summarise(rows: list[dict]) -> dict:
                 max_du=max(r["max_du"] for r in rows),
                 Vmax=[min(r["Vmax"] for r in rows), max(r["Vmax"] for r in rows)],
                 rms_track=[min(r["rms_track"] for r in rows), max(r["rms_track"] for r in rows)],
-                first_omega=[min(fo), max(fo)] if fo else None, omega_runs=len(fo))
+                first_omega=[min(fo), max(fo)] if fo else None, omega_runs=len(fo),
+                first_reset=[r.get("first_reset") for r in rows], resets=[r.get("resets", 0) for r in rows])
 
 
 def table(paths: list[str]) -> str:
     """The report's markdown rows from the JSON lines of div / runs."""
-    out = ["| robot | plant | candidate | runs | diverge 1e-5 / 1e-3 / 0.1 (s) | width jump / median (abs; before "
+    out = ["| robot | plant | candidate | runs | diverge 1e-5 / 1e-3 / 0.1 (s, min-max over pairs) | width jump / median (abs; before "
            "guard) | width < 0 ticks | slew-limit ticks | max du/u_max | completed (failures) | V max | rms track | "
            "first w <= omega* |",
            "|" + " --- |" * 13]
@@ -281,7 +323,24 @@ def table(paths: list[str]) -> str:
         for line in open(path):
             o = json.loads(line)
             s = o["summary"]
-            dv = "; ".join(" / ".join(fmt(d[k]) for k in ("1e-05", "0.001", "0.1")) for d in o.get("divergence", []))
+            dv = []
+            # pairs already 0.1 apart on the first tick: MuJoCo's placement of the sole (which contacts
+            # are active at t = 0) decided by the 1e-6 perturbation, a different initial condition rather
+            # than the loop's amplification: counted apart
+            divs = o.get("divergence", [])
+            split = [d for d in divs if d["0.1"] is not None and d["0.1"] <= 0.0015]
+            divs = [d for d in divs if d not in split]
+            for k in ("1e-05", "0.001", "0.1"):
+                v = [d[k] for d in divs]
+                hit = [x for x in v if x is not None]
+                if not v:
+                    continue
+                txt = "never" if not hit else (f"{min(hit):g}" if min(hit) == max(hit) else f"{min(hit):g}-{max(hit):g}")
+                if hit and len(hit) < len(v):
+                    txt += f" ({len(v) - len(hit)} never)"
+                dv.append(txt)
+            dv = " / ".join(dv) + (f" ({len(split)} of {len(split) + len(divs)} pairs split at t = 0.001)"
+                                   if split else "")
             fails = f" ({', '.join(s['failures'])})" if s["failures"] else ""
             fo = "never" if s["first_omega"] is None else (
                 f"{s['first_omega'][0]:.3f}-{s['first_omega'][1]:.3f} ({s['omega_runs']} runs)")
