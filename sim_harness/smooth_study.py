@@ -264,12 +264,17 @@ def run_one(s, cand: str, plant: str, x0) -> dict:
     jump, kj = max_jump(w, log[:len(w), 6].astype(int))
     stage = log[:, 1].astype(int)
     w = np.asarray(w, float)
+    reset = log[:len(w), 6].astype(int)
     dw = np.abs(np.diff(w))
+    dw[reset[1:] == 1] = 0.0        # the change into a reset tick is the reset's own (smoothness.max_jump)
     fo = first_crossing(t, w, s.robot.spec.omega_star)
-    # before the guard: the ticks up to the first width <= omega* (the guard's approach), relative to their median
-    kg = len(w) if fo is None else int(np.flatnonzero(w <= s.robot.spec.omega_star)[0]) + 1
-    pre = float(dw[:kg - 1].max() / abs(np.median(w[:kg]))) if kg > 1 else 0.0
     rs = np.flatnonzero(log[:, 6] == 1)
+    # before the guard: the ticks up to the first width <= omega* or the first reset (the guard's approach),
+    # relative to their median
+    kg = len(w) if fo is None else int(np.flatnonzero(w <= s.robot.spec.omega_star)[0]) + 1
+    if len(rs):
+        kg = min(kg, int(rs[0]) + 1)
+    pre = float(dw[:kg - 1].max() / abs(np.median(w[:kg]))) if kg > 1 else 0.0
     return dict(resets=int(len(rs)), first_reset=round(float(log[rs[0], 0]), 3) if len(rs) else None,
                 width_jump_abs=round(float(dw.max()), 4), width_jump_pre_guard=round(pre, 4),
                 width_neg_frac=round(float(np.mean(w < 0)), 4),failure=failure, t_end=round(float(t_end), 4), ticks=int(len(t)),
@@ -316,19 +321,19 @@ def table(paths: list[str]) -> str:
     """The report's markdown rows from the JSON lines of div / runs."""
     out = ["| robot | plant | candidate | runs | diverge 1e-5 / 1e-3 / 0.1 (s, min-max over pairs) | width jump / median (abs; before "
            "guard) | width < 0 ticks | slew-limit ticks | max du/u_max | completed (failures) | V max | rms track | "
-           "first w <= omega* |",
+           "first w <= omega* (or first reset) |",
            "|" + " --- |" * 13]
-    fmt = lambda v: "never" if v is None else f"{v:g}"  # noqa: E731
+    opt = lambda v: "-" if v is None else f"{v:.3f}"  # noqa: E731  (a figure the batch did not record yet)
     for path in paths:
         for line in open(path):
             o = json.loads(line)
             s = o["summary"]
             dv = []
-            # pairs already 0.1 apart on the first tick: MuJoCo's placement of the sole (which contacts
+            # pairs already 1e-3 apart on the first tick: MuJoCo's placement of the sole (which contacts
             # are active at t = 0) decided by the 1e-6 perturbation, a different initial condition rather
             # than the loop's amplification: counted apart
             divs = o.get("divergence", [])
-            split = [d for d in divs if d["0.1"] is not None and d["0.1"] <= 0.0015]
+            split = [d for d in divs if d["0.001"] is not None and d["0.001"] <= 0.0015]
             divs = [d for d in divs if d not in split]
             for k in ("1e-05", "0.001", "0.1"):
                 v = [d[k] for d in divs]
@@ -344,10 +349,13 @@ def table(paths: list[str]) -> str:
             fails = f" ({', '.join(s['failures'])})" if s["failures"] else ""
             fo = "never" if s["first_omega"] is None else (
                 f"{s['first_omega'][0]:.3f}-{s['first_omega'][1]:.3f} ({s['omega_runs']} runs)")
+            fr = [v for v in s.get("first_reset", []) if v is not None]
+            if fr:   # with the reset the reported width is the post-reset one: the guard tick is the first reset's
+                fo = f"first reset {min(fr):.3f}-{max(fr):.3f} ({len(fr)} runs; resets {min(s['resets'])}-{max(s['resets'])})"
             out.append(f"| {o['robot']} | {o['plant']} | `{o['cand']}` | {s['runs']} | {dv or '-'} | "
-                       f"{s['width_jump_max']:.3f} ({s.get('width_jump_abs_max', float('nan')):.3f}; "
-                       f"{s.get('width_jump_pre_guard_max', float('nan')):.3f}) | "
-                       f"{'-'.join(f'{v:.2f}' for v in s.get('width_neg_frac', [float('nan')] * 2))} | "
+                       f"{s['width_jump_max']:.3f} ({opt(s.get('width_jump_abs_max'))}; "
+                       f"{opt(s.get('width_jump_pre_guard_max'))}) | "
+                       f"{'-'.join(f'{v:.2f}' for v in s['width_neg_frac']) if 'width_neg_frac' in s else '-'} | "
                        f"{s['slew_frac'][0]:.2f}-{s['slew_frac'][1]:.2f} | "
                        f"{s['max_du']:.3f} | {s['completed']}/{s['runs']}{fails} | "
                        f"{s['Vmax'][0]:.3g}-{s['Vmax'][1]:.3g} | {s['rms_track'][0]:.3f}-{s['rms_track'][1]:.3f} | {fo} |")
