@@ -34,6 +34,9 @@ Output: one JSON line per (candidate, plant), the per-run rows and a summary.
 
     table FILE.jsonl [FILE.jsonl ...]
         the report's markdown table from those lines.
+    ROBOT probe [T_MAX]
+        today's loop from x0 (welded) to T_MAX (0.03 s): per tick the stage, the active input rows, their
+        cosine with the CLF row, |mu|, the largest |du|/u_max, the width (where the chaos starts).
 """
 from __future__ import annotations
 
@@ -362,11 +365,40 @@ def table(paths: list[str]) -> str:
     return "\n".join(out)
 
 
+def probe(robot: str, t_max: float) -> list[dict]:
+    """Today's reference loop (ref) from x0 on the welded plant up to t_max: per tick the stage, the input rows
+    active at mu (indices into the rows after the CLF row: torque upper bounds 0..n-1, lower n..2n-1, then
+    contact), the cosine of each with the CLF row's normal in mu-space, |mu|, the largest |du|/u_max and
+    the width: the QP (19)'s minimum-norm point running off along a near-degenerate active set."""
+    from .closed_loop import run_step
+    from .experiments import setup
+    s = setup(robot)
+    c = SmoothController(s.robot, u_max=s.scenario.u_max)
+    rows, prev = [], [None]
+
+    def tick(t, x, u, info):
+        A, b, d = c.constraint_rows(t, x)
+        mu = info.mu
+        act = np.flatnonzero(A[1:] @ mu >= b[1:] - 1e-6 * np.maximum(1, np.abs(b[1:])))
+        cos = [float(A[0] @ A[1 + k] / (np.linalg.norm(A[0]) * np.linalg.norm(A[1 + k]))) for k in act]
+        du = None if prev[0] is None else float(np.max(np.abs(u - prev[0]) / s.scenario.u_max))
+        prev[0] = np.array(u, float)
+        rows.append(dict(t=round(t, 3), stage=int(c.log[-1][1]), active=[int(k) for k in act],
+                         cos=[round(v, 4) for v in cos], mu=round(float(np.linalg.norm(mu)), 2),
+                         du=None if du is None else round(du, 4), width=round(float(info.width), 4)))
+    run_step(c, s.robot, s.scenario, s.x0, t_max=t_max, on_tick=tick)
+    return rows
+
+
 def main(argv=None):
     import sys
     argv = sys.argv[1:] if argv is None else argv
     if argv and argv[0] == "table":
         print(table(argv[1:]))
+        return
+    if len(argv) >= 2 and argv[1] == "probe":
+        for r in probe(argv[0], float(argv[2]) if len(argv) > 2 else 0.03):
+            print(json.dumps(r))
         return
     from .experiments import perturbed, setup
     ap = argparse.ArgumentParser()
