@@ -34,6 +34,9 @@ Output: one JSON line per (candidate, plant), the per-run rows and a summary.
 
     table FILE.jsonl [FILE.jsonl ...]
         the report's markdown table from those lines.
+    ROBOT walk CAND [CAND ...] [--steps 5] [--tight]
+        the welded walk (walk_demo.Gait's gait, its own bounds or the scenario's with --tight): steps done,
+        the end, the width's largest per-tick change over its median, max |du|/u_max, V max per step.
     ROBOT probe [T_MAX]
         today's loop from x0 (welded) to T_MAX (0.03 s): per tick the stage, the active input rows, their
         cosine with the CLF row, |mu|, the largest |du|/u_max, the width (where the chaos starts).
@@ -86,8 +89,9 @@ class SmoothController(ReferenceController):
     Per tick ``self.log`` gets (t, stage, delta, |y - y^d|, V, width)."""
 
     def __init__(self, robot, u_max=None, mode: str = "qp", p: float | None = None, lam: float = 0.0,
-                 vrate: float | None = None, soft: bool = False, afrac: float | None = None, reset: bool = False):
-        super().__init__(robot, u_max=u_max, enable_reset=reset)
+                 vrate: float | None = None, soft: bool = False, afrac: float | None = None, reset: bool = False,
+                 alpha0=None):
+        super().__init__(robot, u_max=u_max, enable_reset=reset, alpha0=alpha0)
         if reset and mode != "qp":
             raise ValueError("the reset only with the QP candidates")
         if p is not None:
@@ -211,7 +215,18 @@ class SmoothController(ReferenceController):
                          info.width, info.reset))
         return u, info
 
+    raise_errors = True     # False: a QP the reference cannot solve ends the run as the C's controller_error
+
     def step(self, t, x):
+        try:
+            return self._step(t, x)
+        except ValueError:
+            if self.raise_errors:
+                raise
+            nan = np.full(self.n, np.nan)
+            return nan, ReferenceInfo(status=-1, width=np.nan, V=np.nan, mu=np.full(self.m, np.nan), delta=np.nan)
+
+    def _step(self, t, x):
         if self.enable_reset:
             return self._step_with_reset(t, x)
         A, b, d = self.constraint_rows(t, x)
@@ -278,7 +293,11 @@ def run_one(s, cand: str, plant: str, x0) -> dict:
     if len(rs):
         kg = min(kg, int(rs[0]) + 1)
     pre = float(dw[:kg - 1].max() / abs(np.median(w[:kg]))) if kg > 1 else 0.0
+    # V over the 50 ms after each reset (issue 13: V decreases on average after every reset): (V there, V 50 ms on)
+    Vl = log[:, 4]
+    v_after = [[round(float(Vl[k]), 4), round(float(Vl[min(k + 50, len(Vl) - 1)]), 4)] for k in rs]
     return dict(resets=int(len(rs)), first_reset=round(float(log[rs[0], 0]), 3) if len(rs) else None,
+                V_after_resets=v_after,
                 width_jump_abs=round(float(dw.max()), 4), width_jump_pre_guard=round(pre, 4),
                 width_neg_frac=round(float(np.mean(w < 0)), 4),failure=failure, t_end=round(float(t_end), 4), ticks=int(len(t)),
                 width_jump=round(float(jump), 4), width_jump_t=None if kj is None else round(float(t[kj]), 3),
@@ -365,6 +384,40 @@ def table(paths: list[str]) -> str:
     return "\n".join(out)
 
 
+def walk(robot: str, cands: list[str], steps: int, tight: bool) -> list[dict]:
+    """The welded walk (sim_harness.walking.Walker, the gait of walk_demo.Gait, its bounds or with ``tight`` the
+    scenario's) for each candidate: steps completed, how it ended, and per step the width's largest change
+    per tick over its median, the largest |du|/u_max and V's maximum."""
+    from .experiments import setup
+    from .walk_demo import Gait
+    from .walking import Walker
+    s = setup(robot)
+    g = Gait(s)
+    um = s.scenario.u_max if tight else g.u_max
+    out = []
+    for cand in cands:
+        t0 = time.time()
+        ctrl = SmoothController(s.robot, u_max=um, alpha0=g.alpha, **parse_candidate(cand))
+        ctrl.raise_errors = False
+        w = Walker(s.robot, s.scenario).walk(ctrl, g.x0, steps)
+        per = []
+        for r in w.steps:
+            tr = r.trace
+            ok = np.all(np.isfinite(tr.u), axis=1)
+            tr_u, tr_w, tr_r, tr_V = tr.u[ok], tr.width[ok], tr.reset[ok], tr.V[ok]
+            du = np.abs(np.diff(tr_u, axis=0)) / um
+            per.append(dict(jump=round(max_jump(tr_w, tr_r)[0], 3), end=tr.end_reason,
+                            max_du=round(float(du.max()), 3) if len(du) else 0.0,
+                            slew_frac=round(float(np.mean(du.max(axis=1) >= SLEW_AT_LIMIT)), 3) if len(du) else 0.0,
+                            Vmax=round(float(np.max(tr_V)), 3) if len(tr_V) else None, resets=int(r.resets)))
+        done = sum(r.impact is not None for r in w.steps)
+        out.append(dict(robot=robot, cand=cand, tight=tight, steps_asked=steps, steps_done=done, end=w.end_reason,
+                        jump_max=max(p["jump"] for p in per), max_du=max(p["max_du"] for p in per),
+                        Vmax=max(p["Vmax"] for p in per if p["Vmax"] is not None), per_step=per, secs=round(time.time() - t0, 1)))
+        print(json.dumps(out[-1]), flush=True)
+    return out
+
+
 def probe(robot: str, t_max: float) -> list[dict]:
     """Today's reference loop (ref) from x0 on the welded plant up to t_max: per tick the stage, the input rows
     active at mu (indices into the rows after the CLF row: torque upper bounds 0..n-1, lower n..2n-1, then
@@ -395,6 +448,16 @@ def main(argv=None):
     argv = sys.argv[1:] if argv is None else argv
     if argv and argv[0] == "table":
         print(table(argv[1:]))
+        return
+    if len(argv) >= 2 and argv[1] == "walk":
+        ap = argparse.ArgumentParser()
+        ap.add_argument("robot")
+        ap.add_argument("what")
+        ap.add_argument("cands", nargs="+")
+        ap.add_argument("--steps", type=int, default=5)
+        ap.add_argument("--tight", action="store_true")
+        a = ap.parse_args(argv)
+        walk(a.robot, a.cands, a.steps, a.tight)
         return
     if len(argv) >= 2 and argv[1] == "probe":
         for r in probe(argv[0], float(argv[2]) if len(argv) > 2 else 0.03):
