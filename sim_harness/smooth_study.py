@@ -13,6 +13,8 @@ Candidates (``SmoothController``, a ReferenceController whose tick QP is replace
                    contact rows) in the metric |diag(u_max)^-1 (u - u_clf)| (candidate b); stage 0 is (19)
     projall        the projection on every tick (the CLF row never hard)
     rate=L,p=P     the relaxed QP with L |diag(u_max)^-1 (u - u_prev)|^2 added on every tick, p = P (candidate c)
+    tm=W[,soft...] the cost |diag(u_max)^-1 (u - u0)|^2 + mu'mu / W instead of mu'mu (a torque-space metric; hard
+                   CLF row at stage 0 unless soft)
     vrate=P        delta penalised in V-rate units: p_tick = P / (kappa (V + V_f))^2, kappa = c3 / eps (c)
     ...,reset      any QP candidate with the reference's guard and reset map (hybrid): the reference's own step,
                    its solve_clf_qp wrapped for the tick (first_reset: the guard tick's spread over runs)
@@ -78,6 +80,8 @@ def parse_candidate(name: str) -> dict:
             kw["vrate"] = float(v)
         elif k == "afrac":
             kw["afrac"] = float(v)
+        elif k == "tm":
+            kw["tm"] = float(v)
         else:
             raise ValueError(f"unknown candidate part {part!r}")
     return kw
@@ -90,8 +94,9 @@ class SmoothController(ReferenceController):
 
     def __init__(self, robot, u_max=None, mode: str = "qp", p: float | None = None, lam: float = 0.0,
                  vrate: float | None = None, soft: bool = False, afrac: float | None = None, reset: bool = False,
-                 alpha0=None):
+                 alpha0=None, tm: float = 0.0):
         super().__init__(robot, u_max=u_max, enable_reset=reset, alpha0=alpha0)
+        self.tm = float(tm)
         if reset and mode != "qp":
             raise ValueError("the reset only with the QP candidates")
         if p is not None:
@@ -103,6 +108,11 @@ class SmoothController(ReferenceController):
 
     # the torque-rate term: lam |S (u - u_prev)|^2 on every tick that has a u_prev (no width schedule)
     def torque_rate_cost(self, d, width):
+        if self.tm > 0:
+            # the torque-space metric: min |diag(u_max)^-1 (u - u0)|^2 + tm^-1 mu'mu (u0 the feed-forward at mu = 0)
+            N = d["A_io_inv"]
+            S2 = 1.0 / self.u_max ** 2
+            return np.eye(self.m) / self.tm + N.T @ (S2[:, None] * N), np.zeros(self.m)
         if self.lam <= 0 or self.u_last is None or self.first_tick:
             return None, None
         N = d["A_io_inv"]
