@@ -9,7 +9,8 @@ Candidates (``SmoothController``, a ReferenceController whose tick QP is replace
     p=P            the same with relax_weight P (candidate a): only the relaxed ticks (width < 0) change
     soft,p=P       the relaxed QP on every tick (the CLF row always soft), weight P
     proj           where (19) within the rate rows is empty (width < 0, or the rate rows empty it):
-                   mu_clf = argmin mu'mu s.t. the CLF row alone, u_clf by (15), u = the projection of u_clf onto the input polytope (torque box within the slew-rate box,
+                   mu_clf = argmin mu'mu s.t. the CLF row alone, u_clf by (15), u = the projection of u_clf
+                   onto the input polytope (torque box within the slew-rate box,
                    contact rows) in the metric |diag(u_max)^-1 (u - u_clf)| (candidate b); stage 0 is (19)
     projall        the projection on every tick (the CLF row never hard)
     rate=L,p=P     the relaxed QP with L |diag(u_max)^-1 (u - u_prev)|^2 added on every tick, p = P (candidate c)
@@ -309,7 +310,8 @@ def run_one(s, cand: str, plant: str, x0) -> dict:
     return dict(resets=int(len(rs)), first_reset=round(float(log[rs[0], 0]), 3) if len(rs) else None,
                 V_after_resets=v_after,
                 width_jump_abs=round(float(dw.max()), 4), width_jump_pre_guard=round(pre, 4),
-                width_neg_frac=round(float(np.mean(w < 0)), 4),failure=failure, t_end=round(float(t_end), 4), ticks=int(len(t)),
+                width_neg_frac=round(float(np.mean(w < 0)), 4),
+                failure=failure, t_end=round(float(t_end), 4), ticks=int(len(t)),
                 width_jump=round(float(jump), 4), width_jump_t=None if kj is None else round(float(t[kj]), 3),
                 width_median=round(float(np.median(w)), 4), width_min=round(float(np.min(w)), 4),
                 slew_frac=round(float(np.mean(rate >= SLEW_AT_LIMIT)), 4) if len(rate) else 0.0,
@@ -351,7 +353,8 @@ def summarise(rows: list[dict]) -> dict:
 
 def table(paths: list[str]) -> str:
     """The report's markdown rows from the JSON lines of div / runs."""
-    out = ["| robot | plant | candidate | runs | diverge 1e-5 / 1e-3 / 0.1 (s, min-max over pairs) | width jump / median (abs; before "
+    out = ["| robot | plant | candidate | runs | diverge 1e-5 / 1e-3 / 0.1 (s, min-max over pairs) "
+           "| width jump / median (abs; before "
            "guard) | width < 0 ticks | slew-limit ticks | max du/u_max | completed (failures) | V max | rms track | "
            "first w <= omega* (or first reset) |",
            "|" + " --- |" * 13]
@@ -372,7 +375,8 @@ def table(paths: list[str]) -> str:
                 hit = [x for x in v if x is not None]
                 if not v:
                     continue
-                txt = "never" if not hit else (f"{min(hit):g}" if min(hit) == max(hit) else f"{min(hit):g}-{max(hit):g}")
+                lo, hi = (min(hit), max(hit)) if hit else (None, None)
+                txt = "never" if not hit else (f"{lo:g}" if lo == hi else f"{lo:g}-{hi:g}")
                 if hit and len(hit) < len(v):
                     txt += f" ({len(v) - len(hit)} never)"
                 dv.append(txt)
@@ -383,14 +387,16 @@ def table(paths: list[str]) -> str:
                 f"{s['first_omega'][0]:.3f}-{s['first_omega'][1]:.3f} ({s['omega_runs']} runs)")
             fr = [v for v in s.get("first_reset", []) if v is not None]
             if fr:   # with the reset the reported width is the post-reset one: the guard tick is the first reset's
-                fo = f"first reset {min(fr):.3f}-{max(fr):.3f} ({len(fr)} runs; resets {min(s['resets'])}-{max(s['resets'])})"
+                fo = (f"first reset {min(fr):.3f}-{max(fr):.3f} ({len(fr)} runs; "
+                      f"resets {min(s['resets'])}-{max(s['resets'])})")
             out.append(f"| {o['robot']} | {o['plant']} | `{o['cand']}` | {s['runs']} | {dv or '-'} | "
                        f"{s['width_jump_max']:.3f} ({opt(s.get('width_jump_abs_max'))}; "
                        f"{opt(s.get('width_jump_pre_guard_max'))}) | "
                        f"{'-'.join(f'{v:.2f}' for v in s['width_neg_frac']) if 'width_neg_frac' in s else '-'} | "
                        f"{s['slew_frac'][0]:.2f}-{s['slew_frac'][1]:.2f} | "
                        f"{s['max_du']:.3f} | {s['completed']}/{s['runs']}{fails} | "
-                       f"{s['Vmax'][0]:.3g}-{s['Vmax'][1]:.3g} | {s['rms_track'][0]:.3f}-{s['rms_track'][1]:.3f} | {fo} |")
+                       f"{s['Vmax'][0]:.3g}-{s['Vmax'][1]:.3g} | "
+                       f"{s['rms_track'][0]:.3f}-{s['rms_track'][1]:.3f} | {fo} |")
     return "\n".join(out)
 
 
@@ -423,7 +429,8 @@ def walk(robot: str, cands: list[str], steps: int, tight: bool) -> list[dict]:
         done = sum(r.impact is not None for r in w.steps)
         out.append(dict(robot=robot, cand=cand, tight=tight, steps_asked=steps, steps_done=done, end=w.end_reason,
                         jump_max=max(p["jump"] for p in per), max_du=max(p["max_du"] for p in per),
-                        Vmax=max(p["Vmax"] for p in per if p["Vmax"] is not None), per_step=per, secs=round(time.time() - t0, 1)))
+                        Vmax=max(p["Vmax"] for p in per if p["Vmax"] is not None), per_step=per,
+                        secs=round(time.time() - t0, 1)))
         print(json.dumps(out[-1]), flush=True)
     return out
 
