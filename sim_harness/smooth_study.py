@@ -3,6 +3,15 @@ tight-bound loop chaotic and the width jump, and does a relaxed formulation with
 give a non-chaotic loop? Python reference only (the C tick QP is not touched); report in
 /work/notes/smooth-report.md.
 
+Finding (2026-12-21, the report's tables):
+- **Not the relaxed QP:** the chaos starts at stage 0, the QP (19) with the CLF row hard, where its
+  minimum-norm point runs off along a near-degenerate active set (`probe`). This is 20-50 ms before any
+  relaxed tick, so p, the projection and the V-rate weight leave the divergence times unchanged.
+- **What cures it:** `soft,afrac=1e0` (the CLF row soft on every tick, p |a|^2 = 1). The welded loops are
+  non-chaotic, the width is continuous and the guard tick is reproducible. On MuJoCo the loop is
+  non-chaotic up to the guard.
+- **The price:** the CLF's decay promise.
+
 Candidates (``SmoothController``, a ReferenceController whose tick QP is replaced; no resets unless ``reset``):
 
     ref            today's reference relaxed loop (min mu'mu + p delta^2, p = [solver].relax_weight = 1e4)
