@@ -14,9 +14,9 @@ against hybrid on the runs where hybrid resets ("paired").
 
 --physical: the run goes on when the tracking leaves mujoco_loop.DIVERGED_TRACKING (run_mujoco's
 count_diverged=False), so that only falling, tipping, slipping or a controller error ends it: whether a
-"diverged" run would have landed. Measured 2026-12-21 (docs/mujoco.md, "Figs. 2-3 on MuJoCo"): with the
-bound, naive fails all, relaxed completes 2 of 32 and hybrid 17 of 32; with --physical relaxed and hybrid
-land in 32 of 32 and naive slips or tips in 32 of 32. --own-bounds: the same step with the robot's own
+"diverged" run would have landed. Measured 2026-12-21 with the sole seated (docs/mujoco.md, "Figs. 2-3 on
+MuJoCo"): with the bound, naive fails all, relaxed completes 2 of 32 and hybrid 20 of 32 (every run whose
+reset fires); with --physical relaxed and hybrid land in 32 of 32 and naive slips or tips in 32 of 32. --own-bounds: the same step with the robot's own
 torque bounds instead of the scenario's (the step as planned: touchdown 0.50 s, footfall 0.20 m forward,
 root 1.01 m at the end).
 """

@@ -16,7 +16,10 @@ force).
 Placement (``place``): the controller's state x (stance leg in the model's
 coordinates) put on the ground with the stance sole flat at z = 0: the root
 body's pose and twist follow from the controller's sole-rooted model (the
-sole is its world frame and is at rest), so the joint state is exactly x.
+sole is its world frame and is at rest), so the joint state is exactly x. The sole is put SEAT_DEPTH
+below z = 0, not at it: at z = 0 the sign of the pose's rounding (1e-16 m) decided whether MuJoCo saw the
+sole's contacts on the first step (biped3d: 4 contacts or none, about half of the states x0 + 1e-6 N(0, I)
+each way), so two runs 1e-6 apart began as different experiments, one with a free fall and an impact.
 """
 
 from __future__ import annotations
@@ -28,6 +31,8 @@ import numpy as np
 import pinocchio as pin
 
 from robot.robot_model import RobotModel
+
+SEAT_DEPTH = 1e-9   # m: the stance sole's start below the ground, far above rounding, far below any physics
 
 from .mujoco_model import GroundStep, PlantParams, is_planar, mjcf, published_model, root_body_name, sole_frames, swing_sole
 
@@ -109,12 +114,12 @@ class MujocoPlant:
         d = self.d
         if self.planar:
             R = M.rotation
-            d.qpos[0:3] = [M.translation[0], M.translation[2], np.arctan2(R[0, 2], R[0, 0])]
+            d.qpos[0:3] = [M.translation[0], M.translation[2] - SEAT_DEPTH, np.arctan2(R[0, 2], R[0, 0])]
             vw = R @ v.linear
             d.qvel[0:3] = [vw[0], vw[2], (R @ v.angular)[1]]
         else:
             qt = pin.Quaternion(M.rotation)
-            d.qpos[0:7] = np.r_[M.translation, qt.w, qt.x, qt.y, qt.z]
+            d.qpos[0:7] = np.r_[M.translation - [0.0, 0.0, SEAT_DEPTH], qt.w, qt.x, qt.y, qt.z]
             d.qvel[0:6] = np.r_[M.rotation @ v.linear, v.angular]
         d.qpos[self.qadr] = q
         d.qvel[self.vadr] = qd

@@ -238,10 +238,15 @@ def figs23():
 
 
 def test_figs23_anytime_alpha_equals_immediate_bitwise(figs23):
-    """biped3d's Figs. 2-3 step on MuJoCo from x0 with the immediate reset, replayed open loop with the SQP one
-    phase per tick: the first reset's alpha* is the immediate one's, bit for bit."""
+    """biped3d's Figs. 2-3 step on MuJoCo with the immediate reset, replayed open loop with the SQP one phase per
+    tick: the first reset's alpha* is the immediate one's, bit for bit. The run: the first of x0 and the states
+    x0 + 1e-6 N(0, I) (seed 3) whose guard fires (since the sole is seated, x0's does not: its loop diverges
+    first, as relaxed's)."""
     s = figs23
-    imm, r = _mujoco(s, s.x0, 0)
+    for si in perturbed(s, 8, 1e-6, seed=3):
+        imm, r = _mujoco(si, si.x0, 0)
+        if resets(imm):
+            break
     assert resets(imm), r.failure
     p = replay(controller(s.lib, 1, enable_reset=1, u_max=s.scenario.u_max), imm.events)
     spread = check_same_alpha(imm, p, 1)
@@ -249,16 +254,16 @@ def test_figs23_anytime_alpha_equals_immediate_bitwise(figs23):
 
 
 def test_figs23_on_mujoco_the_anytime_reset_prevents_the_failure(figs23):
-    """The 8 runs of tests/test_physical.py's Figs. 2-3 test (x0 and 7 states x0 + 1e-6 N(0, I), seed 3) with the
-    anytime hybrid, two SQP phases per tick. Measured 2026-12-20 (the immediate hybrid: 7/8, max V 5.6-23.2):
-    budget 2 completes 7/8, max V 6.6-20.7 over the completed runs, the SQP in flight 17-19 ticks per reset;
-    budget 1 and 4 complete 7/8 too (max V up to 54.2 with budget 1, 20.7 with 4); the failure is in every
-    case the run where no guard fires (= relaxed). Asserted with a margin: >= 5 complete, each completed one
-    with V < 30 (test_physical's bound), and no tick above the budget."""
+    """The 16 runs of tests/test_physical.py's Figs. 2-3 test (x0 and 15 states x0 + 1e-6 N(0, I), seed 3) with the
+    anytime hybrid, two SQP phases per tick. Measured 2026-12-21, the sole seated (a throw-away loop
+    over these runs, budgets 0 / 1 / 2 / 4): 9 / 8 / 8 / 9 complete of 16 (relaxed 2); alpha* lands in 9 / 8 /
+    9 / 9 runs and every one of those completes except one at budget 2, which tips. Before the seating (8 runs,
+    2026-12-20): 7 of 8 at every budget. Asserted with a margin: >= 6 of 16 complete, each completed one with
+    V < 30 (test_physical's bound), and no tick above the budget."""
     s = figs23
     done = 0
     out = []
-    for si in perturbed(s, 8, 1e-6, seed=3):
+    for si in perturbed(s, 16, 1e-6, seed=3):
         p, r = _mujoco(si, si.x0, FIGS23_BUDGET)
         out.append(r.failure)
         assert max(k["sqp_phases"] for k in p.ticks) <= FIGS23_BUDGET
@@ -266,7 +271,7 @@ def test_figs23_on_mujoco_the_anytime_reset_prevents_the_failure(figs23):
         if r.completed:
             done += 1
             assert np.max(r.ticks["V"]) < 30.0
-    assert done >= 5, out
+    assert done >= 6, out
 
 
 # ---- the anytime reset against the reference ----------------------------------------------------------

@@ -146,11 +146,27 @@ def test_run_record_has_every_field(s3d):
 
 
 def test_plant_places_the_stance_sole_flat_at_rest(s3d):
+    from sim_harness.mujoco_plant import SEAT_DEPTH
     plant = MujocoPlant(s3d.robot, s3d.robot.u_max)
     plant.place(s3d.x0)
     p, R = plant.site_pose("right_sole_link")
-    assert np.allclose(p, 0, atol=1e-12) and np.allclose(R, np.eye(3), atol=1e-12)
+    assert np.allclose(p, [0, 0, -SEAT_DEPTH], atol=1e-12) and np.allclose(R, np.eye(3), atol=1e-12)
     assert np.array_equal(plant.measure(), s3d.x0)
+
+
+def test_every_perturbed_start_is_seated_on_the_sole():
+    """At z = 0 exactly the sign of the pose's rounding decided whether MuJoCo saw the stance sole's contacts on
+    the first step (biped3d, states x0 + 1e-6 N(0, I): 4 contacts or none, about half each way); seated
+    SEAT_DEPTH below, every start has the same contacts, each below the ground."""
+    for name in ("biped3d", "biped2d_flat"):
+        s = setup(name)
+        plant = MujocoPlant(s.robot, s.robot.u_max)
+        counts = set()
+        for si in perturbed(s, 12, 1e-6, seed=3):
+            plant.place(si.x0)
+            counts.add(plant.d.ncon)
+            assert max(plant.d.contact[k].dist for k in range(plant.d.ncon)) < -0.5e-9, name
+        assert len(counts) == 1 and counts.pop() >= 4, (name, counts)
 
 
 # -- the naive policy (C library) ---------------------------------------------------------------------

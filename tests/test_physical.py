@@ -122,19 +122,22 @@ def _figs23_mujoco(s, x0, policy, er):
 
 
 def test_figs23_step_on_mujoco_the_reset_prevents_the_failure():
-    """biped3d's Figs. 2-3 step (90 N m, the swing ankle 10 N m) on MuJoCo, from x0 and 7 states x0 + 1e-6 N(0, I):
-    naive (the paper's CLF-QP, u clipped) fails in every run, relaxed loses tracking in most, and hybrid (the
-    reset) completes most. The loop is chaotic (1e-6 in x0 is 0.1 in ~38 ms), so one run's outcome is not a
-    property: what is asserted is each controller's count over the 8 runs, and that hybrid without a reset is
-    relaxed tick for tick. Measured 2026-12-20 (seed 3): naive fails 8/8 (slipped 6, diverged 2, 0.16-0.38 s);
-    relaxed diverges 7/8 (0.46-0.52 s) and completes from x0 only; hybrid completes 7/8 with 1-2 resets each
-    (max V 5.6-23.2), and its one failure is a run where no guard fired (= relaxed). On 2026-12-18's packages
-    relaxed diverged from x0 too: which run completes moves with rounding, the counts do not."""
+    """biped3d's Figs. 2-3 step (90 N m, the swing ankle 10 N m) on MuJoCo, from x0 and 15 states x0 + 1e-6 N(0, I)
+    (seed 3): naive (the paper's CLF-QP, u clipped) fails in every run, relaxed loses tracking (the 0.2 bound)
+    in most, and every hybrid run in which the reset fires completes; the hybrid runs without a reset are
+    relaxed's, tick for tick. The loop is chaotic (runs 1e-6 apart part by 1e-3 within ~25 ms, docs/figures.md),
+    so one run's outcome is not a property: what is asserted is each controller's count and the per-run
+    relation. Measured 2026-12-21 with the sole seated SEAT_DEPTH below the ground (`python -m
+    sim_harness.figs23_study --runs 32`): naive 0 of 32, relaxed 2, hybrid 20, the reset firing in 20 runs
+    and all 20 completing (max V 2.8-43.3, 13.1 or less in 19); of these 16, relaxed 2 and hybrid 9 (9 with
+    a reset, V max 4.5-10.8). Before the seating (half the starts without the sole's contacts on the first
+    step): 32 runs, relaxed 2, hybrid 17, 16 of 16 with a reset completing."""
     from sim_harness.experiments import perturbed
 
     s = setup("biped3d")
     outcome = {"naive": [], "relaxed": [], "hybrid": []}
-    for si in perturbed(s, 8, 1e-6, seed=3):
+    with_reset = []
+    for si in perturbed(s, 16, 1e-6, seed=3):
         naive = _figs23_mujoco(si, si.x0, "naive", 0)
         relaxed = _figs23_mujoco(si, si.x0, "relaxed", 0)
         hybrid = _figs23_mujoco(si, si.x0, "relaxed", 1)
@@ -147,21 +150,24 @@ def test_figs23_step_on_mujoco_the_reset_prevents_the_failure():
             n = min(len(hybrid.ticks["u"]), len(relaxed.ticks["u"]))
             assert len(hybrid.ticks["u"]) == len(relaxed.ticks["u"]) and hybrid.failure == relaxed.failure
             np.testing.assert_array_equal(hybrid.ticks["u"][:n], relaxed.ticks["u"][:n])
+        else:
+            with_reset.append(hybrid.failure)
         if hybrid.completed:
             assert np.max(hybrid.ticks["V"]) < 30.0
     done = {k: sum(f is None for f in v) for k, v in outcome.items()}
-    assert sum(f == "diverged" for f in outcome["relaxed"]) >= 5, outcome
-    assert done["hybrid"] >= 5 and done["hybrid"] >= done["relaxed"] + 3, outcome
+    assert sum(f == "diverged" for f in outcome["relaxed"]) >= 12, outcome
+    assert len(with_reset) >= 5 and all(f is None for f in with_reset), (with_reset, outcome)
+    assert done["hybrid"] >= done["relaxed"] + 5, outcome
 
 
 def test_figs23_step_on_mujoco_only_naive_fails_physically():
     """The same 8 runs with the tracking bound not counted (run_mujoco's count_diverged=False: only falling,
     tipping, slipping or a controller error ends a run). What "diverged" means on this step: naive slips or
     tips in every run; relaxed and hybrid land in every run, relaxed's |y - y^d| peaking above the 0.2 bound
-    in most. So the reset's gain here is tracking, not the robot staying up. Measured 2026-12-21 on 32 runs
-    (`python -m sim_harness.figs23_study --runs 32 --physical`): naive slipped 30, tipped 2; relaxed and
-    hybrid landed 32 of 32, relaxed's peak tracking 0.194-0.252, root height at the end 0.77-0.85 m (1.01 m
-    with the robot's own bounds: every controller crouches)."""
+    in most. So the reset's gain here is tracking, not the robot staying up. Measured 2026-12-21 on 32 runs,
+    the sole seated (`python -m sim_harness.figs23_study --runs 32 --physical`): naive slipped 29, tipped 3;
+    relaxed and hybrid landed 32 of 32, relaxed's peak tracking 0.193-0.276, root height at the end
+    0.75-0.86 m (1.01 m with the robot's own bounds: both crouch)."""
     from sim_harness.experiments import perturbed
     from sim_harness.figs23_study import run_one
 
@@ -177,8 +183,8 @@ def test_figs23_step_on_mujoco_only_naive_fails_physically():
     assert sum(r["max_tracking"] > 0.2 for r in rows["relaxed"]) >= 5, [r["max_tracking"] for r in rows["relaxed"]]
     # where hybrid resets (elsewhere it is relaxed's loop): its tracking peak lower in every run (against the
     # y^d it re-planned), and fewer ticks at the slew-rate limit in most (the torques alone). Measured on 32
-    # runs (figs23_study's "paired"): peak 0.152 against 0.220 (median, lower in 19 of 19), ticks at the
-    # limit 78 % against 91 % (lower in 17 of 19), V max 12.9 against 17.0 (lower in 15 of 19).
+    # runs (figs23_study's "paired", the sole seated): peak 0.123 against 0.210 (median, lower in 21 of 21),
+    # ticks at the limit 76 % against 92 % (lower in 21 of 21), V max 8.5 against 16.2 (lower in 19 of 21).
     ks = [k for k, h in enumerate(rows["hybrid"]) if h["resets"] > 0]
     assert len(ks) >= 3, ks
     for k in ks:
