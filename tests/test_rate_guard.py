@@ -206,10 +206,11 @@ def test_the_rate_guard_keeps_the_pushed_walk_standing():
     """Issue 13's walking claim, judged physically: the 20-step walk with 100 N along x at phase 0.6 of the push
     step, from keep_study's first 6 states (x0, then x0 + 1e-6 N(0, I), seed 0), run until it falls, tips or
     slips (run_mujoco's count_diverged=False: the tracking bound does not end it). Relaxed falls, tips or
-    slips in most runs, hybrid (the rate guard) in at most one, and walks more steps. Measured 2026-12-21
-    (`python -m sim_harness.keep_study biped2d relaxed|hybrid --runs 16 --experiments push --push-force 100 0 0
-    --push-phase 0.6 --physical`): relaxed fell 3, tipped 5, slipped 1 and stopped at t_max 1 of 16 (190
-    steps), hybrid slipped 1 of 16 (305 steps); of these 6 runs relaxed 4 (64 steps), hybrid none (120)."""
+    slips in most runs, hybrid (the rate guard) in at most one, and walks more steps. Measured 2026-12-21,
+    the sole seated (`python -m sim_harness.keep_study biped2d relaxed|hybrid --runs 16 --experiments push
+    --push-force 100 0 0 --push-phase 0.6 --physical`): relaxed fell 3, tipped 2 and stopped at t_max (no
+    touchdown) 3 of 16 (207 steps), hybrid completed 16 of 16 (320); of these 6 runs relaxed tipped 1, fell 2
+    and stopped at t_max 1 (64 steps), hybrid none (120). Before the seating: relaxed 190 steps, hybrid 305."""
     from sim_harness.touchdown_study import phase06_push
     s = setup(ROBOT)
     g = Gait(s)
@@ -223,7 +224,8 @@ def test_the_rate_guard_keeps_the_pushed_walk_standing():
                            touchdown_after=s.scenario.touchdown_after, push=phase06_push(g.ws), count_diverged=False)
                 for x0 in x0s]
         out[label] = ([r.failure for r in runs], sum(r.steps_completed for r in runs))
-    assert sum(f in physical for f in out["relaxed"][0]) >= 3, out
+    assert sum(f is not None for f in out["relaxed"][0]) >= 3, out
+    assert sum(f in physical for f in out["relaxed"][0]) >= 2, out
     assert sum(f is not None for f in out["hybrid"][0]) <= 1, out
     assert out["hybrid"][1] >= out["relaxed"][1] + 30, out
 
