@@ -319,4 +319,5 @@ class RobotConstants:
     stance_models: int = 1            # 2: [walking].stance_models = "per_leg", the generated model_1 for the other leg
     placement: dict | None = None     # [walking.placement] as numbers (robot/trajectory.placement_constants), or None
     rate_guard_until: float = 0.0     # [feasibility].rate_guard_until (0: no rate guard, nothing emitted)
+    clf_soft_gain: float = 0.0        # [solver].clf_soft_gain (0: the hard CLF row, nothing emitted)
     rate_guard_omega: float = 0.0     # [feasibility].rate_guard_omega

@@ -191,6 +191,10 @@ class SolverSpec:
     last tick's torque (docs/feasibility.md: "No chatter"); 0 leaves the paper's min mu'mu.
     torque_rate_onset, torque_rate_full: s(width) rises linearly from 0 at
     the (normalised) width torque_rate_onset to 1 at torque_rate_full.
+    clf_soft_gain: A > 0 makes the CLF row soft on every tick, min mu'mu + p delta^2 with p = A / |a|^2 (a
+    the row's normal in mu): where no input row binds, mu meets A / (1 + A) of the row's demand, and the
+    QP's conditioning no longer follows |a| (docs/figures.md: "Where the chaos starts"); 0 (default):
+    the paper's hard row, relaxed (relax_weight) only where the width says (19) is empty.
     torque_rate_max: r of the tick QP's slew-rate rows |u_i - u_prev,i| <=
     r u_max,i (a motor driver's slew limit, docs/feasibility.md: "No chatter"), which
     tighten the torque box within a step; the CLF row gives way first, the
@@ -211,6 +215,7 @@ class SolverSpec:
     qp_check_termination: int = 5
     relax_weight: float = 1e4
     contact_relax_weight: float = 1e8
+    clf_soft_gain: float = 0.0
     torque_rate_weight: float = 1e4
     torque_rate_onset: float = 0.8
     torque_rate_full: float = 0.5
@@ -562,6 +567,7 @@ def load_spec(robot_or_path: str | Path) -> RobotSpec:
         qp_check_termination=sol.integer("qp_check_termination", d.qp_check_termination, lo=1),
         relax_weight=sol.number("relax_weight", d.relax_weight, lo=0.0, lo_open=True),
         contact_relax_weight=sol.number("contact_relax_weight", d.contact_relax_weight, lo=0.0, lo_open=True),
+        clf_soft_gain=sol.number("clf_soft_gain", d.clf_soft_gain, lo=0.0),
         torque_rate_weight=sol.number("torque_rate_weight", d.torque_rate_weight, lo=0.0),
         torque_rate_onset=sol.number("torque_rate_onset", d.torque_rate_onset),
         torque_rate_full=sol.number("torque_rate_full", d.torque_rate_full, hi=sol.number("torque_rate_onset", d.torque_rate_onset), hi_open=True),

@@ -380,7 +380,11 @@ class ReferenceController:
                 status = WARN_RESET_FAILED
         # Stages as the C tick's: 0 the QP (19) within the rate rows; 1 the CLF row relaxed; 2 the rate rows
         # dropped (only if they were on); 3 the contact rows relaxed (only with contact rows).
-        stage = 0 if width >= -width_tolerance(b) else 1
+        # [solver].clf_soft_gain > 0: the CLF row soft on every tick, p = gain / |a|^2 (the C tick_qp.c's)
+        empty19 = not width >= -width_tolerance(b)
+        gain = self.spec.solver.clf_soft_gain
+        stage = 1 if (empty19 or gain > 0) else 0
+        p = gain / max(float(A[0] @ A[0]), 1e-12) if gain > 0 else self.spec.solver.relax_weight
         nc = self.spec.nzmp
         H_mu, q_mu = self.torque_rate_cost(d, width)
         b_rate = self.rate_rows_b(b, d)
@@ -388,7 +392,7 @@ class ReferenceController:
             try:
                 mu, delta, zeta, self.last_qp_solver = solve_clf_qp(
                     A, b if stage >= 2 or b_rate is None else b_rate, {0: 0, 1: 1, 2: 1, 3: 2}[stage],
-                    self.spec.solver.relax_weight, self.spec.solver.contact_relax_weight, nc, H_mu, q_mu)
+                    p, self.spec.solver.contact_relax_weight, nc, H_mu, q_mu)
                 break
             except ValueError:
                 # Feasible to rounding only, the rate rows, or torque bounds against contact rows: relax one more.
@@ -400,7 +404,7 @@ class ReferenceController:
         self.u_last = np.clip(u, -self.u_max, self.u_max)
         self.first_tick = False
         self.rate_relaxed = int(stage >= 2 and b_rate is not None)
-        if stage:
+        if (empty19 or stage >= 2) if gain > 0 else stage:
             status = WARN_QP_INFEASIBLE
         if stage == 3 and zeta > 1e-6 * (1 + np.max(np.abs(b))):
             status = WARN_CONTACT_RELAXED

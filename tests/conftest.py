@@ -45,7 +45,7 @@ SHARED_GROUPS = {
 # The dearest groups first (seconds, a serial run of c9313d2, pytest --durations=0: setup + call), so that
 # the two workers do not end on one long module: a scheduling hint only, no test depends on the order.
 DEAREST_FIRST = ("test_sanitizers", "test_firmware", "test_fuzz", "asym_walker", "test_width_lp", "test_campaign",
-                 "test_anytime_reset", "test_walking", "test_demo", "test_biped3d", "test_mujoco_walk")
+                 "test_anytime_reset", "test_clf_soft", "test_walking", "test_demo", "test_biped3d", "test_mujoco_walk")
 # The robots `make test` builds (TEST_ROBOTS): their cffi modules are compiled into build/<robot>/python/ on
 # first load; each worker loads them once at its start under a lock, so two never compile the same module.
 TEST_ROBOTS = ("biped2d", "biped3d", "jvrc1", "biped2d_flat")

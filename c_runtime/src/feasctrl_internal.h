@@ -47,6 +47,11 @@
 #define FEASCTRL_RATE_GUARD_OMEGA 0
 #endif
 
+/* The CLF row soft on every tick ([solver].clf_soft_gain > 0): emitted only with the option; 0 the hard row. */
+#ifndef FEASCTRL_CLF_SOFT_GAIN
+#define FEASCTRL_CLF_SOFT_GAIN 0
+#endif
+
 #define NQ FEASCTRL_NQ
 #define NU FEASCTRL_NU
 #define NY FEASCTRL_NY

@@ -62,6 +62,7 @@ int feasctrl_step(feasctrl_t *c, feasctrl_real t, const feasctrl_real *x, feasct
     feasctrl_real ratio, width, width_before, bmax = 1, delta, qcqp_w = 0, viol = 0;
     int st, i, j, lp_iter = 0, relaxed, stage, qp_st = 0, qp_iter = 0, ref_st = 0, ref_iter = 0, flags = 0, status;
     int guard = 0, reset = 0, sqp_st = FEASCTRL_RESET_NONE, sqp_iter = 0, rate_relaxed = 0, usable = 0, sqp_phases = 0;
+    int empty19;
     int solved_once, rate_guard = 0;
     feasctrl_real zeta = 0;
 
@@ -187,11 +188,14 @@ int feasctrl_step(feasctrl_t *c, feasctrl_real t, const feasctrl_real *x, feasct
     PROF_MARK(c, 3);
     for (i = 0; i < NR; ++i)
         if (absval(w->b[i]) > bmax) bmax = absval(w->b[i]);
-    stage = (width >= -WIDTH_TOL * bmax) ? 0 : 1;
+    /* (19) is empty where the width is below 0 (to rounding); with the soft CLF row the tick starts at the
+     * CLF-relaxed stage whatever the width, and the warning and the naive policy follow the width. */
+    empty19 = !(width >= -WIDTH_TOL * bmax);
+    stage = (empty19 || FEASCTRL_CLF_SOFT_GAIN > 0) ? 1 : 0;
 
     for (solved_once = 0;;) {
         int more = 0, more_ref = 0;
-        if (stage > 0 && c->infeasible_policy == FEASCTRL_POLICY_NAIVE) {
+        if ((FEASCTRL_CLF_SOFT_GAIN > 0 ? empty19 : stage > 0) && c->infeasible_policy == FEASCTRL_POLICY_NAIVE) {
             naive_clf_mu(w);
             qp_st = OSQP_SOLVED;
             ref_st = FEASCTRL_REFINE_OK;
@@ -220,7 +224,7 @@ int feasctrl_step(feasctrl_t *c, feasctrl_real t, const feasctrl_real *x, feasct
         w->have_qp = 0;
         return fail(c, FEASCTRL_ERR_QP_FAILED, u, info);
     }
-    relaxed = stage > 0;
+    relaxed = FEASCTRL_CLF_SOFT_GAIN > 0 ? (empty19 || stage > 1) : stage > 0;
     rate_relaxed = stage >= STAGE_RATE && feasctrl_i_rate_rows_on(c);
     if (ref_st != FEASCTRL_REFINE_OK && qp_st != OSQP_SOLVED) flags |= 1 << FEASCTRL_WARN_QP_INACCURATE;
     if (relaxed) flags |= 1 << FEASCTRL_WARN_QP_INFEASIBLE;
@@ -304,7 +308,7 @@ int feasctrl_step(feasctrl_t *c, feasctrl_real t, const feasctrl_real *x, feasct
         info->qp_relaxed = relaxed;
         info->qp_refined = ref_st == FEASCTRL_REFINE_OK;
         info->refine_iter = ref_iter;
-        info->delta = relaxed ? delta : 0;
+        info->delta = (relaxed || FEASCTRL_CLF_SOFT_GAIN > 0) ? delta : 0;
         info->zeta = zeta;
         info->lp_iter = lp_iter;
         info->pivot_ratio = ratio;

@@ -135,6 +135,14 @@ static void tick_cost(feasctrl_t *c, feasctrl_real width) {
     for (i = 0; i < NZ * NZ; ++i) H[i] = 0;
     for (i = 0; i < NZ; ++i) { H[i + i * NZ] = 1; w->qp_q[i] = 0; }
     H[COL_DELTA + COL_DELTA * NZ] = FEASCTRL_RELAX_WEIGHT;
+    if (FEASCTRL_CLF_SOFT_GAIN > 0) {
+        /* The CLF row soft on every tick: p |a|^2 = GAIN, so the QP's conditioning does not follow |a|
+         * (the hard row's minimum-norm point runs off where a turns against a bound's normal; docs/figures.md,
+         * "Where the chaos starts"); |a|^2 floored where the row vanishes (eta = 0). */
+        feasctrl_real aa = 0, floor_aa = (feasctrl_real)1e-12;
+        for (j = 0; j < NY; ++j) aa += w->A[j] * w->A[j];
+        H[COL_DELTA + COL_DELTA * NZ] = (feasctrl_real)FEASCTRL_CLF_SOFT_GAIN / (aa > floor_aa ? aa : floor_aa);
+    }
 #if FEASCTRL_QP_TICK_HAS_ZETA
     H[COL_ZETA + COL_ZETA * NZ] = FEASCTRL_CONTACT_RELAX_WEIGHT;
 #endif
