@@ -1,7 +1,7 @@
 """Smoothness of the closed loop (docs/feasibility.md: "The width near eta = 0", "No chatter"), the C library on the welded plant.
 
     python -m sim_harness.smoothness ROBOT [fig] [walk] [tight] [probe] [mujoco] [repro] [parts] [divergence] [mujoco_walk]
-                                           [runs] [jumps]
+                                           [runs] [jumps] [--build DIR]
 
 fig: the scenario's step (Fig. 1 / Figs. 2-3) with and without the reset; walk / tight: 3 steps of the
 walk with the walk's / the scenario's torque bounds, with and without the reset. Per run: the width's
@@ -16,7 +16,8 @@ largest change per tick within each step; runs: the scenario's step from x0 and 
 (seed 3, tests/test_physical.py's) on both plants (welded only for a point foot) with naive, relaxed and
 hybrid: outcomes, the first guard and reset, V, the width's largest change per tick and the reset's COM drift
 (counts over runs: the loops are chaotic, one run's ticks are not a property); jumps: what makes the width
-jump without the reset (jump_causes).
+jump without the reset (jump_causes). --build DIR: the C library of another build of ROBOT (e.g. a variant
+with [solver].clf_soft_gain = 1, generated and built outside the tree).
 """
 import json
 import sys
@@ -298,8 +299,18 @@ def jump_causes(s, runs: int = 8, eps: float = 1e-6, seed: int = 3, top: int = 5
 
 if __name__ == "__main__":
     robot = sys.argv[1]
-    what = sys.argv[2:] or ["fig", "walk"]
-    s = setup(robot)
+    args = sys.argv[2:]
+    build = None
+    if "--build" in args:   # another build of the robot's library (a variant generated outside the tree)
+        k = args.index("--build")
+        build, args = args[k + 1], args[:k] + args[k + 2:]
+    what = args or ["fig", "walk"]
+    if build is None:
+        s = setup(robot)
+    else:
+        from pathlib import Path
+        from .keep_study import setup_with
+        s = setup_with(robot, Path(build))
     out = {}
     if "fig" in what:
         um = s.scenario.u_max

@@ -129,10 +129,19 @@ def soft3d(tmp_path_factory):
     return Setup(robot=robot, scenario=sc, lib=lib, x0=x0)
 
 
+def _falls_toward_omega(width, k, omega):
+    """The width comes down to omega* over the 20 ms (ticks) before the guard tick k, not in one tick: above omega*
+    and falling at 20, 10 and 5 ms before it (measured from x0: welded 0.232, 0.193, 0.171 -> 0.149; MuJoCo 0.354,
+    0.264, 0.204 -> 0.136)."""
+    w = [float(width[k - d]) for d in (20, 10, 5)]
+    assert w[0] > w[1] > w[2] > omega, w
+
+
 def test_figs23_with_the_soft_row_the_guard_is_reproducible_on_both_plants(soft3d):
     """biped3d's Figs. 2-3 step with clf_soft_gain = 1, from x0 and 3 states x0 + 1e-6 N(0, I) (seed 3), hybrid on the
-    welded plant and on MuJoCo: the first guard tick within 5 ms over the runs on each plant, every run completes,
-    and on the welded plant the width changes by at most 10 % of its median a tick (issue 13). Measured 2026-12-21 on
+    welded plant and on MuJoCo: the first guard tick within 5 ms over the runs on each plant, reached by a width
+    falling over the 20 ms before it, every run completes, and on the welded plant the width changes by at most 10 %
+    of its median a tick (issue 13). Measured 2026-12-21 on
     8 runs (a variant built outside the tree, smoothness.scenario_runs): the first guard at 0.282 s in 8 of 8 welded
     and 0.198-0.199 s in 8 of 8 on MuJoCo; relaxed, hybrid and naive complete 8 of 8 on both; the width's largest
     change 4.9 % (relaxed) / 5.2 % (hybrid) welded, 166 % / 36 % on MuJoCo (the loop turns chaotic after the guard);
@@ -149,6 +158,7 @@ def test_figs23_with_the_soft_row_the_guard_is_reproducible_on_both_plants(soft3
         assert max_jump(tr.width, tr.reset)[0] <= 0.10
         g = np.flatnonzero((tr.width <= omega) | (tr.reset == 1))
         first["welded"].append(float(tr.t[g[0]]))
+        _falls_toward_omega(tr.width, g[0], omega)
         ctrl = CController(si.lib, enable_reset=1, u_max=sc.u_max)
         r = run_mujoco(ctrl, si.robot, si.x0, 1, u_max=sc.u_max, control_dt=sc.control_dt,
                        touchdown_after=sc.touchdown_after)
@@ -156,5 +166,6 @@ def test_figs23_with_the_soft_row_the_guard_is_reproducible_on_both_plants(soft3
         tk = r.ticks
         g = np.flatnonzero((tk["width"] <= omega) | (tk["reset"] == 1))
         first["mujoco"].append(float(tk["t"][g[0]]))
+        _falls_toward_omega(tk["width"], g[0], omega)
     for plant, ts in first.items():
         assert max(ts) - min(ts) <= 0.005 + 1e-9, (plant, ts)
