@@ -385,21 +385,9 @@ class ReferenceController:
         gain = self.spec.solver.clf_soft_gain
         stage = 1 if (empty19 or gain > 0) else 0
         p = gain / max(float(A[0] @ A[0]), 1e-12) if gain > 0 else self.spec.solver.relax_weight
-        nc = self.spec.nzmp
         H_mu, q_mu = self.torque_rate_cost(d, width)
         b_rate = self.rate_rows_b(b, d)
-        while True:
-            try:
-                mu, delta, zeta, self.last_qp_solver = solve_clf_qp(
-                    A, b if stage >= 2 or b_rate is None else b_rate, {0: 0, 1: 1, 2: 1, 3: 2}[stage],
-                    p, self.spec.solver.contact_relax_weight, nc, H_mu, q_mu)
-                break
-            except ValueError:
-                # Feasible to rounding only, the rate rows, or torque bounds against contact rows: relax one more.
-                nxt = stage + 1 + (1 if stage == 1 and b_rate is None else 0)
-                if nxt > (3 if nc else 2):
-                    raise
-                stage = nxt
+        mu, delta, zeta, stage = self.staged_qp(A, b, b_rate, stage, p, H_mu, q_mu)
         u = d["A_io_inv"] @ (-d["b_io"] + mu + d["yddd"])     # (15)
         self.u_last = np.clip(u, -self.u_max, self.u_max)
         self.first_tick = False
@@ -410,6 +398,25 @@ class ReferenceController:
             status = WARN_CONTACT_RELAXED
         return u, ReferenceInfo(status=status, width=width, V=float(d["V"]), mu=mu, delta=delta, zeta=zeta,
                                 reset=reset, reset_result=result, reset_pending=pending, rows_A=A, rows_b=b)
+
+    def staged_qp(self, A, b, b_rate, stage: int, p: float, H_mu=None, q_mu=None):
+        """The tick QP from ``stage`` on, relaxing one stage more while it is empty (the C tick's loop): 0 the
+        QP (19) within the rate rows (``b_rate``, or b without them), 1 the CLF row relaxed with weight p, 2 the
+        rate rows dropped (only if they were on), 3 the contact rows relaxed (only with contact rows). Returns
+        (mu, delta, zeta, the stage that answered)."""
+        nc = self.spec.nzmp
+        while True:
+            try:
+                mu, delta, zeta, self.last_qp_solver = solve_clf_qp(
+                    A, b if stage >= 2 or b_rate is None else b_rate, {0: 0, 1: 1, 2: 1, 3: 2}[stage],
+                    p, self.spec.solver.contact_relax_weight, nc, H_mu, q_mu)
+                return mu, delta, zeta, stage
+            except ValueError:
+                # Feasible to rounding only, the rate rows, or torque bounds against contact rows: relax one more.
+                nxt = stage + 1 + (1 if stage == 1 and b_rate is None else 0)
+                if nxt > (3 if nc else 2):
+                    raise
+                stage = nxt
 
     def _next_delay(self) -> int:
         """The landing delay of the reset starting now (0: immediate)."""

@@ -133,7 +133,6 @@ class SmoothController(ReferenceController):
     def _qp(self, A, b, d, width):
         """The reference's staged QP (its step's loop), with this candidate's p and cost."""
         stage = 0 if width >= -width_tolerance(b) and not self.soft else 1
-        nc = self.spec.nzmp
         H_mu, q_mu = self.torque_rate_cost(d, width)
         b_rate = self.rate_rows_b(b, d)
         p = self.spec.solver.relax_weight
@@ -142,17 +141,7 @@ class SmoothController(ReferenceController):
         if self.afrac is not None:
             # p |a|^2 = P: unconstrained, the relaxed QP meets P / (1 + P) of the CLF row's demand, whatever |a|
             p = self.afrac / max(float(A[0] @ A[0]), 1e-12)
-        while True:
-            try:
-                mu, delta, zeta, _ = solve_clf_qp(A, b if stage >= 2 or b_rate is None else b_rate,
-                                                  {0: 0, 1: 1, 2: 1, 3: 2}[stage], p,
-                                                  self.spec.solver.contact_relax_weight, nc, H_mu, q_mu)
-                break
-            except ValueError:
-                nxt = stage + 1 + (1 if stage == 1 and b_rate is None else 0)
-                if nxt > (3 if nc else 2):
-                    raise
-                stage = nxt
+        mu, delta, zeta, stage = self.staged_qp(A, b, b_rate, stage, p, H_mu, q_mu)
         u = d["A_io_inv"] @ (-d["b_io"] + mu + d["yddd"])
         return u, mu, delta, zeta, stage
 
