@@ -111,10 +111,13 @@ typedef struct {
     int qp_relaxed;            /* 1: the CLF row was relaxed (status 1): the QP (19) within the slew-
                                   rate rows was empty, either because (19) itself is (width < 0) or
                                   because the rate rows keep u from its set this tick (width >= 0);
-                                  rate_relaxed and status 7 / zeta say what gave way further         */
+                                  rate_relaxed and status 7 / zeta say what gave way further. With
+                                  [solver].clf_soft_gain > 0 (the CLF row soft on every tick): 1 where
+                                  (19) is empty (width < 0) or the rate rows gave way                 */
     int qp_refined;            /* 1: the QP solution is exact (active-set refinement of OSQP's)     */
     int refine_iter;           /* active-set changes the refinement needed after OSQP               */
-    feasctrl_real delta;       /* CLF relaxation of the relaxed QP (0 for (19) itself)               */
+    feasctrl_real delta;       /* CLF relaxation of the relaxed QP (0 for (19) itself; with
+                                  clf_soft_gain > 0 the soft row's, on every tick)                    */
     feasctrl_real zeta;        /* contact-row relaxation (0 unless status 7)                         */
     int lp_iter;               /* simplex pivots of the width LP                                     */
     feasctrl_real pivot_ratio; /* min/max |pivot| of the LU of J_y: a cheap conditioning figure     */
