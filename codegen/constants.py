@@ -56,4 +56,4 @@ def robot_constants(robot: RobotModel, clf: ResClf, alpha_nominal: np.ndarray,
         reset_keep_basis=step_end_basis(spec.duration, spec.degree) if spec.reset_keep == "step_end" else None,
         stance_models=1 if robot.mirrored is None else 2, placement=placement_constants(spec),
         rate_guard_until=spec.rate_guard_until, rate_guard_omega=spec.rate_guard_omega,
-        clf_soft_gain=sol.clf_soft_gain)
+        clf_soft_gain=sol.clf_soft_gain, clf_feedback=sol.clf_feedback_gain / (2.0 * spec.epsilon))

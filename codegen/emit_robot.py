@@ -102,6 +102,8 @@ def emit_robot_files(rc: RobotConstants, banner: str, work_sizes: dict, qps: dic
 
     if rc.clf_soft_gain > 0:
         relabel_decl += render("robot_clf_soft.h.in", gain=c_real(rc.clf_soft_gain))
+    if rc.clf_feedback > 0:
+        relabel_decl += render("robot_clf_feedback.h.in", gain=c_real(rc.clf_feedback))
     if rc.rate_guard_until > 0:
         relabel_decl += render("robot_rate_guard.h.in", until=c_real(rc.rate_guard_until),
                                omega=c_real(rc.rate_guard_omega))

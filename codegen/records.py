@@ -320,4 +320,5 @@ class RobotConstants:
     placement: dict | None = None     # [walking.placement] as numbers (robot/trajectory.placement_constants), or None
     rate_guard_until: float = 0.0     # [feasibility].rate_guard_until (0: no rate guard, nothing emitted)
     clf_soft_gain: float = 0.0        # [solver].clf_soft_gain (0: the hard CLF row, nothing emitted)
+    clf_feedback: float = 0.0         # [solver].clf_feedback_gain / (2 epsilon): q = this a (0: min mu'mu, nothing emitted)
     rate_guard_omega: float = 0.0     # [feasibility].rate_guard_omega

@@ -195,6 +195,10 @@ class SolverSpec:
     the row's normal in mu): where no input row binds, mu meets A / (1 + A) of the row's demand, and the
     QP's conditioning no longer follows |a| (docs/figures.md: "Where the chaos starts"); 0 (default):
     the paper's hard row, relaxed (relax_weight) only where the width says (19) is empty.
+    clf_feedback_gain: K > 0 replaces the cost mu'mu by |mu - K mu_nom|^2, mu_nom = -(1/eps) G' P_eps eta =
+    -a / (2 eps), the RES-CLF's own linear feedback, which meets the CLF row (17) with margin: where no input
+    row binds the QP returns K mu_nom (K >= 1) instead of the row's minimum-norm point, so a soft CLF row
+    (clf_soft_gain) keeps tracking; 0 (default): the paper's min mu'mu.
     torque_rate_max: r of the tick QP's slew-rate rows |u_i - u_prev,i| <=
     r u_max,i (a motor driver's slew limit, docs/feasibility.md: "No chatter"), which
     tighten the torque box within a step; the CLF row gives way first, the
@@ -216,6 +220,7 @@ class SolverSpec:
     relax_weight: float = 1e4
     contact_relax_weight: float = 1e8
     clf_soft_gain: float = 0.0
+    clf_feedback_gain: float = 0.0
     torque_rate_weight: float = 1e4
     torque_rate_onset: float = 0.8
     torque_rate_full: float = 0.5
@@ -568,6 +573,7 @@ def load_spec(robot_or_path: str | Path) -> RobotSpec:
         relax_weight=sol.number("relax_weight", d.relax_weight, lo=0.0, lo_open=True),
         contact_relax_weight=sol.number("contact_relax_weight", d.contact_relax_weight, lo=0.0, lo_open=True),
         clf_soft_gain=sol.number("clf_soft_gain", d.clf_soft_gain, lo=0.0),
+        clf_feedback_gain=sol.number("clf_feedback_gain", d.clf_feedback_gain, lo=0.0),
         torque_rate_weight=sol.number("torque_rate_weight", d.torque_rate_weight, lo=0.0),
         torque_rate_onset=sol.number("torque_rate_onset", d.torque_rate_onset),
         torque_rate_full=sol.number("torque_rate_full", d.torque_rate_full, hi=sol.number("torque_rate_onset", d.torque_rate_onset), hi_open=True),

@@ -386,6 +386,11 @@ class ReferenceController:
         stage = 1 if (empty19 or gain > 0) else 0
         p = gain / max(float(A[0] @ A[0]), 1e-12) if gain > 0 else self.spec.solver.relax_weight
         H_mu, q_mu = self.torque_rate_cost(d, width)
+        fb = self.spec.solver.clf_feedback_gain
+        if fb > 0:
+            # [solver].clf_feedback_gain: |mu - K mu_nom|^2, mu_nom = -a / (2 eps) (the C tick_qp.c's q = K a / (2 eps))
+            q_fb = fb / (2.0 * self.spec.epsilon) * A[0]
+            H_mu, q_mu = (np.eye(self.m), q_fb) if H_mu is None else (H_mu, q_mu + q_fb)
         b_rate = self.rate_rows_b(b, d)
         mu, delta, zeta, stage = self.staged_qp(A, b, b_rate, stage, p, H_mu, q_mu)
         u = d["A_io_inv"] @ (-d["b_io"] + mu + d["yddd"])     # (15)

@@ -51,6 +51,10 @@
 #ifndef FEASCTRL_CLF_SOFT_GAIN
 #define FEASCTRL_CLF_SOFT_GAIN 0
 #endif
+/* The cost |mu - K mu_nom|^2 ([solver].clf_feedback_gain > 0; K / (2 eps)): 0 the paper's min mu'mu. */
+#ifndef FEASCTRL_CLF_FEEDBACK
+#define FEASCTRL_CLF_FEEDBACK 0
+#endif
 
 #define NQ FEASCTRL_NQ
 #define NU FEASCTRL_NU

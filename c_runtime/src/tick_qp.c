@@ -123,9 +123,9 @@ static void build_qp(feasctrl_t *c, int stage) {
 #endif
 
 /* The tick QP's cost without the torque-rate term (weight 0 this tick, or no last torque):
- * P diagonal, q = 0 (tick_cost). */
+ * P diagonal, q = 0 (tick_cost); the feedback target (FEASCTRL_CLF_FEEDBACK) has q != 0. */
 static int qp_cost_is_diagonal(const feasctrl_t *c) {
-    return !(c->work.rate_weight > 0 && c->have_u_last == 2);
+    return !(c->work.rate_weight > 0 && c->have_u_last == 2) && !(FEASCTRL_CLF_FEEDBACK > 0);
 }
 
 static void tick_cost(feasctrl_t *c, feasctrl_real width) {
@@ -158,6 +158,9 @@ static void tick_cost(feasctrl_t *c, feasctrl_real width) {
             if (!feasctrl_all_finite(1, &di)) lam = 0;
         }
     w->rate_weight = lam;
+    /* |mu - K mu_nom|^2 with mu_nom = -a / (2 eps): q = (K / (2 eps)) a (its constant term dropped) */
+    if (FEASCTRL_CLF_FEEDBACK > 0)
+        for (j = 0; j < NY; ++j) w->qp_q[j] = (feasctrl_real)FEASCTRL_CLF_FEEDBACK * w->a_clf[j];
     if (lam > 0 && c->have_u_last == 2) {
         for (i = 0; i < NU; ++i) {
             feasctrl_real si = lam / (c->u_max[i] * c->u_max[i]);
