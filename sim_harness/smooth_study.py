@@ -23,6 +23,8 @@ Candidates (``SmoothController``, a ReferenceController whose tick QP is replace
                    contact rows) in the metric |diag(u_max)^-1 (u - u_clf)| (candidate b); stage 0 is (19)
     projall        the projection on every tick (the CLF row never hard)
     rate=L,p=P     the relaxed QP with L |diag(u_max)^-1 (u - u_prev)|^2 added on every tick, p = P (candidate c)
+    pd=K[,soft...]  the cost |mu - K mu_nom|^2 instead of mu'mu, mu_nom = -(1/eps) G' P_eps eta (the RES-CLF's
+                   own linear feedback, which meets (17) with margin): the QP projects a tracking controller
     tm=W[,soft...] the cost |diag(u_max)^-1 (u - u0)|^2 + mu'mu / W instead of mu'mu (a torque-space metric; hard
                    CLF row at stage 0 unless soft)
     vrate=P        delta penalised in V-rate units: p_tick = P / (kappa (V + V_f))^2, kappa = c3 / eps (c)
@@ -92,6 +94,8 @@ def parse_candidate(name: str) -> dict:
             kw["afrac"] = float(v)
         elif k == "tm":
             kw["tm"] = float(v)
+        elif k == "pd":
+            kw["pd"] = float(v)
         else:
             raise ValueError(f"unknown candidate part {part!r}")
     return kw
@@ -104,9 +108,10 @@ class SmoothController(ReferenceController):
 
     def __init__(self, robot, u_max=None, mode: str = "qp", p: float | None = None, lam: float = 0.0,
                  vrate: float | None = None, soft: bool = False, afrac: float | None = None, reset: bool = False,
-                 alpha0=None, tm: float = 0.0):
+                 alpha0=None, tm: float = 0.0, pd: float = 0.0):
         super().__init__(robot, u_max=u_max, enable_reset=reset, alpha0=alpha0)
         self.tm = float(tm)
+        self.pd = float(pd)
         if reset and mode != "qp":
             raise ValueError("the reset only with the QP candidates")
         if p is not None:
@@ -118,6 +123,11 @@ class SmoothController(ReferenceController):
 
     # the torque-rate term: lam |S (u - u_prev)|^2 on every tick that has a u_prev (no width schedule)
     def torque_rate_cost(self, d, width):
+        if self.pd > 0:
+            # |mu - K mu_nom|^2: mu_nom = -(1/eps) G' P_eps eta, the CLF's own linear feedback (it meets the CLF
+            # row (17) with margin where no input row binds)
+            mu_nom = -(1.0 / self.spec.epsilon) * (self.G.T @ self.P_eps @ d["eta"])
+            return np.eye(self.m), -self.pd * mu_nom
         if self.tm > 0:
             # the torque-space metric: min |diag(u_max)^-1 (u - u0)|^2 + tm^-1 mu'mu (u0 the feed-forward at mu = 0)
             N = d["A_io_inv"]
