@@ -17,9 +17,10 @@ import pytest
 from robot.spec import SpecError, load_spec
 from robot.robot_model import load_robot
 from robot.scenario import load_scenario
-from sim_harness.experiments import Setup, compare_in_loop, setup
+from sim_harness.experiments import Setup, compare_in_loop, perturbed, setup
 from sim_harness.initial_state import nominal_initial_state
 from sim_harness.reference import ReferenceController
+from sim_harness.smoothness import max_jump
 
 from conftest import build_variant, robot_variant
 
@@ -91,3 +92,80 @@ def test_c_is_the_reference_in_the_loop(fb2d, enable_reset):
     assert np.max(cmp.du) <= 1e-8, np.max(cmp.du)
     assert np.array_equal(cmp.trace.status, cmp.ref_status)
     assert cmp.trace.step_completed
+
+
+# ---- biped3d's Figs. 2-3 with the target, the soft row and a light torque-rate term: issue 13's event ---------
+
+LINES3D = "clf_soft_gain = 1\nclf_feedback_gain = 1\ntorque_rate_weight = 1e2"
+
+
+@pytest.fixture(scope="module")
+def fb3d(tmp_path_factory):
+    tmp = tmp_path_factory.mktemp("clf_feedback3d")
+
+    def edit(toml):
+        toml, n = re.subn(r"\ntorque_rate_weight = 0\.0\n", "\n", toml)
+        assert n == 1
+        toml, n = re.subn(r"\n\[solver\]\n", "\n[solver]\n" + LINES3D + "\n", toml)
+        assert n == 1
+        return toml
+    folder = robot_variant(tmp, "biped3d_fb", edit, source="biped3d")
+    return _setup(folder, build_variant(folder, tmp))
+
+
+def _one_step(s, plant: str, policy: str, enable_reset: int, x0):
+    """(t, u, width, V, reset, failure) of the scenario's step on the welded plant or MuJoCo."""
+    from sim_harness.closed_loop import run_step
+    from sim_harness.library import CController
+    from sim_harness.mujoco_loop import run_mujoco
+    sc = s.scenario
+    ctrl = CController(s.lib, enable_reset=enable_reset, u_max=sc.u_max, infeasible_policy=policy)
+    if plant == "welded":
+        tr = run_step(ctrl, s.robot, sc, x0)
+        return tr.t, tr.u, tr.width, tr.V, tr.reset, None if tr.step_completed else tr.end_reason
+    r = run_mujoco(ctrl, s.robot, x0, 1, u_max=sc.u_max, control_dt=sc.control_dt, touchdown_after=sc.touchdown_after)
+    tk = r.ticks
+    return tk["t"], tk["u"], tk["width"], tk["V"], tk["reset"], r.failure
+
+
+def test_figs23_with_the_target_the_event_is_physical_and_reproducible_on_both_plants(fb3d):
+    """biped3d's Figs. 2-3 step (90 N m, swing ankle 10 N m) with clf_soft_gain 1, clf_feedback_gain 1 and
+    torque_rate_weight 1e2, from x0 and 3 states x0 + 1e-6 N(0, I) (seed 3), on the welded plant and on MuJoCo
+    (issue 13's list):
+    - the width falls toward omega* over the 50 ms before the guard, and the guard is the same tick in every run;
+    - hybrid completes, its width changes by at most 10 % of its median a tick outside resets, its torques by less
+      than 10 % of u_max a tick, and V falls over the 20 ms after every reset;
+    - relaxed completes without chatter, with V several times hybrid's; naive diverges on MuJoCo in every run.
+    Measured 2026-12-21 (/work/scratch/pd, `python -m sim_harness.smoothness biped3d runs --build DIR`, 8 runs,
+    and `python -m sim_harness.figs23_study --build DIR --runs 32`): the first guard at 0.194-0.195 s welded and
+    0.152 s on MuJoCo in every run; width from x0 50 / 20 / 10 / 5 / 0 ms before it 0.367, 0.282, 0.216, 0.181,
+    0.143 welded and 0.366, 0.326, 0.249, 0.199, 0.142 on MuJoCo; hybrid's largest width change 7.2 % welded, 3.5 %
+    on MuJoCo, |du| at most 0.041 / 0.031 u_max, V max 2.33 / 1.35 against relaxed's 9.70 / 9.96, V-rate over the
+    20 ms after a reset -2.2 to -13.5 /s; on MuJoCo over 32 runs naive diverges in 32, relaxed and hybrid
+    complete 32, the reset fires at 0.152 s in all 32."""
+    omega = fb3d.robot.spec.omega_star
+    um = fb3d.scenario.u_max
+    for plant in ("welded", "mujoco"):
+        guards = []
+        for si in perturbed(fb3d, 4, 1e-6, seed=3):
+            t, u, w, V, rs, fail = _one_step(si, plant, "relaxed", 1, si.x0)
+            assert fail is None, (plant, fail)
+            g = int(np.flatnonzero((w <= omega) | (rs == 1))[0])
+            guards.append(float(t[g]))
+            before = [float(w[g - d]) for d in (50, 20, 10, 5)]
+            assert all(a > b for a, b in zip(before, before[1:])) and before[-1] > omega, (plant, before)
+            assert max_jump(w, rs)[0] <= 0.10, (plant, max_jump(w, rs))
+            assert np.max(np.abs(np.diff(u, axis=0)) / um) < 0.099
+            resets = np.flatnonzero(rs)
+            assert len(resets)
+            for i in resets:
+                j = min(i + 20, len(V) - 1)
+                assert j > i and V[j] < V[i], (plant, float(t[i]), V[i], V[j])
+            v_hybrid = float(np.max(V))
+            t, u, w, V, rs, fail = _one_step(si, plant, "relaxed", 0, si.x0)
+            assert fail is None, (plant, "relaxed", fail)
+            assert np.max(np.abs(np.diff(u, axis=0)) / um) < 0.099
+            assert 3 * v_hybrid < float(np.max(V)), (plant, v_hybrid, float(np.max(V)))
+            if plant == "mujoco":
+                assert _one_step(si, plant, "naive", 0, si.x0)[5] == "diverged"
+        assert max(guards) - min(guards) <= 0.005 + 1e-9, (plant, guards)

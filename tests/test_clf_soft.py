@@ -7,6 +7,11 @@ where the CLF row turns against a saturated joint's bound): biped2d_flat's welde
 built here, 23 s) the C library is the reference's to 1e-12 N m, the loop keeps 1e-6 apart to the end of the
 step, the width changes by less than 0.1 % a tick and no torque moves at the slew limit. Off by default: the
 robots keep the paper's hard row.
+
+biped3d's Figs. 2-3 with the soft row alone (the first guard at 0.282 s in 8 of 8 welded runs, 0.198-0.199 s in 8 of 8
+on MuJoCo, the loop chaotic after it there) was tested here until the feedback target superseded it
+(tests/test_clf_feedback.py: the same event with the soft row and the target is reproducible and continuous on both
+plants, before and after the guard); its figures stay in docs/figures.md.
 """
 
 from __future__ import annotations
@@ -109,63 +114,3 @@ def test_the_warning_follows_the_width(soft):
         assert rel == (1 if (w < 0 or rate) else 0), (w, st, rel, rate)
         assert delta >= 0 and np.isfinite(delta)
     assert any(d > 0 for _, _, _, d, _ in seen)    # the soft row gives way somewhere
-
-
-# ---- biped3d's Figs. 2-3 with the soft row: issue 13's reproducible event on both plants -----------------------
-
-@pytest.fixture(scope="module")
-def soft3d(tmp_path_factory):
-    tmp = tmp_path_factory.mktemp("clf_soft3d")
-
-    def edit(toml):
-        toml, n = re.subn(r"\n\[solver\]\n", f"\n[solver]\nclf_soft_gain = {GAIN}\n", toml)
-        assert n == 1
-        return toml
-    folder = robot_variant(tmp, "biped3d_soft", edit, source="biped3d")
-    lib = build_variant(folder, tmp)
-    robot = load_robot(load_spec(folder))
-    sc = load_scenario(robot)
-    x0 = nominal_initial_state(robot, ReferenceController(robot).desired, sc.q_guess) + np.r_[sc.dq, sc.dqd]
-    return Setup(robot=robot, scenario=sc, lib=lib, x0=x0)
-
-
-def _falls_toward_omega(width, k, omega):
-    """The width comes down to omega* over the 20 ms (ticks) before the guard tick k, not in one tick: above omega*
-    and falling at 20, 10 and 5 ms before it (measured from x0: welded 0.232, 0.193, 0.171 -> 0.149; MuJoCo 0.354,
-    0.264, 0.204 -> 0.136)."""
-    w = [float(width[k - d]) for d in (20, 10, 5)]
-    assert w[0] > w[1] > w[2] > omega, w
-
-
-def test_figs23_with_the_soft_row_the_guard_is_reproducible_on_both_plants(soft3d):
-    """biped3d's Figs. 2-3 step with clf_soft_gain = 1, from x0 and 3 states x0 + 1e-6 N(0, I) (seed 3), hybrid on the
-    welded plant and on MuJoCo: the first guard tick within 5 ms over the runs on each plant, reached by a width
-    falling over the 20 ms before it, every run completes, and on the welded plant the width changes by at most 10 %
-    of its median a tick (issue 13). Measured 2026-12-21 on
-    8 runs (a variant built outside the tree, smoothness.scenario_runs): the first guard at 0.282 s in 8 of 8 welded
-    and 0.198-0.199 s in 8 of 8 on MuJoCo; relaxed, hybrid and naive complete 8 of 8 on both; the width's largest
-    change 4.9 % (relaxed) / 5.2 % (hybrid) welded, 166 % / 36 % on MuJoCo (the loop turns chaotic after the guard);
-    V max 9.45 relaxed against 1.34 hybrid welded, 9.68 against 1.43-1.58 on MuJoCo. The hard row (the robot's
-    setting): welded guards at 0.035-0.312 s, MuJoCo 0.241-0.490 s (the strict xfails in test_physical.py)."""
-    from sim_harness.mujoco_loop import run_mujoco
-    sc = soft3d.scenario
-    omega = soft3d.robot.spec.omega_star
-    first = {"welded": [], "mujoco": []}
-    for si in perturbed(soft3d, 4, 1e-6, seed=3):
-        ctrl = CController(si.lib, enable_reset=1, u_max=sc.u_max)
-        tr = run_step(ctrl, si.robot, sc, si.x0)
-        assert tr.step_completed
-        assert max_jump(tr.width, tr.reset)[0] <= 0.10
-        g = np.flatnonzero((tr.width <= omega) | (tr.reset == 1))
-        first["welded"].append(float(tr.t[g[0]]))
-        _falls_toward_omega(tr.width, g[0], omega)
-        ctrl = CController(si.lib, enable_reset=1, u_max=sc.u_max)
-        r = run_mujoco(ctrl, si.robot, si.x0, 1, u_max=sc.u_max, control_dt=sc.control_dt,
-                       touchdown_after=sc.touchdown_after)
-        assert r.completed, r.failure
-        tk = r.ticks
-        g = np.flatnonzero((tk["width"] <= omega) | (tk["reset"] == 1))
-        first["mujoco"].append(float(tk["t"][g[0]]))
-        _falls_toward_omega(tk["width"], g[0], omega)
-    for plant, ts in first.items():
-        assert max(ts) - min(ts) <= 0.005 + 1e-9, (plant, ts)
