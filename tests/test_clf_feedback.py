@@ -169,3 +169,23 @@ def test_figs23_with_the_target_the_event_is_physical_and_reproducible_on_both_p
             if plant == "mujoco":
                 assert _one_step(si, plant, "naive", 0, si.x0)[5] == "diverged"
         assert max(guards) - min(guards) <= 0.005 + 1e-9, (plant, guards)
+
+
+def test_the_target_keeps_the_pushed_walk_the_soft_row_alone_loses(fb2d):
+    """The soft row alone drifts off the walk (biped2d_flat relaxed, the configured push: 48 steps of 160 against the
+    hard row's 160, docs/figures.md); with the target the 20-step walk with 100 N along x at phase 0.6 of the push
+    step, where the hard row's relaxed loop falls or tips (tests/test_rate_guard.py), completes within the tracking
+    bound with relaxed and hybrid alike, from x0 (with the target runs 1e-6 apart walk alike: relaxed's 16 give the
+    same steps and V max to 2e-4, 76.8; hybrid's 15 of 16 V max 35.4, one 84.6). Measured 2026-12-21
+    (`python -m sim_harness.keep_study biped2d relaxed|hybrid --build DIR --runs 16 --experiments push
+    --push-phase 0.6`): 320 of 320 steps for both (the hard row: relaxed 203, hybrid 320)."""
+    from sim_harness.library import CController
+    from sim_harness.mujoco_loop import run_mujoco
+    from sim_harness.touchdown_study import phase06_push
+    from sim_harness.walk_demo import Gait
+    g = Gait(fb2d)
+    for er in (0, 1):
+        r = run_mujoco(CController(fb2d.lib, alpha0=g.alpha, enable_reset=er, u_max=g.u_max), fb2d.robot, g.x0,
+                       g.ws.steps, u_max=g.u_max, control_dt=fb2d.scenario.control_dt,
+                       touchdown_after=fb2d.scenario.touchdown_after, push=phase06_push(g.ws))
+        assert r.completed and r.steps_completed == g.ws.steps == 20, (er, r.failure, r.steps_completed)
