@@ -72,6 +72,10 @@ from .smoothness import first_crossing, max_jump
 SLEW_AT_LIMIT = 0.099   # |du| / u_max at or above this counts as a tick at the slew-rate limit (r = 0.1)
 
 
+# a candidate's "k=v" parts -> SmoothController's keyword
+NUMERIC_PARTS = {"p": "p", "rate": "lam", "vrate": "vrate", "afrac": "afrac", "tm": "tm", "pd": "pd"}
+
+
 def parse_candidate(name: str) -> dict:
     """'ref' | 'p=1e2' | 'proj' | 'projall' | 'rate=10,p=1e2' | 'vrate=1e4' -> SmoothController kwargs."""
     if name == "ref":
@@ -84,20 +88,9 @@ def parse_candidate(name: str) -> dict:
             kw[part] = True
             continue
         k, v = part.split("=")
-        if k == "p":
-            kw["p"] = float(v)
-        elif k == "rate":
-            kw["lam"] = float(v)
-        elif k == "vrate":
-            kw["vrate"] = float(v)
-        elif k == "afrac":
-            kw["afrac"] = float(v)
-        elif k == "tm":
-            kw["tm"] = float(v)
-        elif k == "pd":
-            kw["pd"] = float(v)
-        else:
+        if k not in NUMERIC_PARTS:
             raise ValueError(f"unknown candidate part {part!r}")
+        kw[NUMERIC_PARTS[k]] = float(v)
     return kw
 
 
