@@ -92,6 +92,13 @@ def robot_variant(tmp: Path, name: str, edit: Callable[[str], str], source: str 
     return folder
 
 
+def add_to_section(toml: str, section: str, lines: str) -> str:
+    """robot.toml's text with ``lines`` added at the top of its one [section] (a variant's spec edit)."""
+    head = f"\n[{section}]\n"
+    assert toml.count(head) == 1, f"robot.toml has {toml.count(head)} [{section}] tables"
+    return toml.replace(head, head + lines + "\n")
+
+
 def build_variant(folder: Path, tmp: Path, generate: Callable | None = None, jobs: int | None = None):
     """Generate ``folder`` into tmp/generated and build its libraries into tmp/build (make libs); returns the
     loaded library. ``generate`` replaces codegen.pipeline.generate (e.g. one with a check patched out)."""

@@ -22,17 +22,13 @@ from sim_harness.initial_state import nominal_initial_state
 from sim_harness.reference import ReferenceController
 from sim_harness.smoothness import max_jump
 
-from conftest import build_variant, robot_variant
+from conftest import add_to_section, build_variant, robot_variant
 
 LINES = "clf_soft_gain = 1\nclf_feedback_gain = 1"
 
 
 def _variant(tmp_path, lines: str, name: str, source: str):
-    def edit(toml):
-        toml, n = re.subn(r"\n\[solver\]\n", "\n[solver]\n" + lines + "\n", toml)
-        assert n == 1
-        return toml
-    return robot_variant(tmp_path, name, edit, source=source)
+    return robot_variant(tmp_path, name, lambda toml: add_to_section(toml, "solver", lines), source=source)
 
 
 def _setup(folder, lib):
@@ -106,9 +102,7 @@ def fb3d(tmp_path_factory):
     def edit(toml):
         toml, n = re.subn(r"\ntorque_rate_weight = 0\.0\n", "\n", toml)
         assert n == 1
-        toml, n = re.subn(r"\n\[solver\]\n", "\n[solver]\n" + LINES3D + "\n", toml)
-        assert n == 1
-        return toml
+        return add_to_section(toml, "solver", LINES3D)
     folder = robot_variant(tmp, "biped3d_fb", edit, source="biped3d")
     return _setup(folder, build_variant(folder, tmp))
 
@@ -141,7 +135,7 @@ def test_figs23_with_the_target_the_event_is_physical_and_reproducible_on_both_p
     0.152 s on MuJoCo in every run; width from x0 50 / 20 / 10 / 5 / 0 ms before it 0.367, 0.282, 0.216, 0.181,
     0.143 welded and 0.366, 0.326, 0.249, 0.199, 0.142 on MuJoCo; hybrid's largest width change 7.2 % welded, 3.5 %
     on MuJoCo, |du| at most 0.041 / 0.031 u_max, V max 2.33 / 1.35 against relaxed's 9.70 / 9.96, V-rate over the
-    20 ms after a reset -2.2 to -13.5 /s; on MuJoCo over 32 runs naive diverges in 32, relaxed and hybrid
+    20 ms after a reset -2.2 to -23.6 /s; on MuJoCo over 32 runs naive diverges in 32, relaxed and hybrid
     complete 32, the reset fires at 0.152 s in all 32."""
     omega = fb3d.robot.spec.omega_star
     um = fb3d.scenario.u_max

@@ -16,8 +16,6 @@ plants, before and after the guard); its figures stay in docs/figures.md.
 
 from __future__ import annotations
 
-import re
-
 import numpy as np
 import pytest
 
@@ -31,18 +29,14 @@ from sim_harness.library import CController
 from sim_harness.reference import ReferenceController
 from sim_harness.smoothness import divergence, max_jump
 
-from conftest import build_variant, robot_variant
+from conftest import add_to_section, build_variant, robot_variant
 
 ROBOT = "biped2d_flat"
 GAIN = 1.0
 
 
 def _spec_with(tmp_path, line: str, name: str = "soft_spec"):
-    def edit(toml):
-        toml, n = re.subn(r"\n\[solver\]\n", "\n[solver]\n" + line + "\n", toml)
-        assert n == 1
-        return toml
-    return robot_variant(tmp_path, name, edit, source=ROBOT)
+    return robot_variant(tmp_path, name, lambda toml: add_to_section(toml, "solver", line), source=ROBOT)
 
 
 def test_the_field_is_parsed_and_off_by_default(tmp_path):
