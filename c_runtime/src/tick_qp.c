@@ -140,7 +140,7 @@ static void tick_cost(feasctrl_t *c, feasctrl_real width) {
          * (the hard row's minimum-norm point runs off where a turns against a bound's normal; docs/figures.md,
          * "Where the chaos starts"); |a|^2 floored where the row vanishes (eta = 0). */
         feasctrl_real aa = 0, floor_aa = (feasctrl_real)1e-12;
-        for (j = 0; j < NY; ++j) aa += w->A[j] * w->A[j];
+        for (j = 0; j < NY; ++j) aa += w->a_clf[j] * w->a_clf[j];
         H[COL_DELTA + COL_DELTA * NZ] = (feasctrl_real)FEASCTRL_CLF_SOFT_GAIN / (aa > floor_aa ? aa : floor_aa);
     }
 #if FEASCTRL_QP_TICK_HAS_ZETA
