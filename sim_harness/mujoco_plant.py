@@ -32,9 +32,9 @@ import pinocchio as pin
 
 from robot.robot_model import RobotModel
 
-SEAT_DEPTH = 1e-9   # m: the stance sole's start below the ground, far above rounding, far below any physics
-
 from .mujoco_model import GroundStep, PlantParams, is_planar, mjcf, published_model, root_body_name, sole_frames, swing_sole
+
+SEAT_DEPTH = 1e-9   # m: the stance sole's start below the ground, far above rounding, far below any physics
 
 
 @dataclass

@@ -397,7 +397,8 @@ class ReferenceController:
         self.u_last = np.clip(u, -self.u_max, self.u_max)
         self.first_tick = False
         self.rate_relaxed = int(stage >= 2 and b_rate is not None)
-        if (empty19 or stage >= 2) if gain > 0 else stage:
+        relaxed = (empty19 or stage >= 2) if gain > 0 else stage > 0   # the C's info.qp_relaxed
+        if relaxed:
             status = WARN_QP_INFEASIBLE
         if stage == 3 and zeta > 1e-6 * (1 + np.max(np.abs(b))):
             status = WARN_CONTACT_RELAXED
