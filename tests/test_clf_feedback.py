@@ -4,12 +4,11 @@ soft row").
 
 With the soft CLF row alone (clf_soft_gain) the QP meets only part of the row's demand on every tick, and the walks
 drift off their trajectories. With the target the QP returns the feedback itself wherever no input row binds (it
-meets the row with margin), so the soft row gives way only where the bounds bind. Off by default.
+meets the row with margin), so the soft row gives way only where the bounds bind. Off by default; biped3d sets both
+with torque_rate_weight 1e2 (its robot.toml), biped2d and biped2d_flat keep the paper's cost and hard row.
 """
 
 from __future__ import annotations
-
-import re
 
 import numpy as np
 import pytest
@@ -38,10 +37,14 @@ def _setup(folder, lib):
     return Setup(robot=robot, scenario=sc, lib=lib, x0=x0)
 
 
-def test_the_field_is_parsed_and_off_by_default(tmp_path):
-    for name in ("biped2d", "biped2d_flat", "biped3d"):
+def test_the_field_is_parsed_off_by_default_and_set_by_biped3d(tmp_path):
+    for name in ("biped2d", "biped2d_flat"):
         assert load_spec(name).solver.clf_feedback_gain == 0.0
         assert "FEASCTRL_CLF_FEEDBACK" not in (setup(name).lib.build / "include" / "feasctrl_robot.h").read_text()
+    # biped3d's robot.toml sets it (K = 1, eps 0.1: K / (2 eps) = 5)
+    assert load_spec("biped3d").solver.clf_feedback_gain == 1.0
+    assert "#define FEASCTRL_CLF_FEEDBACK ((feasctrl_real)5.0)" in (
+        setup("biped3d").lib.build / "include" / "feasctrl_robot.h").read_text()
     assert load_spec(_variant(tmp_path, "clf_feedback_gain = 2", "fb_spec", "biped2d_flat")).solver.clf_feedback_gain == 2.0
 
 
@@ -92,19 +95,13 @@ def test_c_is_the_reference_in_the_loop(fb2d, enable_reset):
 
 # ---- biped3d's Figs. 2-3 with the target, the soft row and a light torque-rate term: issue 13's event ---------
 
-LINES3D = "clf_soft_gain = 1\nclf_feedback_gain = 1\ntorque_rate_weight = 1e2"
-
-
 @pytest.fixture(scope="module")
-def fb3d(tmp_path_factory):
-    tmp = tmp_path_factory.mktemp("clf_feedback3d")
-
-    def edit(toml):
-        toml, n = re.subn(r"\ntorque_rate_weight = 0\.0\n", "\n", toml)
-        assert n == 1
-        return add_to_section(toml, "solver", LINES3D)
-    folder = robot_variant(tmp, "biped3d_fb", edit, source="biped3d")
-    return _setup(folder, build_variant(folder, tmp))
+def fb3d():
+    """biped3d's own library: its robot.toml has clf_soft_gain 1, clf_feedback_gain 1 and torque_rate_weight 1e2."""
+    s = setup("biped3d")
+    sol = s.robot.spec.solver
+    assert (sol.clf_soft_gain, sol.clf_feedback_gain, sol.torque_rate_weight) == (1.0, 1.0, 100.0)
+    return s
 
 
 def _one_step(s, plant: str, policy: str, enable_reset: int, x0):
@@ -123,15 +120,15 @@ def _one_step(s, plant: str, policy: str, enable_reset: int, x0):
 
 
 def test_figs23_with_the_target_the_event_is_physical_and_reproducible_on_both_plants(fb3d):
-    """biped3d's Figs. 2-3 step (90 N m, swing ankle 10 N m) with clf_soft_gain 1, clf_feedback_gain 1 and
-    torque_rate_weight 1e2, from x0 and 3 states x0 + 1e-6 N(0, I) (seed 3), on the welded plant and on MuJoCo
+    """biped3d's Figs. 2-3 step (90 N m, swing ankle 10 N m) with its setting (clf_soft_gain 1, clf_feedback_gain 1,
+    torque_rate_weight 1e2), from x0 and 3 states x0 + 1e-6 N(0, I) (seed 3), on the welded plant and on MuJoCo
     (issue 13's list):
     - the width falls toward omega* over the 50 ms before the guard, and the guard is the same tick in every run;
     - hybrid completes, its width changes by at most 10 % of its median a tick outside resets, its torques by less
       than 10 % of u_max a tick, and V falls over the 20 ms after every reset;
     - relaxed completes without chatter, with V several times hybrid's; naive diverges on MuJoCo in every run.
-    Measured 2026-12-21 (/work/scratch/pd, `python -m sim_harness.smoothness biped3d runs --build DIR`, 8 runs,
-    and `python -m sim_harness.figs23_study --build DIR --runs 32`): the first guard at 0.194-0.195 s welded and
+    Measured 2026-12-21 on a variant with these settings, before biped3d took them (`python -m
+    sim_harness.smoothness biped3d runs`, 8 runs, and `python -m sim_harness.figs23_study --runs 32`): the first guard at 0.194-0.195 s welded and
     0.152 s on MuJoCo in every run; width from x0 50 / 20 / 10 / 5 / 0 ms before it 0.367, 0.282, 0.216, 0.181,
     0.143 welded and 0.366, 0.326, 0.249, 0.199, 0.142 on MuJoCo; hybrid's largest width change 7.2 % welded, 3.5 %
     on MuJoCo, |du| at most 0.041 / 0.031 u_max, V max 2.33 / 1.35 against relaxed's 9.70 / 9.96, V-rate over the

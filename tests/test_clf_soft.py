@@ -5,8 +5,8 @@ The hard row's QP (19) makes the tight-bound loops chaotic before any relaxation
 where the CLF row turns against a saturated joint's bound): biped2d_flat's welded 25 N m step parts by 1e-3 at
 0.013 s from states 1e-6 apart, and its width jumps by 125 % of its median in a tick. With gain 1 (a variant
 built here, 23 s) the C library is the reference's to 1e-12 N m, the loop keeps 1e-6 apart to the end of the
-step, the width changes by less than 0.1 % a tick and no torque moves at the slew limit. Off by default: the
-robots keep the paper's hard row.
+step, the width changes by less than 0.1 % a tick and no torque moves at the slew limit. Off by default;
+biped3d sets it together with the feedback target (tests/test_clf_feedback.py).
 
 biped3d's Figs. 2-3 with the soft row alone (the first guard at 0.282 s in 8 of 8 welded runs, 0.198-0.199 s in 8 of 8
 on MuJoCo, the loop chaotic after it there) was tested here until the feedback target superseded it
@@ -39,10 +39,14 @@ def _spec_with(tmp_path, line: str, name: str = "soft_spec"):
     return robot_variant(tmp_path, name, lambda toml: add_to_section(toml, "solver", line), source=ROBOT)
 
 
-def test_the_field_is_parsed_and_off_by_default(tmp_path):
-    for name in ("biped2d", "biped2d_flat", "biped3d"):
+def test_the_field_is_parsed_off_by_default_and_set_by_biped3d(tmp_path):
+    for name in ("biped2d", "biped2d_flat"):
         assert load_spec(name).solver.clf_soft_gain == 0.0
         assert "FEASCTRL_CLF_SOFT_GAIN" not in (setup(name).lib.build / "include" / "feasctrl_robot.h").read_text()
+    # biped3d's robot.toml sets it, with the feedback target (tests/test_clf_feedback.py)
+    assert load_spec("biped3d").solver.clf_soft_gain == 1.0
+    assert "#define FEASCTRL_CLF_SOFT_GAIN ((feasctrl_real)1.0)" in (
+        setup("biped3d").lib.build / "include" / "feasctrl_robot.h").read_text()
     assert load_spec(_spec_with(tmp_path, "clf_soft_gain = 3")).solver.clf_soft_gain == 3.0
 
 

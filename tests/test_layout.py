@@ -32,6 +32,7 @@ from robot.spec import load_spec
 
 ROOT = Path(__file__).resolve().parent.parent
 ROBOTS = ["biped2d", "biped3d", "jvrc1", "biped2d_flat"]
+OSQP_INFTY = 1e30            # OSQP's "no bound" (osqp_api_constants.h)
 
 
 def probe(robot: str, tmp: Path, t: float, dv: float, dv2: float) -> dict[str, np.ndarray]:
@@ -82,9 +83,11 @@ def test_the_tick_qp_the_c_fills_is_the_python_layouts(case):
         sparse[indices[indptr[j]:indptr[j + 1]], j] = d["qp_Ax"][indptr[j]:indptr[j + 1]]
     np.testing.assert_array_equal(sparse, want)
     np.testing.assert_array_equal(d["qp_C"].reshape(lay.nrows, lay.nz), want)
-    # The bounds of the rows that do not depend on the torque box (stage 0: delta and zeta held at 0).
+    # The bounds of the rows that do not depend on the torque box (stage 0: delta and zeta held at 0; with
+    # the soft CLF row, [solver].clf_soft_gain > 0, the tick starts at the CLF-relaxed stage: delta in [0, inf)).
     assert d["qp_u"][lay.row_clf] == d["b_clf"][0] and d["qp_l"][lay.row_clf] <= -1e29
-    assert d["qp_l"][lay.row_delta] == d["qp_u"][lay.row_delta] == 0
+    assert d["qp_l"][lay.row_delta] == 0
+    assert d["qp_u"][lay.row_delta] == (OSQP_INFTY if robot.spec.solver.clf_soft_gain > 0 else 0)
     if nc:
         np.testing.assert_array_equal(d["qp_u"][lay.row_zmp:lay.row_zmp + nc], d["tick_b"][1 + 2 * n:])
         assert d["qp_l"][lay.row_zeta] == d["qp_u"][lay.row_zeta] == 0
@@ -139,8 +142,10 @@ def test_the_tick_qp_cost_the_c_fills_is_the_python_layouts(case):
     np.testing.assert_array_equal(np.triu(P, 1), np.triu(H, 1))
     np.testing.assert_array_equal(P[m:, :m], 0)
     s = robot.spec.solver
-    want_relax = [s.relax_weight] + ([s.contact_relax_weight] if lay.has_zeta else [])
-    np.testing.assert_array_equal(np.diag(P)[m:], want_relax)
+    # the CLF relaxation's weight: relax_weight, or with the soft row gain / |a|^2 (|a|^2 floored at 1e-12)
+    delta_weight = s.clf_soft_gain / max(float(d["a_clf2"] @ d["a_clf2"]), 1e-12) if s.clf_soft_gain > 0 else s.relax_weight
+    want_relax = [delta_weight] + ([s.contact_relax_weight] if lay.has_zeta else [])
+    np.testing.assert_allclose(np.diag(P)[m:], want_relax, rtol=1e-14, atol=0)
     lam = d["rate_weight"][0]
     N = d["N2"].reshape(m, n).T
     S2 = 1 / d["u_max"] ** 2

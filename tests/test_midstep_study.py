@@ -36,7 +36,9 @@ def test_biped3d_stance_joints_ask_most_at_the_start(profiles):
     s, p = profiles["biped3d"]
     u = np.array(p["u_applied"])                       # columns t = 0, 0.1, 0.2, 0.3, 0.4, T, max
     knee, hip_pitch = u[2], u[3]
-    assert knee[0] >= 0.98 * knee[-1] and knee[5] < 0.5 * knee[0], knee
+    # the knee's most within the first 0.1 s, t = 0 within 5 % of it (with the hard row it was at t = 0: 166 N m;
+    # with the feedback target and the rate term, 2026-12-21: 165 at t = 0, 170 at 0.1 s, max 171), half by T
+    assert max(knee[0], knee[1]) >= 0.98 * knee[-1] and knee[0] >= 0.95 * knee[-1] and knee[5] < 0.5 * knee[0], knee
     assert hip_pitch[0] >= 0.98 * hip_pitch[-1], hip_pitch
 
 

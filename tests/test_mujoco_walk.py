@@ -26,7 +26,8 @@ def test_flat_walk_on_mujoco_completes_within_the_torque_rate(robot, controller)
     s = setup(robot)
     g = Gait(s)
     assert s.robot.spec.solver.torque_rate_max == RATE
-    assert s.robot.spec.solver.torque_rate_weight == 0.0
+    # the slew-rate rows hold the rate; biped3d's cost term (torque_rate_weight 1e2) smooths within them
+    assert s.robot.spec.solver.torque_rate_weight == {"biped2d_flat": 0.0, "biped3d": 100.0}[robot]
     steps = g.ws.steps
     assert steps == {"biped2d_flat": 20, "biped3d": 10}[robot]
     ctrl = CController(s.lib, alpha0=g.alpha, enable_reset=int(controller == "hybrid"), u_max=g.u_max,

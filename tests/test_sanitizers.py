@@ -17,6 +17,8 @@ from pathlib import Path
 
 import pytest
 
+from robot.spec import load_spec
+
 sys.path.insert(0, str(Path(__file__).resolve().parent / "c"))
 import pyhelpers as H  # noqa: E402
 
@@ -93,7 +95,9 @@ def summary(out: str) -> dict[str, tuple[int, int]]:
     return table
 
 
-def check_driver_output(out: str, full: bool):
+def check_driver_output(out: str, full: bool, empty: frozenset[str] = frozenset()):
+    """The driver's summary: no failure, no unknown bug, every category of EXPECTED_CASES run with cases
+    (with ``full``, their exact counts), except the categories in ``empty``, which must have none."""
     fails = [line for line in out.splitlines() if line.startswith(("FAIL", "FAILED"))]
     assert not fails, "\n".join(fails)[:4000]
     table = summary(out)
@@ -102,6 +106,9 @@ def check_driver_output(out: str, full: bool):
     for name, want in EXPECTED_CASES.items():
         assert name in table, f"the driver did not run '{name}'"
         cases, failed = table[name]
+        if name in empty:
+            assert cases == 0 and failed == 0, (name, cases, failed)
+            continue
         assert failed == 0 and cases > 0, (name, cases, failed)
         if full and want is not None:
             assert cases == want, f"'{name}': {cases} cases, expected {want}"
@@ -247,4 +254,10 @@ def test_driver_runs_clean_on_biped3d(tmp_path):
     out = r.stdout + r.stderr
     assert r.returncode == 0, out[-6000:]
     assert re.search(r"^OK: no violations: \d+ cases", out, re.M)
-    check_driver_output(out, full=False)
+    # biped3d's soft CLF row ([solver].clf_soft_gain): its tick QP starts at the CLF-relaxed stage, and
+    # driver_data's search (a top coefficient at +-1e3..1e6) finds no tick that fails it (measured
+    # 2026-12-21); the biped2d runs above keep the ERR_QP_FAILED path covered
+    empty = frozenset({"QP failure (ERR_QP_FAILED)"}) if load_spec(OTHER_ROBOT).solver.clf_soft_gain > 0 else frozenset()
+    if empty:
+        assert "note: the data has no QP-failure case" in out
+    check_driver_output(out, full=False, empty=empty)

@@ -12,8 +12,9 @@ Measured (python -m sim_harness.smoothness ROBOT probe, and ROBOT fig):
   ankle to -19.1 N m (no slew-rate rows on biped2d_flat): the light foot's velocity jumps from -0.96 to
   -6.65 rad/s and V from 0.34 to 55. The width reports a real loss of authority (the CLF row's normal
   falls from 1900 to 26 in one tick); the jump is the loop's chatter, not the LP's.
-* biped3d's Figs. 2-3 (90 N m): 8.9 % with and without the reset (the guard, omega* 0.15, never fires
-  here; on the machine of branch physical a one-tick dip at 0.523 s fired it: the loop is chaotic).
+* biped3d's Figs. 2-3 (90 N m): with the hard row 8.9 % with and without the reset (the loop chaotic); with
+  the robot's setting since 2026-12-21 (the soft CLF row and the feedback target) 7.2 % with the reset and
+  2.1 % without it (tests/test_clf_feedback.py asserts 10 % on both plants).
 The two failing cases are strict xfails below, so a fix that passes them has to turn them into tests.
 
 The candidate w_K (smoothness.lqr_margin: the input rows' margin at the paper's explicit feedback
@@ -112,18 +113,21 @@ def test_fig1_loop_does_not_amplify_a_perturbation_before_its_guard(biped2d):
     assert d["t_dx_above_1e-05"] is None or d["t_dx_above_1e-05"] > 0.19
 
 
-@pytest.mark.xfail(strict=True, reason="biped3d's Figs. 2-3 loop, saturated from t = 0 (stance knee 166 N m "
-                   "demanded against 90), parts by 0.1 at 0.038 s (biped2d_flat's 25 N m step 0.025 s): no guard "
-                   "tick can be reproducible in it (docs/mujoco.md, 'Figs. 2-3 on MuJoCo')")
 def test_figs23_loop_does_not_amplify_a_perturbation():
-    d = divergence(setup("biped3d"), t_max=0.06)
-    assert d["t_dx_above_0.001"] is None
+    """biped3d's relaxed welded Figs. 2-3 step with the robot's setting (the soft CLF row and the feedback target)
+    keeps x0 and x0 + 1e-6 N(0, I) within 1e-5 over the whole step (measured: never above 1e-5). With the hard
+    row (before 2026-12-21) the loop, saturated from t = 0, parted by 0.1 at 0.038 s: a strict xfail here."""
+    d = divergence(setup("biped3d"))
+    assert d["t_dx_above_1e-05"] is None, d
 
 
-def test_biped3d_width_is_the_input_rows_cap():
-    """On biped3d's welded Figs. 2-3 step the width is the cap of the input rows alone (the ZMP rows,
-    falling from 0.40 as the step proceeds), which alpha cannot move; the CLF and torque rows alone allow
-    about 1.0: the guard cannot fire below the cap by the CLF row. Every 20th tick of the first 0.2 s."""
+def test_biped3d_width_falls_by_the_clf_row_below_the_input_rows_cap():
+    """On biped3d's welded Figs. 2-3 step (relaxed, no reset) the width is at most the smaller of its two parts:
+    the input rows' cap (the ZMP rows, which alpha cannot move) and the CLF and torque rows' width. For the first
+    0.14 s the width is the cap, falling slowly (0.387 -> 0.367); then the CLF and torque rows close in (1.0 at
+    t = 0, 0.37 at 0.16 s, 0.10 at 0.2 s) and the width follows them below omega* while the cap stays above 0.35:
+    the guard fires on the CLF row, the part a reset can move. Every 20th tick of the first 0.2 s. (With the hard
+    row the CLF and torque rows allowed about 1.0 throughout and the width was the cap: no reset could help.)"""
     from sim_harness.closed_loop import run_step
     from sim_harness.library import CController
     s = setup("biped3d")
@@ -134,14 +138,15 @@ def test_biped3d_width_is_the_input_rows_cap():
     def tick(t, x, u, info):
         if int(round(t / s.scenario.control_dt)) % 20 == 0:
             A, b, d = ref.constraint_rows(t, x)
-            rows.append((info.width, *width_parts(ref, A, b, d)))
-    run_step(ctrl, s.robot, s.scenario, s.x0, on_tick=tick, t_max=0.2)
-    w, cap, clf = np.array(rows).T
-    assert len(w) >= 10
-    assert np.all(w <= cap + 1e-6)                      # the LP's invariant: the input rows cap the width
-    assert np.mean(np.abs(w - cap) < 0.01) >= 0.8       # measured: every sampled tick (the loop is chaotic)
-    assert np.median(clf) > 0.9                         # measured: 0.88-1.0, median 0.997
-    assert cap[-1] < cap[0] - 0.01
+            rows.append((t, info.width, *width_parts(ref, A, b, d)))
+    run_step(ctrl, s.robot, s.scenario, s.x0, on_tick=tick, t_max=0.2 + 1e-9)
+    t, w, cap, clf = np.array(rows).T
+    assert len(w) == 11
+    assert np.all(w <= np.minimum(cap, clf) + 1e-6)      # the LP's invariant
+    early = t <= 0.14 + 1e-9
+    assert np.all(np.abs(w[early] - cap[early]) < 0.01) and np.all(np.diff(cap) < 0)
+    assert np.all(np.diff(clf) < 0) and clf[0] > 0.99 and clf[-1] < s.robot.spec.omega_star
+    assert np.all(np.abs(w[-2:] - clf[-2:]) < 0.01) and cap[-1] > 0.35
 
 
 def test_clf_and_torque_rows_width_has_the_closed_form_that_explains_the_jumps(biped2d):

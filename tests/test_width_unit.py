@@ -154,10 +154,12 @@ def test_short_walks_are_smooth(s2d):
 
 def test_figs23_hybrid_width_stays_above_omega_star_after_the_reset(s3d):
     """Figs. 2-3 (90 N m, the swing ankle 10 N m), in each of three runs (x0, x0 + 1e-9 N(0, I)): with the
-    reset the step completes, the width stays positive and, from the first reset on, above omega*; its
-    largest change per tick outside reset ticks is smaller than without the reset, where the set empties
-    (measured: 1.3-43 % of the median with the reset against 101-387 % without). Not asserted: a bound of 10 %
-    on it; the loop is chaotic and in one run of three a one-tick dip to 0.199 (no guard) made 43 %."""
+    reset the step completes, the width stays positive and, from the first reset on, above omega*; without
+    it the set empties; the width's largest change per tick outside reset ticks is within issue 13's 10 % of
+    its median both ways. Measured 2026-12-21 with the robot's setting (the soft CLF row and the feedback
+    target): resets at ticks 195, 328, 423, 506 in all three runs, the width from the first on at least 0.1558
+    (omega* 0.15), relaxed's minimum -1.89; the largest change 2.4 % with the reset, 1.1 % without. (With the
+    hard row: 1.3-43 % with the reset against 101-387 % without, the loop chaotic.)"""
     um = s3d.scenario.u_max
     for k, s in enumerate(perturbed(s3d, 3, 1e-9, seed=4)):
         tr, _ = run_c(s, enable_reset=1, u_max=um)
@@ -168,7 +170,7 @@ def test_figs23_hybrid_width_stays_above_omega_star_after_the_reset(s3d):
         assert np.min(tr.width) > 0 and np.min(tr.width[resets[0]:]) > s3d.robot.spec.omega_star, k
         assert np.min(relaxed.width) < 0, k
         j, j_relaxed = (np.max(jumps_outside_resets(r.width, r.reset)) for r in (tr, relaxed))
-        assert j < j_relaxed, (k, j, j_relaxed)
+        assert j <= 0.10 and j_relaxed <= 0.10, (k, j, j_relaxed)
 
 
 @pytest.mark.parametrize("enable_reset", [1, 0])

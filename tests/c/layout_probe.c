@@ -6,7 +6,7 @@
  * bounds (qp_l, qp_u) and the pieces they are made of (a_clf, b_clf, N, Rin);
  * after the same tick again (a last torque now), its cost's OSQP values (qp_Px)
  * and dense form (qp_L: its strict upper triangle is P's, the rest the factor)
- * with the rate term's pieces (rate_weight, N2, u_max); then the QCQP's p and
+ * with the rate term's pieces (rate_weight, N2, u_max) and that tick's CLF row (a_clf2); then the QCQP's p and
  * its pieces (alpha, eta, Rin, rin, width_scale), V, omega*, and the SQP's
  * last subproblem's OSQP values (sqp_Px, sqp_Ax) with the dense matrices they
  * are made of (sqp_Huse, sqp_Jg). Reads the context's private fields: a test tool, never an example.
@@ -66,6 +66,7 @@ int main(int argc, char **argv) {
     put("qp_L", w->qp_L, FEASCTRL_QP_TICK_NZ * FEASCTRL_QP_TICK_NZ);
     put("rate_weight", &w->rate_weight, 1);
     put("N2", w->N, FEASCTRL_NU * FEASCTRL_NY);
+    put("a_clf2", w->a_clf, FEASCTRL_NY);
     put("u_max", ctx.u_max, FEASCTRL_NU);
     st = feasctrl_reset_solve(&ctx, t, x, a, &r);
     printf("reset_status %d\nsqp_status %d\n", st, r.status);
