@@ -6,8 +6,9 @@
 #
 ## feasctrl: make TARGET [ROBOT=biped2d|biped3d|jvrc1]   (README.md: Requirements, Make targets)
 ##
-##   make demo [ROBOT=r] [STEPS=N]      system packages, env, generate, build; the paper's event and
-##                                      an N-step walk, plots and summaries in results/r/
+##   make demo [ROBOT=r] [STEPS=N]      system packages, env, generate, build; the paper's events (biped2d's
+##                                      Fig. 1, biped3d's Figs. 2-3; or robot r's) on both plants and
+##                                      N-step walks, plots and summaries in results/<robot>/
 ##   make test                          system packages, env, the builds of TEST_ROBOTS, the whole suite
 ##   make env                           .venv with the pinned Python dependencies
 ##   make generate ROBOT=r              generated/r/ from codegen/robots/r/
@@ -94,7 +95,7 @@ RUNTIME_SRCS := $(wildcard c_runtime/src/*.c)
 RUNTIME_HDRS := $(wildcard c_runtime/include/*.h c_runtime/src/*.h)
 
 .DELETE_ON_ERROR:
-.PHONY: all help env generate build libs build-static demo hil test clean
+.PHONY: all help env generate build libs build-static demo demo-robot hil test clean
 
 all: build
 
@@ -226,8 +227,14 @@ build-static: $(VENV)/.installed
 # ---- runs -------------------------------------------------------------------
 # STEPS: the walk's number of steps (empty: the robot's scenario.toml [walking].steps).
 STEPS ?=
+# Without ROBOT= on the command line, the paper's figures: Fig. 1 (biped2d) and Figs. 2-3 (biped3d).
+DEMO_ROBOTS := $(if $(filter command line,$(origin ROBOT)),$(ROBOT),biped2d biped3d)
 demo:
 	@$(SYSDEPS) demo
+	@for r in $(DEMO_ROBOTS); do $(MAKE) --no-print-directory demo-robot ROBOT=$$r || exit 1; done
+
+# One robot's three jobs (make demo runs it per robot).
+demo-robot:
 	$(MAKE) --no-print-directory build
 	$(PY) -m sim_harness.demo $(ROBOT)
 	if $(PY) -c 'import sys, tomllib; sys.exit("walking" not in tomllib.load(open("$(ROBOT_DIR)/scenario.toml", "rb")))'; \

@@ -34,6 +34,7 @@ from .library import CController
 from .pin_numerics import PinNumerics
 from .plots import output_unit, plot_outputs, plot_snapshots, plot_torques, plot_width, plot_zmp
 from .reference import WARN_QP_INFEASIBLE, omega_target
+from .repro import first_resets, line as repro_line
 from .walking import contact_history as sole_history
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -94,7 +95,7 @@ def main(argv: list[str] | None = None) -> int:
     names = [o.name for o in spec.outputs]
 
     # The hybrid run, checked at every tick against the reference.
-    jobs = bar(total=5, desc=f"demo {args.robot}", unit="job")
+    jobs = bar(total=6, desc=f"demo {args.robot}", unit="job")
     jobs.set_postfix_str("with reset, the reference checked every tick")
     cmp = compare_in_loop(s, enable_reset=1, u_max=u_max, sync_alpha=True, progress="C with reset + reference")
     tr = cmp.trace
@@ -113,6 +114,9 @@ def main(argv: list[str] | None = None) -> int:
     ctrl = CController(s.lib, enable_reset=1, u_max=u_max)
     tr_c = run_step(ctrl, s.robot, s.scenario, s.x0, on_tick=lambda t, x, u, info: alphas.append(ctrl.alpha),
                     progress="C with reset, again")
+    jobs.update()
+    jobs.set_postfix_str("the guard from perturbed starts")
+    repro = first_resets(s, "welded", u_max)
     jobs.update()
     jobs.set_postfix_str("plots")
     assert np.array_equal(tr_c.u, tr.u), "the C hybrid run is not reproducible"
@@ -170,6 +174,7 @@ def main(argv: list[str] | None = None) -> int:
         "reset_times": reset_times,
         "min_width_after_first_reset": float(np.min(tr.width[window])) if window.any() else None,
         "t_fail_without_reset": t_fail,
+        "guard_reproducibility": repro,
         "max_deviation_from_original": dict(zip(names, (float(v) for v in deviation))),
         "max_deviation_note": "max over the ticks of |y^d in use - original y^d| (m, or rad for angles)",
         **contact_summary(s, z),
@@ -211,6 +216,8 @@ def closing_lines(s: dict, out: Path, written: list[str]) -> str:
                                     if s["t_fail_without_reset"] is not None else "") + run(s["without_reset"]),
              f"  C vs reference (every tick): max |du| {s['c_vs_reference_max_du']:.1e} N m, "
              f"same statuses: {'yes' if s['c_vs_reference_same_status'] else 'no'}"]
+    if s.get("guard_reproducibility"):
+        lines.append(repro_line(s["guard_reproducibility"]))
     lines.append(f"wrote {out}/: {', '.join(written)}")
     return "\n".join(lines)
 

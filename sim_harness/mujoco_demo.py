@@ -56,7 +56,8 @@ from .library import CController  # noqa: E402
 from .mujoco_loop import PushSpec, run_mujoco, run_summary  # noqa: E402
 from .mujoco_model import GroundStep, PlantParams  # noqa: E402
 from .mujoco_plots import animate, plot_overview, plot_torques  # noqa: E402
-from robot.scenario import tight_walk_bounds# noqa: E402
+from .repro import first_resets, line as repro_line  # noqa: E402
+from robot.scenario import tight_walk_bounds  # noqa: E402
 
 ROOT = Path(__file__).resolve().parent.parent
 CONTROLLERS = (("naive", 0, "naive"), ("relaxed", 0, "relaxed"), ("hybrid", 1, "relaxed"))
@@ -169,6 +170,8 @@ def run(robot: str, steps: int | None, out: Path, animation: bool = True,
                 kw["ground"] = ground_step(ground_source, runs.get("flat", {}).get("hybrid"), s.robot.spec.contact.x_min)
             summaries.setdefault(exp, {})[label] = one(exp, label, er, policy, **kw)
 
+    # The step's guard event from perturbed starts (sim_harness.repro): one run of a chaotic loop is not a property.
+    repro = first_resets(s, "mujoco", tight) if "step" in experiments else None
     spec = s.robot.spec
     for exp, by in runs.items():
         pair = list(by.items())
@@ -197,7 +200,8 @@ def run(robot: str, steps: int | None, out: Path, animation: bool = True,
                               "height_m": ground_source.ground_height, "step": ground_source.ground_step},
                    "tight_u_max": [float(v) for v in tight], "tight_walk_u_max": [float(v) for v in tight_walk]},
                "not_run": {e: why for e, why in skipped.items() if e in experiments},
-               "runs": summaries, "animation": anim, "wall_time_s": time.time() - t_start}
+               "runs": summaries, "step_guard_reproducibility": repro, "animation": anim,
+               "wall_time_s": time.time() - t_start}
     p = out / "summary.json"
     p.write_text(json.dumps(summary, indent=2) + "\n")
     written.append(p)
@@ -273,6 +277,8 @@ def main(argv: list[str] | None = None) -> int:
     print(f"MuJoCo plant: {summary['plant_robot']} (for {summary['robot']}), timestep {summary['plant']['timestep']} s, "
           f"{summary['wall_time_s']:.0f} s")
     print(table(summary))
+    if summary.get("step_guard_reproducibility"):
+        print("step:" + repro_line(summary["step_guard_reproducibility"]))
     print(written_line(out, summary["written"]))
     return 0
 

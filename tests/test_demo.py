@@ -19,7 +19,7 @@ def test_demo_writes_summary_trace_and_plots(tmp_path, lib2d):
                        capture_output=True, text=True, env={**os.environ, "FEASCTRL_PROGRESS": "1"})
     assert r.returncode == 0, r.stderr[-3000:]
     # progress on stderr (tqdm: the job bar and each run's tick bar), a short closing summary on stdout
-    assert re.search(r"demo biped2d: 100%\|.*\| 5/5", r.stderr), r.stderr[-2000:]
+    assert re.search(r"demo biped2d: 100%\|.*\| 6/6", r.stderr), r.stderr[-2000:]
     for run in ("C with reset + reference", "reference with reset", "C without reset"):
         assert re.search(rf"{re.escape(run)}: +\d+%\|.*tick", r.stderr), run
     out = r.stdout.strip().splitlines()
@@ -36,6 +36,12 @@ def test_demo_writes_summary_trace_and_plots(tmp_path, lib2d):
         assert key in s, key
     assert s["step_completed"] is True
     assert s["resets"] >= 1 and s["guard_time"] < s["t_fail_without_reset"]
+    # the event from perturbed starts (sim_harness.repro): the same first reset in every run, this run's among them
+    rep = s["guard_reproducibility"]
+    assert rep["runs"] == 4 and rep["first_reset_s"][0] == s["guard_time"] and all(rep["completed"])
+    assert rep["reproducible"] and rep["spread_s"] <= 0.005
+    assert any(ln.startswith("  welded, hybrid from x0 and 3 states") and ln.endswith("reproducible (within 5 ms)")
+               for ln in out), out
     assert set(s["max_deviation_from_original"]) == {"com_x", "com_z", "swing_foot_x", "swing_foot_z", "torso_pitch"}
     assert s["without_reset"]["min_width"] < 0 < s["min_width"]
     assert len(s["u_max"]) == 5 and 0 < s["max_u_ratio"] <= 1.0
