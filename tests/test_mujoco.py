@@ -264,8 +264,9 @@ def test_demo_closing_line_names_the_folder_and_counts_what_it_wrote(tmp_path):
 
 def test_demo_runs_a_diverged_run_on_to_its_physical_outcome(tmp_path):
     """make demo's MuJoCo job: a run the tracking bound stopped (diverged) is run again with count_diverged=False,
-    and its physical outcome is in its JSON and the table (biped3d's Figs. 2-3 step: relaxed diverges at
-    ~0.5 s and, run on, lands, measured 2026-12-21; naive slips, which is physical already)."""
+    and its physical outcome is in its JSON and the table (biped3d's Figs. 2-3 step with its setting since
+    2026-12-21: naive diverges at ~0.53 s and, run on, lands; relaxed and hybrid complete). The step's guard is
+    also run from three starts 1e-6 away (sim_harness.repro): the first reset at 0.152 s in all four."""
     from sim_harness.mujoco_demo import physically, run, table
     summary = run("biped3d", None, tmp_path, animation=False, experiments=("step",))
     runs = summary["runs"]["step"]
@@ -285,3 +286,6 @@ def test_demo_runs_a_diverged_run_on_to_its_physical_outcome(tmp_path):
         p = r.get("physically")
         want = "-" if p is None else (f"completed {p['steps_completed']}/1" if p["completed"] else f"{p['failure']} @ ")
         assert physically(r).startswith(want) and line.rstrip().endswith(physically(r).rstrip()), (label, line)
+    rep = summary["step_guard_reproducibility"]
+    assert rep["plant"] == "mujoco" and rep["runs"] == 4 and all(rep["completed"]) and rep["reproducible"], rep
+    assert json.loads((tmp_path / "summary.json").read_text())["step_guard_reproducibility"] == rep
