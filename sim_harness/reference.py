@@ -33,6 +33,7 @@ OK = _STATUS["OK"]
 WARN_QP_INFEASIBLE = _STATUS["WARN_QP_INFEASIBLE"]
 WARN_RESET_FAILED = _STATUS["WARN_RESET_FAILED"]
 WARN_CONTACT_RELAXED = _STATUS["WARN_CONTACT_RELAXED"]
+WARN_CLF_SOFTENED = _STATUS["WARN_CLF_SOFTENED"]
 
 
 @dataclass
@@ -398,6 +399,9 @@ class ReferenceController:
         self.first_tick = False
         self.rate_relaxed = int(stage >= 2 and b_rate is not None)
         relaxed = (empty19 or stage >= 2) if gain > 0 else stage > 0   # the C's info.qp_relaxed
+        # the soft row gave way on a tick whose set is not empty (the C's CLF_SOFTENED_TOL, bmax = max(1, |b|_inf))
+        if gain > 0 and not relaxed and status != WARN_RESET_FAILED and delta > 1e-4 * (1 + max(1.0, np.max(np.abs(b)))):
+            status = WARN_CLF_SOFTENED
         if relaxed:
             status = WARN_QP_INFEASIBLE
         if stage == 3 and zeta > 1e-6 * (1 + np.max(np.abs(b))):

@@ -71,8 +71,9 @@ def test_fig3_with_reset_the_step_completes_inside_the_sole(s3d, fig2, fig3):
         t_fail = relaxed.t[np.flatnonzero(relaxed.width < 0)[0]]
         assert len(guard) >= 1 and tr.t[guard[0]] <= t_fail, k
         # the set never empties; the CLF row is relaxed (status 1) only on ticks where the slew-rate rows,
-        # which the width does not count, exclude it (qp_relaxed = 1 with the width > 0.19)
-        assert tr.step_completed and np.min(tr.width) > 0 and set(np.unique(tr.status)) <= {0, 1}, k
+        # which the width does not count, exclude it (qp_relaxed = 1 with the width > 0.19); the soft row
+        # (the robot's clf_soft_gain) gives way on ticks whose set is not empty, and says so (status 8)
+        assert tr.step_completed and np.min(tr.width) > 0 and set(np.unique(tr.status)) <= {0, 1, 8}, k
         assert np.max(tr.V) < 0.5 * np.max(relaxed.V), (k, np.max(tr.V), np.max(relaxed.V))
         assert tr.torque_violations == 0 and np.all(np.abs(tr.u) <= s3d.scenario.u_max * (1 + 1e-12)), k
         z = plant_contact(s3d, tr)

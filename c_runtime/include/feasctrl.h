@@ -48,7 +48,10 @@ enum feasctrl_status {
                                            alpha kept, info.reset 0, info.sqp_status the SQP's) */
     FEASCTRL_WARN_CONTACT_RELAXED = 7,  /* torque bounds and contact rows contradict: the contact rows gave
                                            way (info.zeta); the foot would tip */
-    FEASCTRL_WARN_LAST = 8,             /* sentinel */
+    FEASCTRL_WARN_CLF_SOFTENED = 8,     /* the soft CLF row ([solver].clf_soft_gain) gave way although (19)
+                                           within the rate rows is not empty: mu misses the V-rate bound (17)
+                                           by info.delta, so V may rise while the set is feasible */
+    FEASCTRL_WARN_LAST = 9,             /* sentinel */
     FEASCTRL_ERR_NULL = -1,             /* a required pointer is NULL */
     FEASCTRL_ERR_NOT_INITIALISED = -2,  /* feasctrl_init() has not succeeded on this context */
     FEASCTRL_ERR_CORRUPTED = -3,        /* the context's guard words, parameters or solver workspace are

@@ -129,6 +129,11 @@ FEASCTRL_LAYOUT_CHECK(tick_p, FEASCTRL_QP_TICK_P_DENSE_COLS == FEASCTRL_NY &&
 #define WIDTH_TOL 1e-9
 #endif
 
+/* WARN_CLF_SOFTENED: the soft row gave way by more than this times (1 + max(1, |b|_inf)). One value in
+ * both precisions (float's rounding of delta stays below it), so that a float build reports what the
+ * double one does except on the few ticks where delta crosses it; the reference uses the same. */
+#define CLF_SOFTENED_TOL ((feasctrl_real)1e-4)
+
 static inline feasctrl_real absval(feasctrl_real v) { return v < 0 ? -v : v; }
 
 #ifdef FEASCTRL_PROFILE

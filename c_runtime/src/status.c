@@ -10,6 +10,7 @@ static const char *const warnings[] = {
     "the torque left its bounds by more than rounding and was clamped",
     "the guard fired but the reset could not bring the width above omega*: alpha kept, or the new alpha if it widened the set",
     "torque bounds and contact rows contradict: the contact rows gave way, the foot would tip",
+    "the soft CLF row gave way although the QP (19) is feasible: mu misses the V-rate bound (17) by info.delta, V may rise",
 };
 
 static const char *const errors[] = {

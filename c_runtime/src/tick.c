@@ -229,6 +229,8 @@ int feasctrl_step(feasctrl_t *c, feasctrl_real t, const feasctrl_real *x, feasct
     if (ref_st != FEASCTRL_REFINE_OK && qp_st != OSQP_SOLVED) flags |= 1 << FEASCTRL_WARN_QP_INACCURATE;
     if (relaxed) flags |= 1 << FEASCTRL_WARN_QP_INFEASIBLE;
     delta = w->qp_z[COL_DELTA];
+    /* the soft row traded V's rate for |mu - target| on a tick whose set is not empty: say so */
+    if (FEASCTRL_CLF_SOFT_GAIN > 0 && !relaxed && delta > CLF_SOFTENED_TOL * (1 + bmax)) flags |= 1 << FEASCTRL_WARN_CLF_SOFTENED;
 #if FEASCTRL_QP_TICK_HAS_ZETA
     zeta = w->qp_z[COL_ZETA];
     if (stage == STAGE_CONTACT && zeta > CLAMP_TOL * (1 + bmax)) flags |= 1 << FEASCTRL_WARN_CONTACT_RELAXED;
@@ -293,7 +295,7 @@ int feasctrl_step(feasctrl_t *c, feasctrl_real t, const feasctrl_real *x, feasct
     status = FEASCTRL_OK;
     {
         static const int priority[] = {FEASCTRL_WARN_CONTACT_RELAXED, FEASCTRL_WARN_QP_INFEASIBLE,
-                                       FEASCTRL_WARN_RESET_FAILED,
+                                       FEASCTRL_WARN_RESET_FAILED, FEASCTRL_WARN_CLF_SOFTENED,
                                        FEASCTRL_WARN_QP_INACCURATE, FEASCTRL_WARN_TORQUE_CLAMPED,
                                        FEASCTRL_WARN_ILL_CONDITIONED, FEASCTRL_WARN_WIDTH_INACCURATE};
         for (i = 0; i < (int)(sizeof(priority) / sizeof(priority[0])); ++i)

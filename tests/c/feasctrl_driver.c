@@ -257,7 +257,7 @@ static int known_status(int st) {
 static const char *status_name(int st) {
     static const char *const pos[] = {"OK", "WARN_QP_INFEASIBLE", "WARN_QP_INACCURATE", "WARN_ILL_CONDITIONED",
                                       "WARN_WIDTH_INACCURATE", "WARN_TORQUE_CLAMPED", "WARN_RESET_FAILED",
-                                      "WARN_CONTACT_RELAXED"};
+                                      "WARN_CONTACT_RELAXED", "WARN_CLF_SOFTENED"};
     static const char *const neg[] = {"ERR_NULL", "ERR_NOT_INITIALISED", "ERR_CORRUPTED", "ERR_BAD_CONFIG",
                                       "ERR_BAD_STATE", "ERR_BAD_TIME", "ERR_SINGULAR", "ERR_QP_FAILED"};
     if (st >= 0 && st < FEASCTRL_WARN_LAST) return pos[st];
