@@ -25,14 +25,23 @@
 
 static inline feasctrl_real feasctrl_sized_abs(feasctrl_real v) { return v < 0 ? -v : v; }
 
+/* y_i -= x_i a over len entries, y and x never overlapping (restrict: no run-time overlap test and no
+ * scalar fall-back loop; the same operations in the same order): a column of the LU's update, a
+ * substitution's step, a reflector's update, a row of a multi-right-side solve. */
+static inline void feasctrl_lu_col_update_sized(int len, feasctrl_real *restrict y, const feasctrl_real *restrict x,
+                                                feasctrl_real a) {
+    int i;
+    for (i = 0; i < len; ++i) y[i] -= x[i] * a;
+}
+
 static inline feasctrl_real feasctrl_lu_factor_sized(int n, feasctrl_real *A, int *piv) {
     feasctrl_real pmin = 0, pmax = 0;
     int i, j, k;
     for (k = 0; k < n; ++k) {
         int p = k;
-        feasctrl_real best = feasctrl_sized_abs(A[k + k * n]);
+        feasctrl_real *ck = A + k * n, best = feasctrl_sized_abs(ck[k]), d;
         for (i = k + 1; i < n; ++i) {
-            feasctrl_real v = feasctrl_sized_abs(A[i + k * n]);
+            feasctrl_real v = feasctrl_sized_abs(ck[i]);
             if (v > best) { best = v; p = i; }
         }
         piv[k] = p;
@@ -46,26 +55,26 @@ static inline feasctrl_real feasctrl_lu_factor_sized(int n, feasctrl_real *A, in
         if (k == 0 || best < pmin) pmin = best;
         if (best > pmax) pmax = best;
         if (best == 0) continue;  /* singular: reported through the ratio */
-        for (i = k + 1; i < n; ++i) A[i + k * n] /= A[k + k * n];
+        d = ck[k];
+        for (i = k + 1; i < n; ++i) ck[i] /= d;
         for (j = k + 1; j < n; ++j) {
-            feasctrl_real akj = A[k + j * n];
+            feasctrl_real *cj = A + j * n, akj = cj[k];
             if (akj == 0) continue;
-            for (i = k + 1; i < n; ++i) A[i + j * n] -= A[i + k * n] * akj;
+            feasctrl_lu_col_update_sized(n - k - 1, cj + k + 1, ck + k + 1, akj);
         }
     }
     return pmax > 0 ? pmin / pmax : 0;
 }
 
 static inline void feasctrl_lu_solve_sized(int n, const feasctrl_real *LU, const int *piv, feasctrl_real *b) {
-    int i, k;
+    int k;
     for (k = 0; k < n; ++k) {
         if (piv[k] != k) { feasctrl_real t = b[k]; b[k] = b[piv[k]]; b[piv[k]] = t; }
     }
-    for (k = 0; k < n; ++k)
-        for (i = k + 1; i < n; ++i) b[i] -= LU[i + k * n] * b[k];
+    for (k = 0; k < n; ++k) feasctrl_lu_col_update_sized(n - k - 1, b + k + 1, LU + k + 1 + k * n, b[k]);
     for (k = n - 1; k >= 0; --k) {
         b[k] /= LU[k + k * n];
-        for (i = 0; i < k; ++i) b[i] -= LU[i + k * n] * b[k];
+        feasctrl_lu_col_update_sized(k, b, LU + k * n, b[k]);
     }
 }
 
@@ -80,7 +89,7 @@ static inline void feasctrl_lu_solve_t_multi_sized(int n, const feasctrl_real *L
         feasctrl_real *bk = B + k * ld;
         for (i = 0; i < k; ++i) {
             const feasctrl_real l = LU[i + k * n], *bi = B + i * ld;
-            for (r = 0; r < nrhs; ++r) bk[r] -= l * bi[r];
+            feasctrl_lu_col_update_sized(nrhs, bk, bi, l); /* rows k != i of B */
         }
         for (r = 0; r < nrhs; ++r) bk[r] /= LU[k + k * n];
     }
@@ -88,7 +97,7 @@ static inline void feasctrl_lu_solve_t_multi_sized(int n, const feasctrl_real *L
         feasctrl_real *bk = B + k * ld;
         for (i = k + 1; i < n; ++i) {
             const feasctrl_real l = LU[i + k * n], *bi = B + i * ld;
-            for (r = 0; r < nrhs; ++r) bk[r] -= l * bi[r];
+            feasctrl_lu_col_update_sized(nrhs, bk, bi, l); /* rows k != i of B */
         }
     }
     for (k = n - 1; k >= 0; --k) {
@@ -160,7 +169,7 @@ static inline void feasctrl_chol_solve_multi_sized(int n, const feasctrl_real *L
         feasctrl_real *bk = B + k * ld;
         for (i = 0; i < k; ++i) {
             const feasctrl_real l = L[k + i * n], *bi = B + i * ld;
-            for (r = 0; r < nrhs; ++r) bk[r] -= l * bi[r];
+            feasctrl_lu_col_update_sized(nrhs, bk, bi, l); /* rows k != i of B */
         }
         for (r = 0; r < nrhs; ++r) bk[r] /= L[k + k * n];
     }
@@ -168,7 +177,7 @@ static inline void feasctrl_chol_solve_multi_sized(int n, const feasctrl_real *L
         feasctrl_real *bk = B + k * ld;
         for (i = k + 1; i < n; ++i) {
             const feasctrl_real l = L[i + k * n], *bi = B + i * ld;
-            for (r = 0; r < nrhs; ++r) bk[r] -= l * bi[r];
+            feasctrl_lu_col_update_sized(nrhs, bk, bi, l); /* rows k != i of B */
         }
         for (r = 0; r < nrhs; ++r) bk[r] /= L[k + k * n];
     }
@@ -183,7 +192,8 @@ static inline void feasctrl_qr_reflect_sized(int m, int k, const feasctrl_real *
     for (i = k + 1; i < m; ++i) s += QR[i + k * m] * y[i];
     s *= tau;
     y[k] -= s;
-    for (i = k + 1; i < m; ++i) y[i] -= s * QR[i + k * m];
+    /* y[i] -= s QR_ik (x a and a x are the same product); y is never the reflector's column */
+    feasctrl_lu_col_update_sized(m - k - 1, y + k + 1, QR + k + 1 + k * m, s);
 }
 
 static inline void feasctrl_qr_apply_qt_sized(int m, int n, const feasctrl_real *QR, const feasctrl_real *tau,
