@@ -10,6 +10,7 @@
 #include "width_lp.h"
 
 #include <math.h>
+#include <string.h>
 
 #include "linalg.h"
 #include "linalg_sized.h"
@@ -146,6 +147,15 @@ static inline int setup_rows(int nr, int m, const feasctrl_real *A, const feasct
         for (i = 0; i < nr; ++i)
             if (scales[i] > smax) smax = scales[i];
     *lower = 0;
+    if (!scales) {
+        /* every row kept as it is (x 1 is x): copied, and the least b_i */
+        memcpy(w->A, A, sizeof(feasctrl_real) * (size_t)(nr * m));
+        memcpy(w->b, b, sizeof(feasctrl_real) * (size_t)nr);
+        for (i = 0; i < nr; ++i)
+            if (i == 0 || w->b[i] < *lower) *lower = w->b[i];
+        w->n_kept = nr;
+        return nr > 0 ? nr : -2;
+    }
     for (i = 0; i < nr; ++i) {
         feasctrl_real s = 1;
         if (scales) {
