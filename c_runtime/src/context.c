@@ -40,16 +40,26 @@ void feasctrl_nominal_state(feasctrl_real *x) {
 /* FNV-1a over 32-bit words in the machine's byte order (a checksum is only compared with one computed
  * on the same machine). Each step is a bijection of h for a given word, so any one changed word
  * changes the result. A word is one load, not four byte loads and shifts: this runs every tick. */
-static unsigned long fnv_words(unsigned long h, const void *data, size_t n) {
+static unsigned long fnv_words(unsigned long h0, const void *data, size_t n) {
     const unsigned char *p = (const unsigned char *)data;
+    uint32_t h = (uint32_t)h0; /* the same product mod 2^32 as the unsigned long's, masked */
     size_t i;
-    for (i = 0; i + 4 <= n; i += 4) {
+    /* four words a pass: one loop test per four (the same steps in the same order) */
+    for (i = 0; i + 16 <= n; i += 16) {
+        uint32_t w4[4];
+        memcpy(w4, p + i, 16);
+        h = (h ^ w4[0]) * 16777619u;
+        h = (h ^ w4[1]) * 16777619u;
+        h = (h ^ w4[2]) * 16777619u;
+        h = (h ^ w4[3]) * 16777619u;
+    }
+    for (; i + 4 <= n; i += 4) {
         uint32_t word;
         memcpy(&word, p + i, 4);
-        h = ((h ^ (unsigned long)word) * 16777619UL) & 0xffffffffUL;
+        h = (h ^ word) * 16777619u;
     }
-    for (; i < n; ++i) h = ((h ^ p[i]) * 16777619UL) & 0xffffffffUL;
-    return h;
+    for (; i < n; ++i) h = (h ^ p[i]) * 16777619u;
+    return (unsigned long)h;
 }
 
 /* A checksum of the parameters that change only at init and reset: catches
