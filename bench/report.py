@@ -33,7 +33,8 @@ def summary_rows(r: dict) -> list[tuple[str, str]]:
     """The headline figures of one robot, for the side-by-side table."""
     h, p = r["tick"]["hybrid"], r["tick"]["plain"]
     qp = r["qp"]
-    best = min((x for x in qp["peers"] if x["ns"]), key=lambda x: x["ns"]["median"])
+    peers_run = qp.get("applicable", True)
+    best = min((x for x in qp["peers"] if x["ns"]), key=lambda x: x["ns"]["median"]) if peers_run else None
     rs = r["reset"]
     ipo = rs["peers"][0]
     return [
@@ -53,9 +54,10 @@ def summary_rows(r: dict) -> list[tuple[str, str]]:
          f"({h['icount']['ir_median'] / r['model']['ir_per_call']:.0f}x)"),
         ("Python reference tick, ms (median)", f"{h['reference']['ns']['median'] / 1e6:.2f}"),
         ("reference / C, medians (hybrid)", f"{h['reference']['ratio_of_medians']:.0f}x"),
-        ("our QP, us (median; max err)", f"{us(qp['ours']['ns']['median'])}; {sci(qp['ours']['err_max'])}"),
+        ("our QP, us (median; max err)",
+         f"{us(qp['ours']['ns']['median'])}; {sci(qp['ours']['err_max'])}" if peers_run else "- (not (19): see its section)"),
         ("fastest peer QP, us (median; max err)",
-         f"{best['name']}: {us(best['ns']['median'])}; {sci(best['err_max'])}"),
+         f"{best['name']}: {us(best['ns']['median'])}; {sci(best['err_max'])}" if peers_run else "-"),
         ("our width LP / HiGHS (highspy), us", f"{us(r['lp']['ours']['ns']['median'])} / "
                                                  f"{us(r['lp']['highspy']['ns']['median'])}"),
         ("reset (QCQP) median / max, us", f"{us(rs['c']['ns']['median'])} / {us(rs['c']['ns']['max'])}"),
@@ -126,6 +128,15 @@ def robot_section(r: dict) -> list[str]:
           f"{sc['plain']['icount']['ir_median'] / mo['ir_per_call']:.0f}x in instructions.", ""]
 
     q = r["qp"]
+    if not q.get("applicable", True):
+        L += ["## The tick QP (19) against peer solvers", "", f"{q['why'][0].upper()}{q['why'][1:]}.", ""]
+    else:
+        L += qp_section(q)
+    return L + rest_of_section(r)
+
+
+def qp_section(q: dict) -> list[str]:
+    L = []
     L += ["## The tick QP (19) against peer solvers", "",
           f"{q['instances']} QPs: {q['problem']}. Of these, mu = 0 is optimal in {q['mu_zero_optimal']} (every "
           f"b_i >= 0); active rows at the optimum: median {q['active_rows']['median']:.0f}, max "
@@ -139,7 +150,11 @@ def robot_section(r: dict) -> list[str]:
                       p.get("failed", 0)])
     L += table(["solver", "time as", "median us", "p99 us", "max us", "err median", "err max", "viol max",
                 "failed"], qrows) + [""]
+    return L
 
+
+def rest_of_section(r: dict) -> list[str]:
+    L = []
     lp = r["lp"]
     L += ["## The width LP (11)", "",
           f"{lp['instances']} LPs (every tick's rows, scales: {lp['scales']}).", ""]

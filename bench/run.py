@@ -254,7 +254,16 @@ def reference_block(s, data: dict, enable_reset: int, u_max, plan: Plan) -> dict
 # ---- the QP and the LP against peers -------------------------------------------------------
 
 def qp_block(s, blocks: dict, plan: Plan) -> dict:
-    """Every feasible tick's QP (19) rows (feasctrl_last_qp), ours beside the peers."""
+    """Every feasible tick's QP (19) rows (feasctrl_last_qp), ours beside the peers. Only where the tick QP is
+    (19)'s min mu'mu: with the soft CLF row or the feedback target (biped3d) it is another QP, and timing ours
+    against peers that solve (19) would compare different problems (they differed by 0.14 in mu)."""
+    sol = s.robot.spec.solver
+    if sol.clf_soft_gain > 0 or sol.clf_feedback_gain > 0:
+        why = (f"not run: this robot's tick QP is not (19)'s min mu'mu (clf_soft_gain {sol.clf_soft_gain:g}, "
+               f"clf_feedback_gain {sol.clf_feedback_gain:g}: min |mu - mu_nom|^2 + p delta^2 under the soft CLF row), "
+               "so no peer solves the QP the tick solves")
+        log(f"QP (19) peers: {why}")
+        return dict(applicable=False, instances=0, why=why)
     items = []
     onset = s.robot.spec.solver.torque_rate_onset
     for name, d in blocks.items():
@@ -547,9 +556,10 @@ def targets(robot: str, res: dict) -> list[dict]:
             f"<= {TICK_OVER_MODEL_IR:g}x in instructions", fi <= TICK_OVER_MODEL_IR,
             "instructions: callgrind, independent of the load (the target); time: medians of the two runs' own samples")
     q = res["qp"]
-    ours_t = q["ours"]["ns"]["median"]
-    ours_e = q["ours"]["err_max"]
-    for p in q["peers"]:
+    peers_run = q.get("applicable", True)
+    ours_t = q["ours"]["ns"]["median"] if peers_run else None
+    ours_e = q["ours"]["err_max"] if peers_run else None
+    for p in q["peers"] if peers_run else []:
         if p["ns"] is None:
             continue
         faster = ours_t < p["ns"]["median"]
