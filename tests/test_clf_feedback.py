@@ -180,3 +180,27 @@ def test_the_target_keeps_the_pushed_walk_the_soft_row_alone_loses(fb2d):
                        g.ws.steps, u_max=g.u_max, control_dt=fb2d.scenario.control_dt,
                        touchdown_after=fb2d.scenario.touchdown_after, push=phase06_push(g.ws))
         assert r.completed and r.steps_completed == g.ws.steps == 20, (er, r.failure, r.steps_completed)
+
+
+def test_biped3d_says_when_the_soft_row_gives_way(fb3d):
+    """FEASCTRL_WARN_CLF_SOFTENED (8): on biped3d's welded Figs. 2-3 step without the reset, the C's status is the
+    reference's on every tick; status 8 comes only on ticks whose set is not empty (width >= 0, the QP not
+    relaxed) where the soft row gave way (delta > 0), and no OK tick hides a delta above rounding. Measured
+    2026-12-21: 211 ticks of 532 with status 8, from t = 0.002 s (the scenario's bounds are exceeded from the
+    first tick), 319 with status 1."""
+    from sim_harness.closed_loop import run_step
+    from sim_harness.library import CController
+    sc = fb3d.scenario
+    cmp = compare_in_loop(fb3d, enable_reset=0, u_max=sc.u_max, sync_alpha=True)
+    assert np.array_equal(cmp.trace.status, cmp.ref_status)
+    assert np.max(cmp.du) <= 1e-8 * np.max(sc.u_max), np.max(cmp.du)
+    rows = []
+    ctrl = CController(fb3d.lib, enable_reset=0, u_max=sc.u_max)
+    run_step(ctrl, fb3d.robot, sc, fb3d.x0,
+             on_tick=lambda t, x, u, info: rows.append((info.status, info.delta, info.width, info.qp_relaxed)))
+    st, delta, width, relaxed = (np.array(v) for v in zip(*rows))
+    soft = st == 8
+    assert np.sum(soft) >= 100 and soft[2], np.sum(soft)           # from the third tick on
+    assert np.all(delta[soft] > 0) and np.all(width[soft] >= 0) and np.all(relaxed[soft] == 0)
+    ok = st == 0
+    assert np.all(np.abs(delta[ok]) <= 1e-4 * (1 + 100 * np.max(sc.u_max))), np.max(np.abs(delta[ok]))
