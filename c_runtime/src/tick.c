@@ -10,6 +10,7 @@
 #include <string.h>
 
 #include "linalg.h"
+#define FEASCTRL_SIZED_FIXED 1 /* linalg_sized.h at constant sizes only: its loops unrolled */
 #include "linalg_sized.h"
 #include "qp_refine.h"
 #include "sqp.h"

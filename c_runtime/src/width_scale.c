@@ -3,6 +3,7 @@
 #include <math.h>
 
 #include "linalg.h"
+#define FEASCTRL_SIZED_FIXED 1 /* linalg_sized.h at constant sizes only: its loops unrolled */
 #include "linalg_sized.h"
 
 #define NQ FEASCTRL_NQ
