@@ -222,13 +222,15 @@ static inline int primal_point(int n, int m, feasctrl_lp_work_t *w, feasctrl_rea
     *width = w->pi[m];
     if (mu)
         for (j = 0; j < m; ++j) mu[j] = w->pi[j];
-    /* Check: every row holds at (mu, w), to rounding. */
+    /* Check: every row holds at (mu, w), to rounding: s <= tol (1 + mag). The row's scale mag >= 0 is
+     * summed only where s > tol, since tol (1 + mag) >= tol (and a NaN s or mag fails neither test):
+     * the same verdict on every row, without the scale's sum on the rows that hold (nearly all). */
     for (i = 0; i < n; ++i) {
-        feasctrl_real s = w->pi[m] - w->b[i], mag = absval(w->b[i]) + absval(w->pi[m]);
-        for (j = 0; j < m; ++j) {
-            s += w->A[i * m + j] * w->pi[j];
-            mag += absval(w->A[i * m + j] * w->pi[j]);
-        }
+        feasctrl_real s = w->pi[m] - w->b[i], mag;
+        for (j = 0; j < m; ++j) s += w->A[i * m + j] * w->pi[j];
+        if (!(s > tol)) continue;
+        mag = absval(w->b[i]) + absval(w->pi[m]);
+        for (j = 0; j < m; ++j) mag += absval(w->A[i * m + j] * w->pi[j]);
         if (s > tol * (1 + mag)) return FEASCTRL_LP_NUMERICAL;
     }
     return FEASCTRL_LP_OPTIMAL;
