@@ -13,7 +13,6 @@
 #include <string.h>
 
 #include "linalg.h"
-#define FEASCTRL_SIZED_FIXED 1 /* linalg_sized.h at constant sizes only: its loops unrolled */
 #include "linalg_sized.h"
 
 #ifdef FEASCTRL_USE_FLOAT

@@ -1,6 +1,9 @@
 /* The width LP (width_lp.h) warm-started from the last optimal basis. */
 #include <math.h>
 
+/* linalg_sized.h's loops unrolled here (the basis' LU at constant size), not in width_lp.c's cold solve or
+ * width_lp_empty.c's certificate: off the usual tick, they stay compact (M7 .text) */
+#define FEASCTRL_SIZED_FIXED 1
 #include "width_lp_simplex.h"
 
 /* The warm start. A basis of the dual is optimal when it is feasible (its multipliers
