@@ -29,7 +29,6 @@ SQP_LAYOUT_CHECK(a_pattern, FEASCTRL_QP_SQP_COL_TARGET >= 0 && FEASCTRL_QP_SQP_C
 #define ARMIJO R_(1e-4)
 #define MERIT_ULPS R_(16 * (sizeof(feasctrl_real) == sizeof(float) ? FLT_EPSILON : DBL_EPSILON))
 #define LS_STEPS 30
-#define AUX_SHIFTS 12 /* shifts of the auxiliary block tried: up to 1e3 (1 + dmax) */
 
 static feasctrl_real absval(feasctrl_real v) { return v < 0 ? -v : v; }
 
@@ -114,93 +113,6 @@ static feasctrl_real merit_scale(const feasctrl_real *z, feasctrl_real f, const 
         for (j = 0; j < NZ; ++j) a += absval(Jg[i + j * NG]) * absval(z[j]);
     }
     return absval(f) + nu * a;
-}
-
-/* A candidate's diagonal, shifted, all > 0: try_factor's test, also before a candidate is copied (two
- * NZ x NZ copies: ~40 k x86 instructions) */
-static int diagonal_positive(const feasctrl_real *M, feasctrl_real shift) {
-    int i;
-    for (i = 0; i < NZ; ++i)
-        if (!(M[i + i * NZ] + shift > 0)) return 0;
-    return 1;
-}
-
-/* The Cholesky factorisation of a candidate in w->H, unless a diagonal entry <= 0 (or NaN) already
- * fails it for certain (*tried stays 0; the next candidate overwrites w->H, so the iterates are the
- * same; biped3d's exact Hessian has a zero v block). Returns 1 when w->H holds the factor. */
-static int try_factor(feasctrl_real *H, int *tried) {
-    if (!diagonal_positive(H, 0)) return 0;
-    *tried = 1;
-    return feasctrl_chol_factor(NZ, H) == 0;
-}
-
-/* The Hessian the subproblem uses, factorised in w->H: the exact one when it is positive definite;
- * else (reset_input "free" only) the exact one shifted on the auxiliary variables only (z from
- * FEASCTRL_SQP_NTRAJ on: the law's input v and the margin w, which the cost does not price and the
- * CLF row couples to alpha* bilinearly, so the exact v block is 0), by the least 1e-8 (1 + dmax) 10^k
- * that makes it definite; else the convexified one, shifted until it is. One candidate per call, at
- * most one Cholesky factorisation (choose_hessian_step calls again for the ones ruled out without):
- * returns 0 when w->H holds the factor, 1 when the next call must try the next candidate, -1 when
- * none is definite. w->run: hstage 0 the exact one, 1 shifted on the auxiliary block, 2 the
- * convexified one; hk the shift's index. */
-static int hessian_candidate(feasctrl_sqp_work_t *w, feasctrl_real *Huse, int *tried) {
-    feasctrl_sqp_run_t *r = &w->run;
-    int i;
-    if (r->hstage == 0) {
-        feasctrl_real dmax = 0;
-        /* Huse keeps the exact Hessian: the model's when it is definite, the shifted candidates' base */
-        int keep = diagonal_positive(w->H, 0) || (FEASCTRL_QCQP_FREE_INPUT && AUX_SHIFTS > 0);
-        if (keep) memcpy(Huse, w->H, sizeof(w->H));
-        for (i = 0; i < NZ; ++i)
-            if (absval(w->H[i + i * NZ]) > dmax) dmax = absval(w->H[i + i * NZ]);
-        if (try_factor(w->H, tried)) return 0;
-        r->hk = 0;
-        r->hshift = R_(1e-8) * (1 + dmax);
-        r->hstage = FEASCTRL_QCQP_FREE_INPUT && AUX_SHIFTS > 0 ? 1 : 2;
-        r->hdmax = -1; /* stage 2 not entered yet */
-        return 1;
-    }
-    if (r->hstage == 1 && r->hk >= 0 && r->hk < AUX_SHIFTS) {
-        feasctrl_real shift = r->hshift;
-        for (i = FEASCTRL_SQP_NTRAJ; i < NZ; ++i) Huse[i + i * NZ] += r->hk == 0 ? shift : shift - shift / 10;
-        memcpy(w->H, Huse, sizeof(w->H));
-        if (try_factor(w->H, tried)) return 0;
-        ++r->hk;
-        r->hshift = shift * 10;
-        if (r->hk >= AUX_SHIFTS) r->hstage = 2;
-        return 1;
-    }
-    if (r->hstage == 2) {
-        feasctrl_real shift;
-        if (r->hdmax < 0) {
-            feasctrl_real dmax = 0;
-            for (i = 0; i < NZ; ++i)
-                if (absval(w->Hc[i + i * NZ]) > dmax) dmax = absval(w->Hc[i + i * NZ]);
-            r->hdmax = dmax;
-            r->hshift = 0;
-            r->hk = 0;
-        }
-        if (r->hk < 0 || r->hk >= 20) return -1;
-        shift = r->hshift;
-        if (diagonal_positive(w->Hc, shift)) {
-            memcpy(Huse, w->Hc, sizeof(w->Hc));
-            for (i = 0; i < NZ; ++i) Huse[i + i * NZ] += shift;
-            memcpy(w->H, Huse, sizeof(w->H));
-            if (try_factor(w->H, tried)) return 0;
-        }
-        r->hshift = shift == 0 ? R_(1e-8) * (1 + r->hdmax) : 10 * shift;
-        return ++r->hk >= 20 ? -1 : 1;
-    }
-    return -1; /* out of range: the state was overwritten */
-}
-
-/* The candidates in order until one is factorised (a phase) or none is left; those whose diagonal
- * rules them out cost no phase. */
-static int choose_hessian_step(feasctrl_sqp_work_t *w, feasctrl_real *Huse) {
-    for (;;) {
-        int tried = 0, h = hessian_candidate(w, Huse, &tried);
-        if (h != 1 || tried) return h;
-    }
 }
 
 /* d = L^-T (z' - v), from the unit form's answer in w->z_try. */
@@ -318,22 +230,29 @@ void feasctrl_sqp_begin(feasctrl_sqp_work_t *w, int *iw, feasctrl_real *cw) {
     r->qrow = 0;
 }
 
+/* The next iteration's start: its tests and the Hessian's evaluation (its factorisation is the next phase;
+ * before, they were one phase, 250 k M7 instructions on biped3d). */
+static int hessian_phase(feasctrl_sqp_work_t *w, int *iw, feasctrl_real *cw, int max_iter) {
+    feasctrl_sqp_run_t *r = &w->run;
+    r->phase = PH_HESS;
+    if (r->it < 0) return FEASCTRL_RESET_NUMERICAL; /* overwritten state */
+    if (r->it >= max_iter) return FEASCTRL_RESET_MAX_ITER;
+    if (!feasctrl_all_finite(NZ, w->grad) || !feasctrl_all_finite(NG, w->g)) return FEASCTRL_RESET_NUMERICAL;
+    hessian(w->z, w->lam, w->p, w->H, w->Hc, iw, cw);
+    r->hstage = 0;
+    r->phase = PH_HCHOOSE;
+    return FEASCTRL_SQP_RUNNING;
+}
+
 /* One phase; returns FEASCTRL_SQP_RUNNING or the final status. */
 static int sqp_phase(feasctrl_sqp_work_t *w, feasctrl_qp_sqp_ws_t *qp, feasctrl_refine_work_t *rw, int *iw,
                      feasctrl_real *cw, int max_iter, feasctrl_real tol, const unsigned long *digest) {
     feasctrl_sqp_run_t *r = &w->run;
     int i;
-    if (r->phase == PH_HESS) {
-        if (r->it < 0) return FEASCTRL_RESET_NUMERICAL; /* overwritten state */
-        if (r->it >= max_iter) return FEASCTRL_RESET_MAX_ITER;
-        if (!feasctrl_all_finite(NZ, w->grad) || !feasctrl_all_finite(NG, w->g)) return FEASCTRL_RESET_NUMERICAL;
-        hessian(w->z, w->lam, w->p, w->H, w->Hc, iw, cw);
-        r->hstage = 0;
-        r->phase = PH_HCHOOSE;
-    }
+    if (r->phase == PH_HESS) return hessian_phase(w, iw, cw, max_iter);
     if (r->phase == PH_HCHOOSE) {
-        /* the Hessian's evaluation and its first factorisation are one phase, every other factorisation one */
-        int h = choose_hessian_step(w, w->Huse);
+        /* each factorisation of a candidate is a phase (the Hessian's evaluation is the phase before) */
+        int h = feasctrl_i_sqp_hessian_step(w, w->Huse);
         if (h < 0) return FEASCTRL_RESET_NUMERICAL;
         if (h == 0) {
             r->phase = SQP_FORM_PHASES > 1 ? PH_QPFORM : PH_QP;
@@ -407,8 +326,8 @@ static int sqp_phase(feasctrl_sqp_work_t *w, feasctrl_qp_sqp_ws_t *qp, feasctrl_
             memcpy(w->Jg, w->Jg_try, sizeof(w->Jg));
             for (i = 0; i < NG; ++i) w->lam[i] = w->y[i] > 0 ? w->y[i] : 0;
             ++r->it;
-            r->phase = PH_HESS;
-            return FEASCTRL_SQP_RUNNING;
+            /* the accepted trial and the next Hessian's evaluation are one phase (55 k + 150 k M7 on biped3d) */
+            return hessian_phase(w, iw, cw, max_iter);
         }
         r->step = t * R_(0.5);
         if (++r->ls >= LS_STEPS) return FEASCTRL_RESET_LINESEARCH;

@@ -53,6 +53,10 @@ void feasctrl_sqp_begin(feasctrl_sqp_work_t *w, int *iw, feasctrl_real *cw);
 int feasctrl_sqp_advance(feasctrl_sqp_work_t *w, feasctrl_qp_sqp_ws_t *qp, feasctrl_refine_work_t *rw, int *iw,
                          feasctrl_real *cw, int max_iter, feasctrl_real tol, int max_phases, int *phases,
                          const unsigned long *digest);
+/* sqp_hessian.c: the next candidate Hessian (w->H, w->Hc evaluated; Huse the one used) factorised in w->H:
+ * 0 done, 1 another candidate's factorisation to try (the next phase), -1 none is definite. w->run.hstage = 0
+ * starts from the exact one. */
+int feasctrl_i_sqp_hessian_step(feasctrl_sqp_work_t *w, feasctrl_real *Huse);
 /* max(0, max g_i) at w->z. */
 feasctrl_real feasctrl_sqp_violation(const feasctrl_sqp_work_t *w);
 

@@ -1,0 +1,102 @@
+/*
+ * The SQP's Hessian (sqp.c): the choice of a positive definite one and its Cholesky factor, one candidate
+ * factorisation per call, so that the anytime reset can spend one phase on each (sqp.h).
+ */
+#include "sqp.h"
+
+#include <string.h>
+
+#include "linalg.h"
+
+#define NZ FEASCTRL_SQP_NZ
+#define R_(v) ((feasctrl_real)(v))
+#define AUX_SHIFTS 12 /* shifts of the auxiliary block tried: up to 1e3 (1 + dmax) */
+
+static feasctrl_real absval(feasctrl_real v) { return v < 0 ? -v : v; }
+
+/* A candidate's diagonal, shifted, all > 0: try_factor's test, also before a candidate is copied (two
+ * NZ x NZ copies: ~40 k x86 instructions) */
+static int diagonal_positive(const feasctrl_real *M, feasctrl_real shift) {
+    int i;
+    for (i = 0; i < NZ; ++i)
+        if (!(M[i + i * NZ] + shift > 0)) return 0;
+    return 1;
+}
+
+/* The Cholesky factorisation of a candidate in w->H, unless a diagonal entry <= 0 (or NaN) already
+ * fails it for certain (*tried stays 0; the next candidate overwrites w->H, so the iterates are the
+ * same; biped3d's exact Hessian has a zero v block). Returns 1 when w->H holds the factor. */
+static int try_factor(feasctrl_real *H, int *tried) {
+    if (!diagonal_positive(H, 0)) return 0;
+    *tried = 1;
+    return feasctrl_chol_factor(NZ, H) == 0;
+}
+
+/* The Hessian the subproblem uses, factorised in w->H: the exact one when it is positive definite;
+ * else (reset_input "free" only) the exact one shifted on the auxiliary variables only (z from
+ * FEASCTRL_SQP_NTRAJ on: the law's input v and the margin w, which the cost does not price and the
+ * CLF row couples to alpha* bilinearly, so the exact v block is 0), by the least 1e-8 (1 + dmax) 10^k
+ * that makes it definite; else the convexified one, shifted until it is. One candidate per call, at
+ * most one Cholesky factorisation (choose_hessian_step calls again for the ones ruled out without):
+ * returns 0 when w->H holds the factor, 1 when the next call must try the next candidate, -1 when
+ * none is definite. w->run: hstage 0 the exact one, 1 shifted on the auxiliary block, 2 the
+ * convexified one; hk the shift's index. */
+static int hessian_candidate(feasctrl_sqp_work_t *w, feasctrl_real *Huse, int *tried) {
+    feasctrl_sqp_run_t *r = &w->run;
+    int i;
+    if (r->hstage == 0) {
+        feasctrl_real dmax = 0;
+        /* Huse keeps the exact Hessian: the model's when it is definite, the shifted candidates' base */
+        int keep = diagonal_positive(w->H, 0) || (FEASCTRL_QCQP_FREE_INPUT && AUX_SHIFTS > 0);
+        if (keep) memcpy(Huse, w->H, sizeof(w->H));
+        for (i = 0; i < NZ; ++i)
+            if (absval(w->H[i + i * NZ]) > dmax) dmax = absval(w->H[i + i * NZ]);
+        if (try_factor(w->H, tried)) return 0;
+        r->hk = 0;
+        r->hshift = R_(1e-8) * (1 + dmax);
+        r->hstage = FEASCTRL_QCQP_FREE_INPUT && AUX_SHIFTS > 0 ? 1 : 2;
+        r->hdmax = -1; /* stage 2 not entered yet */
+        return 1;
+    }
+    if (r->hstage == 1 && r->hk >= 0 && r->hk < AUX_SHIFTS) {
+        feasctrl_real shift = r->hshift;
+        for (i = FEASCTRL_SQP_NTRAJ; i < NZ; ++i) Huse[i + i * NZ] += r->hk == 0 ? shift : shift - shift / 10;
+        memcpy(w->H, Huse, sizeof(w->H));
+        if (try_factor(w->H, tried)) return 0;
+        ++r->hk;
+        r->hshift = shift * 10;
+        if (r->hk >= AUX_SHIFTS) r->hstage = 2;
+        return 1;
+    }
+    if (r->hstage == 2) {
+        feasctrl_real shift;
+        if (r->hdmax < 0) {
+            feasctrl_real dmax = 0;
+            for (i = 0; i < NZ; ++i)
+                if (absval(w->Hc[i + i * NZ]) > dmax) dmax = absval(w->Hc[i + i * NZ]);
+            r->hdmax = dmax;
+            r->hshift = 0;
+            r->hk = 0;
+        }
+        if (r->hk < 0 || r->hk >= 20) return -1;
+        shift = r->hshift;
+        if (diagonal_positive(w->Hc, shift)) {
+            memcpy(Huse, w->Hc, sizeof(w->Hc));
+            for (i = 0; i < NZ; ++i) Huse[i + i * NZ] += shift;
+            memcpy(w->H, Huse, sizeof(w->H));
+            if (try_factor(w->H, tried)) return 0;
+        }
+        r->hshift = shift == 0 ? R_(1e-8) * (1 + r->hdmax) : 10 * shift;
+        return ++r->hk >= 20 ? -1 : 1;
+    }
+    return -1; /* out of range: the state was overwritten */
+}
+
+/* The candidates in order until one is factorised (a phase) or none is left; those whose diagonal
+ * rules them out cost no phase. */
+int feasctrl_i_sqp_hessian_step(feasctrl_sqp_work_t *w, feasctrl_real *Huse) {
+    for (;;) {
+        int tried = 0, h = hessian_candidate(w, Huse, &tried);
+        if (h != 1 || tried) return h;
+    }
+}
