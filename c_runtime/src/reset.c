@@ -151,7 +151,7 @@ feasctrl_real feasctrl_i_step_end_change(feasctrl_t *c, feasctrl_real t, const f
 void feasctrl_i_reset_start(feasctrl_t *c, feasctrl_real t, feasctrl_real target) {
     feasctrl_work_t *w = &c->work;
     reset_setup(c, t, target, 0);
-    feasctrl_sqp_begin(&w->sqp, w->iw, w->w);
+    feasctrl_sqp_begin(&w->sqp);
     w->sqp.run.active = 1;
 }
 

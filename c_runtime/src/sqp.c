@@ -202,7 +202,7 @@ static int subproblem_solve(feasctrl_sqp_work_t *w, feasctrl_qp_sqp_ws_t *qp, fe
 /* The SQP as a sequence of phases (sqp.h): each call of a phase does what one
  * stretch of the plain loop did, in the same order on the same data, so the
  * iterates do not depend on how the phases are spread over calls. */
-enum { PH_HESS = 0, PH_QP = 1, PH_LS = 2, PH_HCHOOSE = 3, PH_QPFORM = 4 };
+enum { PH_HESS = 0, PH_QP = 1, PH_LS = 2, PH_HCHOOSE = 3, PH_QPFORM = 4, PH_START = 5 };
 
 /* The subproblem's unit form, O(NG NZ^2 / 2) multiply-adds, is its own phases where it exceeds
  * FEASCTRL_SQP_FORM_WORK of them (biped3d: 31 rows x 1 326 = 41 k, 2 phases; it was 71 % of its
@@ -214,14 +214,13 @@ enum { PH_HESS = 0, PH_QP = 1, PH_LS = 2, PH_HCHOOSE = 3, PH_QPFORM = 4 };
 #define SQP_FORM_PHASES ((NG * SQP_FORM_ROW_WORK + FEASCTRL_SQP_FORM_WORK - 1) / FEASCTRL_SQP_FORM_WORK)
 #define SQP_FORM_ROWS ((NG + SQP_FORM_PHASES - 1) / SQP_FORM_PHASES)
 
-void feasctrl_sqp_begin(feasctrl_sqp_work_t *w, int *iw, feasctrl_real *cw) {
+void feasctrl_sqp_begin(feasctrl_sqp_work_t *w) {
     feasctrl_sqp_run_t *r = &w->run;
     int i;
     for (i = 0; i < NG; ++i) w->lam[i] = 0;
-    eval(w->z, w->p, &w->f, w->grad, w->g, w->Jg, iw, cw);
     r->nu = 1;
     r->it = 0;
-    r->phase = PH_HESS;
+    r->phase = PH_START;
     r->ls = 0;
     r->step = 1;
     r->phi0 = r->D = 0;
@@ -249,6 +248,11 @@ static int sqp_phase(feasctrl_sqp_work_t *w, feasctrl_qp_sqp_ws_t *qp, feasctrl_
                      feasctrl_real *cw, int max_iter, feasctrl_real tol, const unsigned long *digest) {
     feasctrl_sqp_run_t *r = &w->run;
     int i;
+    if (r->phase == PH_START) {
+        /* the QCQP at the start, then the first Hessian (one phase: the set-up's tick has the set-up's work) */
+        eval(w->z, w->p, &w->f, w->grad, w->g, w->Jg, iw, cw);
+        return hessian_phase(w, iw, cw, max_iter);
+    }
     if (r->phase == PH_HESS) return hessian_phase(w, iw, cw, max_iter);
     if (r->phase == PH_HCHOOSE) {
         /* each factorisation of a candidate is a phase (the Hessian's evaluation is the phase before) */
@@ -358,7 +362,7 @@ int feasctrl_sqp_advance(feasctrl_sqp_work_t *w, feasctrl_qp_sqp_ws_t *qp, feasc
 int feasctrl_sqp_solve(feasctrl_sqp_work_t *w, feasctrl_qp_sqp_ws_t *qp, feasctrl_refine_work_t *rw, int *iw,
                        feasctrl_real *cw, int max_iter, feasctrl_real tol, int *iters, feasctrl_real *violation) {
     int status;
-    feasctrl_sqp_begin(w, iw, cw);
+    feasctrl_sqp_begin(w);
     status = feasctrl_sqp_advance(w, qp, rw, iw, cw, max_iter, tol, 0, NULL, NULL);
     *iters = w->run.it;
     *violation = violation_of(w->g);

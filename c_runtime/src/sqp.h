@@ -32,13 +32,15 @@ int feasctrl_sqp_solve(feasctrl_sqp_work_t *w, feasctrl_qp_sqp_ws_t *qp, feasctr
                        feasctrl_real *cw, int max_iter, feasctrl_real tol, int *iters, feasctrl_real *violation);
 
 /* The same SQP in phases, for the anytime reset (a bounded amount of work per
- * call). A phase is one of: the Hessian (its evaluation and the choice of a
- * definite one, with its Cholesky factor; each further factorisation its own
- * phase), a share of the rows of the QP subproblem's unit form (where that
- * form exceeds FEASCTRL_SQP_FORM_WORK multiply-adds; else it is part of the
- * next phase), the QP subproblem with the convergence test, one trial of the
- * line search (one evaluation of the QCQP). feasctrl_sqp_begin starts from w->z with parameters w->p (the
- * multipliers zeroed, the QCQP evaluated at w->z); feasctrl_sqp_advance runs
+ * call). A phase is one of: the start (the QCQP evaluated at w->z, then the first
+ * Hessian's evaluation), one candidate Hessian's Cholesky factorisation (the exact
+ * one, else each shifted one its own phase; a candidate whose diagonal rules it
+ * out costs none), a share of the rows of the QP subproblem's unit form (where
+ * that form exceeds FEASCTRL_SQP_FORM_WORK multiply-adds; else it is part of the
+ * next phase), the QP subproblem with the convergence test, one trial of the line
+ * search (one evaluation of the QCQP; an accepted one also evaluates the next
+ * iteration's Hessian). feasctrl_sqp_begin only sets the state up (the multipliers
+ * zeroed: w->z and w->p are read by the first phase); feasctrl_sqp_advance runs
  * at most max_phases phases (<= 0: to the end) and returns
  * FEASCTRL_SQP_RUNNING while the SQP is not done, else the status
  * feasctrl_sqp_solve would return; *phases (may be NULL) receives the phases
@@ -49,7 +51,7 @@ int feasctrl_sqp_solve(feasctrl_sqp_work_t *w, feasctrl_qp_sqp_ws_t *qp, feasctr
  * (and its bounding settings hold) before OSQP runs on it, else the SQP
  * stops with FEASCTRL_SQP_CORRUPTED. */
 #define FEASCTRL_SQP_CORRUPTED (-100)
-void feasctrl_sqp_begin(feasctrl_sqp_work_t *w, int *iw, feasctrl_real *cw);
+void feasctrl_sqp_begin(feasctrl_sqp_work_t *w);
 int feasctrl_sqp_advance(feasctrl_sqp_work_t *w, feasctrl_qp_sqp_ws_t *qp, feasctrl_refine_work_t *rw, int *iw,
                          feasctrl_real *cw, int max_iter, feasctrl_real tol, int max_phases, int *phases,
                          const unsigned long *digest);

@@ -4,15 +4,56 @@
  */
 #include "sqp.h"
 
+#include <math.h>
 #include <string.h>
 
-#include "linalg.h"
 
 #define NZ FEASCTRL_SQP_NZ
 #define R_(v) ((feasctrl_real)(v))
 #define AUX_SHIFTS 12 /* shifts of the auxiliary block tried: up to 1e3 (1 + dmax) */
 
+#ifdef FEASCTRL_USE_FLOAT
+#define SQRT_ sqrtf
+#else
+#define SQRT_ sqrt
+#endif
+
 static feasctrl_real absval(feasctrl_real v) { return v < 0 ? -v : v; }
+
+/* feasctrl_chol_factor (linalg.c) of the NZ x NZ matrix in A, the same operations in the same order (each
+ * entry's dot product over k ascending; ISO C: no contraction, no reassociation), so the same bits: four rows
+ * of a column side by side share the load of L_jk (the factorisation was ~210 k of the M7's 235 k in the
+ * anytime reset's factorisation phase on biped3d). Returns 0, or -1 where a pivot is not > 0. */
+static int chol_nz(feasctrl_real *A) {
+    int i, j, k;
+    for (j = 0; j < NZ; ++j) {
+        feasctrl_real d = A[j + j * NZ];
+        for (k = 0; k < j; ++k) d -= A[j + k * NZ] * A[j + k * NZ];
+        if (!(d > 0)) return -1;
+        d = SQRT_(d);
+        A[j + j * NZ] = d;
+        for (i = j + 1; i + 3 < NZ; i += 4) {
+            feasctrl_real s0 = A[i + j * NZ], s1 = A[i + 1 + j * NZ], s2 = A[i + 2 + j * NZ], s3 = A[i + 3 + j * NZ];
+            for (k = 0; k < j; ++k) {
+                const feasctrl_real *a = A + i + k * NZ, l = A[j + k * NZ];
+                s0 -= a[0] * l;
+                s1 -= a[1] * l;
+                s2 -= a[2] * l;
+                s3 -= a[3] * l;
+            }
+            A[i + j * NZ] = s0 / d;
+            A[i + 1 + j * NZ] = s1 / d;
+            A[i + 2 + j * NZ] = s2 / d;
+            A[i + 3 + j * NZ] = s3 / d;
+        }
+        for (; i < NZ; ++i) {
+            feasctrl_real s = A[i + j * NZ];
+            for (k = 0; k < j; ++k) s -= A[i + k * NZ] * A[j + k * NZ];
+            A[i + j * NZ] = s / d;
+        }
+    }
+    return 0;
+}
 
 /* A candidate's diagonal, shifted, all > 0: try_factor's test, also before a candidate is copied (two
  * NZ x NZ copies: ~40 k x86 instructions) */
@@ -29,7 +70,7 @@ static int diagonal_positive(const feasctrl_real *M, feasctrl_real shift) {
 static int try_factor(feasctrl_real *H, int *tried) {
     if (!diagonal_positive(H, 0)) return 0;
     *tried = 1;
-    return feasctrl_chol_factor(NZ, H) == 0;
+    return chol_nz(H) == 0;
 }
 
 /* The Hessian the subproblem uses, factorised in w->H: the exact one when it is positive definite;
