@@ -149,7 +149,7 @@ static void subproblem_form(feasctrl_sqp_work_t *w, const feasctrl_real *Huse, i
         }
         feasctrl_qp_unit_shift(NZ, w->H, w->grad, w->v);
     }
-    feasctrl_qp_unit_rows(NZ, i0, i1, w->H, w->v, w->A, w->qp_l, w->qp_u, w->A, w->unit_l, w->unit_u);
+    feasctrl_i_sqp_unit_rows(i0, i1, w->H, w->v, w->A, w->qp_l, w->qp_u, w->unit_l, w->unit_u);
 }
 
 /* The QP subproblem at w->z from its unit form (subproblem_form): its step in w->d and multipliers

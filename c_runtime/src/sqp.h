@@ -59,6 +59,9 @@ int feasctrl_sqp_advance(feasctrl_sqp_work_t *w, feasctrl_qp_sqp_ws_t *qp, feasc
  * 0 done, 1 another candidate's factorisation to try (the next phase), -1 none is definite. w->run.hstage = 0
  * starts from the exact one. */
 int feasctrl_i_sqp_hessian_step(feasctrl_sqp_work_t *w, feasctrl_real *Huse);
+/* sqp_hessian.c: feasctrl_qp_unit_rows(NZ, i0, i1, L, v, A, l, u, A, lt, ut) (qp_refine.h) to the same bits. */
+void feasctrl_i_sqp_unit_rows(int i0, int i1, const feasctrl_real *L, const feasctrl_real *v, feasctrl_real *A,
+                              const feasctrl_real *l, const feasctrl_real *u, feasctrl_real *lt, feasctrl_real *ut);
 /* max(0, max g_i) at w->z. */
 feasctrl_real feasctrl_sqp_violation(const feasctrl_sqp_work_t *w);
 

@@ -1,6 +1,8 @@
 /*
- * The SQP's Hessian (sqp.c): the choice of a positive definite one and its Cholesky factor, one candidate
- * factorisation per call, so that the anytime reset can spend one phase on each (sqp.h).
+ * The SQP's dense kernels (sqp.c): the choice of a positive definite Hessian and its Cholesky factor, one
+ * candidate factorisation per call, so that the anytime reset can spend one phase on each (sqp.h), and the
+ * subproblem's unit form. Each kernel does its linalg.c / qp_refine.c counterpart's operations in the same
+ * order, so the iterates are the same bits.
  */
 #include "sqp.h"
 
@@ -139,5 +141,63 @@ int feasctrl_i_sqp_hessian_step(feasctrl_sqp_work_t *w, feasctrl_real *Huse) {
     for (;;) {
         int tried = 0, h = hessian_candidate(w, Huse, &tried);
         if (h != 1 || tried) return h;
+    }
+}
+
+#ifdef FEASCTRL_USE_FLOAT
+#define BOUND_INF_ 1e15f
+#else
+#define BOUND_INF_ 1e20
+#endif
+
+/* feasctrl_qp_unit_rows (qp_refine.c) for the SQP's NZ, in place (C = A), the same operations in the same
+ * order per row: four rows side by side share the loads of L (the form's first share was 166 k of the M7's
+ * instructions on biped3d). */
+void feasctrl_i_sqp_unit_rows(int i0, int i1, const feasctrl_real *L, const feasctrl_real *v, feasctrl_real *A,
+                              const feasctrl_real *l, const feasctrl_real *u, feasctrl_real *lt, feasctrl_real *ut) {
+    int i, j, k, r;
+    for (i = i0; i < i1; i += 4) {
+        feasctrl_real *c0, *c1, *c2, *c3, cv[4] = {0, 0, 0, 0};
+        if (i + 4 > i1) {
+            /* the last rows one at a time */
+            for (; i < i1; ++i) {
+                feasctrl_real *c = A + i * NZ, s0 = 0;
+                for (k = 0; k < NZ; ++k) {
+                    feasctrl_real s = c[k];
+                    for (j = 0; j < k; ++j) s -= L[k + j * NZ] * c[j];
+                    c[k] = s / L[k + k * NZ];
+                    s0 += c[k] * v[k];
+                }
+                lt[i] = l[i] > -BOUND_INF_ ? l[i] + s0 : l[i];
+                ut[i] = u[i] < BOUND_INF_ ? u[i] + s0 : u[i];
+            }
+            break;
+        }
+        c0 = A + i * NZ;
+        c1 = c0 + NZ;
+        c2 = c1 + NZ;
+        c3 = c2 + NZ;
+        for (k = 0; k < NZ; ++k) {
+            feasctrl_real s0 = c0[k], s1 = c1[k], s2 = c2[k], s3 = c3[k], dk = L[k + k * NZ];
+            for (j = 0; j < k; ++j) {
+                const feasctrl_real lk = L[k + j * NZ];
+                s0 -= lk * c0[j];
+                s1 -= lk * c1[j];
+                s2 -= lk * c2[j];
+                s3 -= lk * c3[j];
+            }
+            c0[k] = s0 / dk;
+            c1[k] = s1 / dk;
+            c2[k] = s2 / dk;
+            c3[k] = s3 / dk;
+            cv[0] += c0[k] * v[k];
+            cv[1] += c1[k] * v[k];
+            cv[2] += c2[k] * v[k];
+            cv[3] += c3[k] * v[k];
+        }
+        for (r = 0; r < 4; ++r) {
+            lt[i + r] = l[i + r] > -BOUND_INF_ ? l[i + r] + cv[r] : l[i + r];
+            ut[i + r] = u[i + r] < BOUND_INF_ ? u[i + r] + cv[r] : u[i + r];
+        }
     }
 }
