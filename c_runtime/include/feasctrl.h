@@ -79,9 +79,11 @@ typedef struct {
 /* The anytime reset (feasctrl_config_t.reset_budget = b > 0). When the guard
  * fires, that tick sets the QCQP (24) up from its own state and t (one phase)
  * and the SQP then runs at most b phases per tick (the set-up counts as one on
- * the guard tick); a phase is the Hessian (evaluation, choice of a definite one
- * and its Cholesky factor), the QP subproblem with the convergence test, or one
- * line-search trial (one QCQP evaluation). Meanwhile every tick runs its QP on
+ * the guard tick); a phase is the start (the QCQP and the first Hessian
+ * evaluated), one candidate Hessian's Cholesky factorisation, a share of the
+ * subproblem's unit form, the QP subproblem with the convergence test, or one
+ * line-search trial (one QCQP evaluation; an accepted one also evaluates the
+ * next Hessian) (c_runtime/src/sqp.h). Meanwhile every tick runs its QP on
  * the current alpha as usual (the relaxed QP where the width is low) and
  * reports info.sqp_status FEASCTRL_RESET_PENDING, info.sqp_iter the iterations
  * done so far; the guard starts no new SQP while one is in flight. The tick
