@@ -24,8 +24,8 @@ static feasctrl_real absval(feasctrl_real v) { return v < 0 ? -v : v; }
 
 /* feasctrl_chol_factor (linalg.c) of the NZ x NZ matrix in A, the same operations in the same order (each
  * entry's dot product over k ascending; ISO C: no contraction, no reassociation), so the same bits: four rows
- * of a column side by side share the load of L_jk (the factorisation was ~210 k of the M7's 235 k in the
- * anytime reset's factorisation phase on biped3d). Returns 0, or -1 where a pivot is not > 0. */
+ * of a column side by side share the load of L_jk (the anytime reset's factorisation phase on biped3d, M7:
+ * 235 k -> 125 k instructions). Returns 0, or -1 where a pivot is not > 0. */
 static int chol_nz(feasctrl_real *A) {
     int i, j, k;
     for (j = 0; j < NZ; ++j) {
