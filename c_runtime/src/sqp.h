@@ -32,13 +32,15 @@ int feasctrl_sqp_solve(feasctrl_sqp_work_t *w, feasctrl_qp_sqp_ws_t *qp, feasctr
                        feasctrl_real *cw, int max_iter, feasctrl_real tol, int *iters, feasctrl_real *violation);
 
 /* The same SQP in phases, for the anytime reset (a bounded amount of work per
- * call). A phase is one of: the Hessian (its evaluation and the choice of a
- * definite one, with its Cholesky factor; each further factorisation its own
- * phase), a share of the rows of the QP subproblem's unit form (where that
- * form exceeds FEASCTRL_SQP_FORM_WORK multiply-adds; else it is part of the
- * next phase), the QP subproblem with the convergence test, one trial of the
- * line search (one evaluation of the QCQP). feasctrl_sqp_begin starts from w->z with parameters w->p (the
- * multipliers zeroed, the QCQP evaluated at w->z); feasctrl_sqp_advance runs
+ * call). A phase is one of: the start (the QCQP evaluated at w->z, then the first
+ * Hessian's evaluation), one candidate Hessian's Cholesky factorisation (the exact
+ * one, else each shifted one its own phase; a candidate whose diagonal rules it
+ * out costs none), a share of the rows of the QP subproblem's unit form (where
+ * that form exceeds FEASCTRL_SQP_FORM_WORK multiply-adds; else it is part of the
+ * next phase), the QP subproblem with the convergence test, one trial of the line
+ * search (one evaluation of the QCQP; an accepted one also evaluates the next
+ * iteration's Hessian). feasctrl_sqp_begin only sets the state up (the multipliers
+ * zeroed: w->z and w->p are read by the first phase); feasctrl_sqp_advance runs
  * at most max_phases phases (<= 0: to the end) and returns
  * FEASCTRL_SQP_RUNNING while the SQP is not done, else the status
  * feasctrl_sqp_solve would return; *phases (may be NULL) receives the phases
@@ -49,10 +51,17 @@ int feasctrl_sqp_solve(feasctrl_sqp_work_t *w, feasctrl_qp_sqp_ws_t *qp, feasctr
  * (and its bounding settings hold) before OSQP runs on it, else the SQP
  * stops with FEASCTRL_SQP_CORRUPTED. */
 #define FEASCTRL_SQP_CORRUPTED (-100)
-void feasctrl_sqp_begin(feasctrl_sqp_work_t *w, int *iw, feasctrl_real *cw);
+void feasctrl_sqp_begin(feasctrl_sqp_work_t *w);
 int feasctrl_sqp_advance(feasctrl_sqp_work_t *w, feasctrl_qp_sqp_ws_t *qp, feasctrl_refine_work_t *rw, int *iw,
                          feasctrl_real *cw, int max_iter, feasctrl_real tol, int max_phases, int *phases,
                          const unsigned long *digest);
+/* sqp_hessian.c: the next candidate Hessian (w->H, w->Hc evaluated; Huse the one used) factorised in w->H:
+ * 0 done, 1 another candidate's factorisation to try (the next phase), -1 none is definite. w->run.hstage = 0
+ * starts from the exact one. */
+int feasctrl_i_sqp_hessian_step(feasctrl_sqp_work_t *w, feasctrl_real *Huse);
+/* sqp_hessian.c: feasctrl_qp_unit_rows(NZ, i0, i1, L, v, A, l, u, A, lt, ut) (qp_refine.h) to the same bits. */
+void feasctrl_i_sqp_unit_rows(int i0, int i1, const feasctrl_real *L, const feasctrl_real *v, feasctrl_real *A,
+                              const feasctrl_real *l, const feasctrl_real *u, feasctrl_real *lt, feasctrl_real *ut);
 /* max(0, max g_i) at w->z. */
 feasctrl_real feasctrl_sqp_violation(const feasctrl_sqp_work_t *w);
 
