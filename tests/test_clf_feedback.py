@@ -196,11 +196,16 @@ def test_biped3d_says_when_the_soft_row_gives_way(fb3d):
     assert np.max(cmp.du) <= 1e-8 * np.max(sc.u_max), np.max(cmp.du)
     rows = []
     ctrl = CController(fb3d.lib, enable_reset=0, u_max=sc.u_max)
-    run_step(ctrl, fb3d.robot, sc, fb3d.x0,
-             on_tick=lambda t, x, u, info: rows.append((info.status, info.delta, info.width, info.qp_relaxed)))
-    st, delta, width, relaxed = (np.array(v) for v in zip(*rows))
+
+    def tick(t, x, u, info):
+        b = ctrl.last_qp()[1]          # the tick's rows: its tolerance is 1e-4 (1 + max(1, |b|_inf))
+        rows.append((info.status, info.delta, info.width, info.qp_relaxed, 1e-4 * (1 + max(1.0, np.max(np.abs(b))))))
+    run_step(ctrl, fb3d.robot, sc, fb3d.x0, on_tick=tick)
+    st, delta, width, relaxed, tol = (np.array(v) for v in zip(*rows))
     soft = st == 8
     assert np.sum(soft) >= 100 and soft[2], np.sum(soft)           # from the third tick on
-    assert np.all(delta[soft] > 0) and np.all(width[soft] >= 0) and np.all(relaxed[soft] == 0)
-    ok = st == 0
-    assert np.all(np.abs(delta[ok]) <= 1e-4 * (1 + 100 * np.max(sc.u_max))), np.max(np.abs(delta[ok]))
+    assert np.all(width[soft] >= 0) and np.all(relaxed[soft] == 0)
+    # on every tick not relaxed (status 0 or 8): 8 exactly where the soft row gave way beyond the tolerance
+    clear = np.isin(st, (0, 8))
+    assert np.all(relaxed[clear] == 0) and np.sum(clear) + np.sum(st == 1) == len(st), np.unique(st)
+    np.testing.assert_array_equal(soft[clear], delta[clear] > tol[clear])
