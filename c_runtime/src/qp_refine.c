@@ -384,6 +384,34 @@ void feasctrl_qp_unit_bounds(int nz, int i0, int i1, const feasctrl_real *C, con
     }
 }
 
+/* feasctrl_qp_unit_dense at the tick QP's sizes: feasctrl_qp_unit_rows on all its rows at once, column by
+ * column in T (column-major, the rows innermost, so the rows' independent updates run side by side), then C
+ * row-major from T. Each row's operations are unit_rows' in its order: the same bits. On biped3d the unit
+ * form was 16 k of a median tick's 92 k x86 instructions. */
+void feasctrl_qp_unit_dense_tick(const feasctrl_real *L, const feasctrl_real *q, const feasctrl_real *A,
+                                 const feasctrl_real *l, const feasctrl_real *u, feasctrl_real *C, feasctrl_real *T,
+                                 feasctrl_real *v, feasctrl_real *lt, feasctrl_real *ut) {
+    enum { UZ = FEASCTRL_QP_TICK_NZ, UC = FEASCTRL_QP_TICK_NC };
+    feasctrl_real cv[UC];
+    int i, j, k;
+    feasctrl_qp_unit_shift(UZ, L, q, v);
+    for (i = 0; i < UC; ++i) cv[i] = 0;
+    for (k = 0; k < UZ; ++k) {
+        feasctrl_real d = L[k + k * UZ], vk = v[k], *tk = T + k * UC;
+        for (i = 0; i < UC; ++i) tk[i] = A[i * UZ + k];
+        for (j = 0; j < k; ++j) feasctrl_lu_col_update_sized(UC, tk, T + j * UC, L[k + j * UZ]);
+        for (i = 0; i < UC; ++i) {
+            tk[i] /= d;
+            cv[i] += tk[i] * vk;
+        }
+    }
+    for (i = 0; i < UC; ++i) {
+        for (k = 0; k < UZ; ++k) C[i * UZ + k] = T[k * UC + i];
+        lt[i] = l[i] > -BOUND_INF ? l[i] + cv[i] : l[i];
+        ut[i] = u[i] < BOUND_INF ? u[i] + cv[i] : u[i];
+    }
+}
+
 void feasctrl_qp_unit_dense(int nz, int nc, const feasctrl_real *L, const feasctrl_real *q, const feasctrl_real *A,
                             const feasctrl_real *l, const feasctrl_real *u, feasctrl_real *C, feasctrl_real *v,
                             feasctrl_real *lt, feasctrl_real *ut) {

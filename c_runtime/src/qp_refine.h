@@ -58,6 +58,12 @@ void feasctrl_qp_unit_dense(int nz, int nc, const feasctrl_real *L, const feasct
                             const feasctrl_real *l, const feasctrl_real *u, feasctrl_real *C, feasctrl_real *v,
                             feasctrl_real *lt, feasctrl_real *ut);
 
+/* feasctrl_qp_unit_dense at the tick QP's sizes (FEASCTRL_QP_TICK_NZ, _NC), to the same bits, through T
+ * (NZ x NC scratch, column-major; not overlapping C or A). */
+void feasctrl_qp_unit_dense_tick(const feasctrl_real *L, const feasctrl_real *q, const feasctrl_real *A,
+                                 const feasctrl_real *l, const feasctrl_real *u, feasctrl_real *C, feasctrl_real *T,
+                                 feasctrl_real *v, feasctrl_real *lt, feasctrl_real *ut);
+
 /* feasctrl_qp_unit_dense in pieces, to the same bits: v = L^-1 q (feasctrl_qp_unit_shift), then
  * rows i0 <= i < i1 of C, lt, ut (feasctrl_qp_unit_rows; C may be A itself: row i is formed in
  * place), so the unit form of a large QP can be spread over calls. */

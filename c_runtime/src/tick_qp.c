@@ -198,6 +198,20 @@ static void qp_unit_diag_form(feasctrl_work_t *w) {
     }
 }
 
+/* The unit form with a dense L (qp_unit_dense). rw->C is sized for the larger of the tick's QP and the
+ * SQP's subproblem but holds only the tick's unit form (the SQP's is in its own rows, sqp.A): where it is
+ * twice the tick's, its tail is the tick-sized kernel's column-major scratch. */
+#define TICK_UNIT_SCRATCH (FEASCTRL_REFINE_NC * FEASCTRL_REFINE_NZ >= 2 * NC * NZ)
+static void unit_dense(feasctrl_work_t *w) {
+    feasctrl_refine_work_t *rw = &w->refine;
+#if TICK_UNIT_SCRATCH
+    feasctrl_qp_unit_dense_tick(w->qp_L, w->qp_q, w->qp_C, w->qp_l, w->qp_u, rw->C, rw->C + NC * NZ, w->qp_v, rw->l,
+                                rw->u);
+#else
+    feasctrl_qp_unit_dense(NZ, NC, w->qp_L, w->qp_q, w->qp_C, w->qp_l, w->qp_u, rw->C, w->qp_v, rw->l, rw->u);
+#endif
+}
+
 /* z' = L' z + v and back: the unit form of qp_unit_dense. */
 static void to_unit(const feasctrl_work_t *w, const feasctrl_real *z, feasctrl_real *zt) {
     int i, k;
@@ -278,8 +292,7 @@ int feasctrl_i_solve_qp(feasctrl_t *c, int stage, feasctrl_real width, int again
         if (qp_cost_is_diagonal(c))
             qp_unit_diag_form(w);
         else
-            feasctrl_qp_unit_dense(NZ, NC, w->qp_L, w->qp_q, w->qp_C, w->qp_l, w->qp_u, rw->C, w->qp_v, rw->l,
-                                   rw->u);
+            unit_dense(w);
     }
     *iters = 0;
     if (FEASCTRL_QP_WARM_ACTIVE_SET && w->have_qp) {
