@@ -9,6 +9,8 @@
 #include <string.h>
 
 #include "linalg.h"
+#define FEASCTRL_SIZED_FIXED 1 /* linalg_sized.h at constant sizes only: its loops unrolled */
+#include "linalg_sized.h"
 #include "qp_refine.h"
 #include "width_lp.h"
 
@@ -128,9 +130,10 @@ static int qp_cost_is_diagonal(const feasctrl_t *c) {
     return !(c->work.rate_weight > 0 && c->have_u_last == 2) && !(FEASCTRL_CLF_FEEDBACK > 0);
 }
 
+FEASCTRL_LAYOUT_CHECK(rate_products_fit, NU * NY <= FEASCTRL_REFINE_NC * FEASCTRL_REFINE_NZ);
 static void tick_cost(feasctrl_t *c, feasctrl_real width) {
     feasctrl_work_t *w = &c->work;
-    feasctrl_real *H = w->qp_L, lam = (feasctrl_real)FEASCTRL_TORQUE_RATE_WEIGHT;
+    feasctrl_real *H = w->qp_L, *Ns = w->refine.C, lam = (feasctrl_real)FEASCTRL_TORQUE_RATE_WEIGHT;
     int i, j, k;
     for (i = 0; i < NZ * NZ; ++i) H[i] = 0;
     for (i = 0; i < NZ; ++i) { H[i + i * NZ] = 1; w->qp_q[i] = 0; }
@@ -151,10 +154,15 @@ static void tick_cost(feasctrl_t *c, feasctrl_real width) {
         lam *= ((feasctrl_real)FEASCTRL_RATE_ONSET - width) /
                ((feasctrl_real)FEASCTRL_RATE_ONSET - (feasctrl_real)FEASCTRL_RATE_FULL);
     /* Finite terms only (a bound of 1e-300 N m would overflow lambda / u_max^2): else no rate term. */
+    /* Ns[i NY + k] = s_i N_ik, the product each of the term's sums starts from (s_i N_ik N_ij is (s_i N_ik) N_ij
+     * in C), in rw->C: the unit form, formed after the cost, overwrites it. */
     if (lam > 0 && c->have_u_last == 2)
         for (i = 0; i < NU; ++i) {
             feasctrl_real si = lam / (c->u_max[i] * c->u_max[i]), di = si * (w->u0[i] - c->u_last[i]);
-            for (j = 0; j < NY; ++j) di += si * w->N[i + j * NU] * w->N[i + j * NU];
+            for (j = 0; j < NY; ++j) {
+                Ns[i * NY + j] = si * w->N[i + j * NU];
+                di += Ns[i * NY + j] * w->N[i + j * NU];
+            }
             if (!feasctrl_all_finite(1, &di)) lam = 0;
         }
     w->rate_weight = lam;
@@ -163,12 +171,15 @@ static void tick_cost(feasctrl_t *c, feasctrl_real width) {
         for (j = 0; j < NY; ++j) w->qp_q[j] = (feasctrl_real)FEASCTRL_CLF_FEEDBACK * w->a_clf[j];
     if (lam > 0 && c->have_u_last == 2) {
         for (i = 0; i < NU; ++i) {
-            feasctrl_real si = lam / (c->u_max[i] * c->u_max[i]);
-            feasctrl_real di = si * (w->u0[i] - c->u_last[i]);
-            for (j = 0; j < NY; ++j) {
-                feasctrl_real nij = w->N[i + j * NU];
-                w->qp_q[j] += nij * di;
-                for (k = 0; k <= j; ++k) H[k + j * NZ] += w->N[i + k * NU] * si * nij;
+            feasctrl_real di = lam / (c->u_max[i] * c->u_max[i]) * (w->u0[i] - c->u_last[i]);
+            for (j = 0; j < NY; ++j) w->qp_q[j] += w->N[i + j * NU] * di;
+        }
+        /* H_kj += s_i N_ik N_ij over i in order, for each entry (the columns' entries side by side) */
+        for (j = 0; j < NY; ++j) {
+            feasctrl_real *hj = H + j * NZ;
+            for (i = 0; i < NU; ++i) {
+                const feasctrl_real nij = w->N[i + j * NU], *ns = Ns + i * NY;
+                for (k = 0; k <= j; ++k) hj[k] += ns[k] * nij;
             }
         }
         for (j = 0; j < NY; ++j)
@@ -181,7 +192,7 @@ static void tick_cost(feasctrl_t *c, feasctrl_real width) {
     if (qp_cost_is_diagonal(c))
         for (i = 0; i < NZ; ++i) H[i + i * NZ] = FEASCTRL_QP_SQRT(H[i + i * NZ]);
     else
-        (void)feasctrl_chol_factor(NZ, H);
+        (void)feasctrl_chol_factor_sized(NZ, H);
 }
 
 /* The unit form of qp_unit_dense for a diagonal L and q = 0, to the same bits: row i of C is
