@@ -2,7 +2,7 @@
 
     cp build/<r>/bench/bench /tmp/bench-old          # before the change
     ... change, then make build/<r>/bench/bench ROBOT=<r> ...
-    python bench/ab.py <r> /tmp/bench-old [NEW] [--scenario hybrid|plain|both] [--rounds 8] [--reps 20]
+    python bench/ab.py <r> /tmp/bench-old [NEW] [--scenario hybrid|anytime|plain|both] [--rounds 8] [--reps 20]
                        [--instructions] [--work DIR]
 
 Replays the states `make bench ROBOT=r` recorded (build/<r>/bench/work/samples_<scenario>.bin, with the
@@ -28,7 +28,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 import cbench  # noqa: E402
 
 ROOT = Path(__file__).resolve().parent.parent
-SCENARIOS = ("hybrid", "plain")
+SCENARIOS = ("hybrid", "anytime", "plain")
 COMPARED = ("u", "width", "status", "reset")
 
 
@@ -42,7 +42,7 @@ def scenario_args(robot: str, scenario: str, results: Path | None = None,
         raise SystemExit(f"bench/ab.py: {samples if results.is_file() else results} is missing: "
                          f"run `make bench ROBOT={robot}` first")
     block = json.loads(results.read_text())["tick"][scenario]
-    return samples, cbench.tick_args(block["enable_reset"], block["u_max"])
+    return samples, cbench.tick_args(block["enable_reset"], block["u_max"], block.get("reset_budget_arg"))
 
 
 def same_outputs(a: cbench.DriverOut, b: cbench.DriverOut) -> list[str]:
@@ -81,7 +81,10 @@ def main(argv=None) -> int:
             raise SystemExit(f"bench/ab.py: no driver at {exe}")
     a.work.mkdir(parents=True, exist_ok=True)
     worse = 0
-    for scen in (SCENARIOS if a.scenario == "both" else (a.scenario,)):
+    # "both": every scenario the results have (older results have no anytime run)
+    have = json.loads((ROOT / "bench" / "results" / f"{a.robot}.json").read_text())["tick"] \
+        if (ROOT / "bench" / "results" / f"{a.robot}.json").is_file() else {}
+    for scen in ([k for k in SCENARIOS if k in have] if a.scenario == "both" else (a.scenario,)):
         samples, args = scenario_args(a.robot, scen)
         r = interleaved(a.old, new, samples, args, a.rounds, a.reps, a.work)
         differ = same_outputs(r["outputs"]["old"], r["outputs"]["new"])
@@ -93,8 +96,10 @@ def main(argv=None) -> int:
         print(f"  tick median over {a.rounds} rounds of {a.reps}: {mo / 1e3:.2f} -> {mn / 1e3:.2f} us "
               f"({(mn / mo - 1) * 100:+.1f} %)")
         if a.instructions:
-            ir = {k: np.median(cbench.callgrind_ticks(Path(exe), samples, a.work / f"cg_{k}_{scen}",
-                                                      int(args[0]), [float(v) for v in args[1:]])["ir_per_tick"])
+            nu = len(json.loads((ROOT / "bench" / "results" / f"{a.robot}.json").read_text())["tick"][scen]["u_max"])
+            budget = int(args[1 + nu]) if len(args) > 1 + nu else None
+            ir = {k: np.median(cbench.callgrind_ticks(Path(exe), samples, a.work / f"cg_{k}_{scen}", int(args[0]),
+                                                      [float(v) for v in args[1:1 + nu]], budget)["ir_per_tick"])
                   for k, exe in (("old", a.old), ("new", new))}
             print(f"  x86 instructions per tick, median: {ir['old']:.0f} -> {ir['new']:.0f} "
                   f"({(ir['new'] / ir['old'] - 1) * 100:+.1f} %)")

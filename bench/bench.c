@@ -153,10 +153,10 @@ int main(int argc, char **argv) {
     FILE *out;
     feasctrl_config_t cfg;
     feasctrl_real u_max[FEASCTRL_NU];
-    int enable_reset = 0;
+    int enable_reset = 0, reset_budget = -1;
     size_t stride;
 
-    if (argc < 6) return die("usage: bench tick|model|reset IN OUT REPS DUMP [ENABLE_RESET U_MAX...]");
+    if (argc < 6) return die("usage: bench tick|model|reset IN OUT REPS DUMP [ENABLE_RESET U_MAX... [RESET_BUDGET]]");
     mode = !strcmp(argv[1], "tick")    ? 0
            : !strcmp(argv[1], "model") ? 1
            : !strcmp(argv[1], "reset") ? 2
@@ -193,9 +193,12 @@ int main(int argc, char **argv) {
     }
     if (len < (size_t)(rec - in) + stride * (size_t)nitem) return die("the input file is short");
     if (mode == 0) {
-        if (argc != 7 + FEASCTRL_NU) return die("tick needs ENABLE_RESET and NU bounds");
+        if (argc != 7 + FEASCTRL_NU && argc != 8 + FEASCTRL_NU)
+            return die("tick needs ENABLE_RESET, NU bounds and optionally RESET_BUDGET");
         enable_reset = atoi(argv[6]);
         for (i = 0; i < FEASCTRL_NU; ++i) u_max[i] = (feasctrl_real)strtod(argv[7 + i], NULL);
+        /* feasctrl_config_t.reset_budget (0: immediate, b > 0: anytime); without it the spec's default */
+        if (argc == 8 + FEASCTRL_NU) reset_budget = atoi(argv[7 + FEASCTRL_NU]);
     }
 
     if (getenv("BENCH_CPU")) {
@@ -227,6 +230,7 @@ int main(int argc, char **argv) {
         if (!ist || !wid) return die("out of memory");
         feasctrl_default_config(&cfg);
         cfg.enable_reset = enable_reset;
+        if (reset_budget >= 0) cfg.reset_budget = reset_budget;
         cfg.u_max = u_max;
         /* r = -1: the warm-up (none under callgrind: one pass, every tick dumped) */
         for (r = dump_on ? 0 : -1; r < reps; ++r) {

@@ -139,13 +139,16 @@ def run_driver(exe: Path, mode: str, inp: Path, out: Path, reps: int, extra=(), 
     return read_out(out)
 
 
-def tick_args(enable_reset: int, u_max) -> list[str]:
-    return [str(int(enable_reset)), *(repr(float(v)) for v in u_max)]
+def tick_args(enable_reset: int, u_max, reset_budget: int | None = None) -> list[str]:
+    """The driver's tick arguments; ``reset_budget`` None: the spec's default (feasctrl_default_config)."""
+    return [str(int(enable_reset)), *(repr(float(v)) for v in u_max),
+            *([] if reset_budget is None else [str(int(reset_budget))])]
 
 
 # ---- callgrind ----------------------------------------------------------------
 
-def callgrind_ticks(exe: Path, samples_file: Path, workdir: Path, enable_reset: int, u_max) -> dict:
+def callgrind_ticks(exe: Path, samples_file: Path, workdir: Path, enable_reset: int, u_max,
+                    reset_budget: int | None = None) -> dict:
     """Instructions per feasctrl_step, per tick: make icount's mechanism (feasctrl_tools.callgrind:
     valgrind --tool=callgrind --collect-atstart=no --toggle-collect=feasctrl_step, a dump after every
     tick) on the benchmark's driver, so both scenarios of the benchmark are counted."""
@@ -155,8 +158,8 @@ def callgrind_ticks(exe: Path, samples_file: Path, workdir: Path, enable_reset: 
     shutil.rmtree(workdir, ignore_errors=True)
     workdir.mkdir(parents=True)
     prefix = callgrind.command(f"{workdir}/cg.out", "feasctrl_step")
-    res = run_driver(exe, "tick", samples_file, workdir / "out.bin", 1, tick_args(enable_reset, u_max), dump=True,
-                     prefix=prefix)
+    res = run_driver(exe, "tick", samples_file, workdir / "out.bin", 1, tick_args(enable_reset, u_max, reset_budget),
+                     dump=True, prefix=prefix)
     per_tick = callgrind.per_tick(workdir)
     if sorted(per_tick) != list(range(res.n)):
         raise RuntimeError(f"callgrind gave {len(per_tick)} per-tick dumps for {res.n} ticks")

@@ -32,6 +32,7 @@ def table(head: list[str], rows: list[list]) -> list[str]:
 def summary_rows(r: dict) -> list[tuple[str, str]]:
     """The headline figures of one robot, for the side-by-side table."""
     h, p = r["tick"]["hybrid"], r["tick"]["plain"]
+    a = r["tick"].get("anytime")   # absent in results from before the anytime run was measured
     qp = r["qp"]
     peers_run = qp.get("applicable", True)
     best = min((x for x in qp["peers"] if x["ns"]), key=lambda x: x["ns"]["median"]) if peers_run else None
@@ -39,21 +40,26 @@ def summary_rows(r: dict) -> list[tuple[str, str]]:
     ipo = rs["peers"][0]
     return [
         ("joints n (outputs, QP rows)", f"{r['n_joints']} ({r['ny']}, {r['nrows']})"),
-        ("tick median / p99 / max, us (Fig. 1 hybrid)",
+        ("tick median / p99 / max, us (Fig. 1 hybrid, immediate reset)",
          f"{us(h['plain']['median'])} / {us(h['plain']['p99'])} / {us(h['plain']['max'])}"),
+        ("tick median / p99 / max, us (hybrid, anytime reset b = 1)",
+         f"{us(a['plain']['median'])} / {us(a['plain']['p99'])} / {us(a['plain']['max'])}" if a else "-"),
         ("tick median / p99 / max, us (plain CLF-QP)",
          f"{us(p['plain']['median'])} / {us(p['plain']['p99'])} / {us(p['plain']['max'])}"),
-        ("tick with the reset, us", ", ".join(us(t["plain_median_ns"]) for t in h["reset_ticks"]) or "-"),
-        ("instructions per tick, median / p99 / worst (hybrid)",
+        ("tick with the reset, us (immediate)", ", ".join(us(t["plain_median_ns"]) for t in h["reset_ticks"]) or "-"),
+        ("instructions per tick, median / p99 / worst (hybrid, immediate reset)",
          f"{h['icount']['ir_median']:,.0f} / {h['icount'].get('ir_p99', float('nan')):,.0f} / {h['icount']['ir_max']:,}"),
+        ("instructions per tick, median / p99 / worst (hybrid, anytime reset b = 1)",
+         f"{a['icount']['ir_median']:,.0f} / {a['icount'].get('ir_p99', float('nan')):,.0f} / {a['icount']['ir_max']:,}"
+         if a else "-"),
         ("instructions per tick, median / p99 / worst (plain)",
          f"{p['icount']['ir_median']:,.0f} / {p['icount'].get('ir_p99', float('nan')):,.0f} / {p['icount']['ir_max']:,}"),
         ("model evaluation, us (median)", us(r["model"]["ns"]["median"], 3)),
-        ("tick / model, medians (hybrid): time (instructions)",
+        ("tick / model, medians (hybrid, immediate): time (instructions)",
          f"{h['plain']['median'] / r['model']['ns']['median']:.0f}x "
          f"({h['icount']['ir_median'] / r['model']['ir_per_call']:.0f}x)"),
         ("Python reference tick, ms (median)", f"{h['reference']['ns']['median'] / 1e6:.2f}"),
-        ("reference / C, medians (hybrid)", f"{h['reference']['ratio_of_medians']:.0f}x"),
+        ("reference / C, medians (hybrid, immediate)", f"{h['reference']['ratio_of_medians']:.0f}x"),
         ("our QP, us (median; max err)",
          f"{us(qp['ours']['ns']['median'])}; {sci(qp['ours']['err_max'])}" if peers_run else "- (not (19): see its section)"),
         ("fastest peer QP, us (median; max err)",
@@ -64,6 +70,17 @@ def summary_rows(r: dict) -> list[tuple[str, str]]:
         ("Ipopt median / max, us", f"{us(ipo['ns']['median'])} / {us(ipo['ns']['max'])}"),
         ("targets met", f"{sum(t['met'] for t in r['targets'])} of {len(r['targets'])}"),
     ]
+
+
+def work_ticks(b: dict) -> str:
+    """The ticks that ran the reset's SQP phases (reset_work_ticks): how many, their span, the worst in time."""
+    wt = b.get("reset_work_ticks")
+    if not wt:
+        return "-" if wt is not None or not b.get("resets") else "(not recorded)"
+    worst = max(wt, key=lambda t: t["plain_median_ns"])
+    return (f"{len(wt)} (ticks {wt[0]['tick']}-{wt[-1]['tick']}, {sum(t['phases'] for t in wt)} phases); worst tick "
+            f"{worst['tick']}: {us(worst['plain_median_ns'])} ({worst['phases']} phase(s), reset phase "
+            f"{us(worst['reset_phase_median_ns'])}{', the guard' if worst['guard'] and worst is wt[0] else ''})")
 
 
 def robot_section(r: dict) -> list[str]:
@@ -101,6 +118,7 @@ def robot_section(r: dict) -> list[str]:
         row(f"phase {ph}: median / p99 (us), share",
             lambda b, ph=ph: f"{us(b['phases'][ph]['median'])} / {us(b['phases'][ph]['p99'])}, "
                              f"{100 * (b['phases'][ph]['share_of_sum_of_medians'] or 0):.0f} %")
+    row("ticks running the reset's SQP phases: count; worst, plain (us)", work_ticks)
     row("the reset tick: plain / profiling (us)",
         lambda b: ", ".join(f"tick {t['tick']}: {us(t['plain_median_ns'])} / {us(t['prof_median_ns'])} "
                             f"(reset phase {us(t['phases_median_ns']['reset SQP'])}, {t['sqp_iter']} SQP it.)"
@@ -109,11 +127,14 @@ def robot_section(r: dict) -> list[str]:
     row("x86 instructions per tick (callgrind): median / worst",
         lambda b: f"{b['icount']['ir_median']:,.0f} / {b['icount']['ir_max']:,} (tick {b['icount']['worst_tick']}"
                   f"{', the reset' if b['icount']['worst_tick_reset'] else ''})")
+    no_ref = "- (not run: an SQP in flight is no per-tick state)"
     row("Python reference: median / max (ms)",
-        lambda b: f"{b['reference']['ns']['median'] / 1e6:.2f} / {b['reference']['ns']['max'] / 1e6:.1f}")
+        lambda b: f"{b['reference']['ns']['median'] / 1e6:.2f} / {b['reference']['ns']['max'] / 1e6:.1f}"
+        if b.get("reference") else no_ref)
     row("reference / C: ratio of medians (per-tick ratio median)",
-        lambda b: f"{b['reference']['ratio_of_medians']:.0f}x ({b['reference']['per_tick_ratio']['median']:.0f}x)")
-    row("reference vs C torques, max |du| (N m)", lambda b: sci(b["reference"]["max_du_vs_c"]))
+        lambda b: f"{b['reference']['ratio_of_medians']:.0f}x ({b['reference']['per_tick_ratio']['median']:.0f}x)"
+        if b.get("reference") else "-")
+    row("reference vs C torques, max |du| (N m)", lambda b: sci(b["reference"]["max_du_vs_c"]) if b.get("reference") else "-")
     L += table(["", *(sc[n]["scenario"] for n in names)], rows) + [""]
 
     mo = r["model"]

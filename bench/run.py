@@ -127,12 +127,13 @@ def loadavg() -> list[float] | None:
 
 # ---- the tick ----------------------------------------------------------------------------
 
-def record_run(s, enable_reset: int, u_max):
-    """A closed-loop step with the C controller (cffi, plain build): its states, and per tick the QP rows."""
+def record_run(s, enable_reset: int, u_max, reset_budget: int | None = None):
+    """A closed-loop step with the C controller (cffi, plain build): its states, and per tick the QP rows.
+    ``reset_budget``: feasctrl_config_t.reset_budget (None: the spec's)."""
     from sim_harness.closed_loop import run_step
     from sim_harness.library import CController
 
-    ctrl = CController(s.lib, enable_reset=enable_reset, u_max=u_max)
+    ctrl = CController(s.lib, enable_reset=enable_reset, u_max=u_max, reset_budget=reset_budget)
     rows = []
     alpha = [ctrl.alpha]
     u_prev = [None]   # the last torque: the slew-rate rows' centre on the next tick (none on a step's first)
@@ -141,7 +142,8 @@ def record_run(s, enable_reset: int, u_max):
         A, b, lam = ctrl.last_qp()
         rows.append(dict(A=A, b=b, lam=lam, mu=info.mu.copy(), relaxed=int(info.qp_relaxed), width=info.width,
                          reset=int(info.reset), V=info.V, first=len(rows) == 0, alpha_before=alpha[0],
-                         t=float(t), x=np.array(x, float), u_prev=u_prev[0], rate_relaxed=int(info.rate_relaxed)))
+                         t=float(t), x=np.array(x, float), u_prev=u_prev[0], rate_relaxed=int(info.rate_relaxed),
+                         sqp_phases=int(info.sqp_phases), guard=int(info.guard)))
         alpha[0] = ctrl.alpha
         u_prev[0] = np.array(u, float)
 
@@ -161,13 +163,20 @@ def limit_ticks(tr, plan: Plan) -> int:
     return min(n, k)
 
 
-def tick_block(s, robot: str, name: str, enable_reset: int, u_max, plan: Plan, work: Path) -> tuple[dict, dict]:
-    tr, rows = record_run(s, enable_reset, u_max)
+def budget_arg(s, reset_budget: int | None) -> int | None:
+    """The driver's RESET_BUDGET argument: none where the budget is the spec's default (drivers built before
+    the argument existed replay such a run too, bench/ab.py)."""
+    return None if reset_budget is None or reset_budget == s.robot.spec.solver.reset_budget else int(reset_budget)
+
+
+def tick_block(s, robot: str, name: str, enable_reset: int, u_max, plan: Plan, work: Path,
+               reset_budget: int | None = None) -> tuple[dict, dict]:
+    tr, rows = record_run(s, enable_reset, u_max, reset_budget)
     n = limit_ticks(tr, plan)
     t, x = tr.t[:n], tr.x[:n]
     samples = work / f"samples_{name}.bin"
     cbench.write_samples(samples, t, x)
-    args = cbench.tick_args(enable_reset, u_max)
+    args = cbench.tick_args(enable_reset, u_max, budget_arg(s, reset_budget))
     # The two builds alternate in chunks of repetitions, so that a change of the machine's load
     # during the run falls on both alike; every chunk is its own process with its own warm-up.
     chunks = max(1, min(plan.chunks, plan.reps))
@@ -198,8 +207,13 @@ def tick_block(s, robot: str, name: str, enable_reset: int, u_max, plan: Plan, w
         v["share_of_sum_of_medians"] = v["median"] / msum if msum > 0 else None
     no_reset = np.ones(n, bool)
     no_reset[resets] = False
+    # the ticks that ran the reset's SQP phases (the immediate reset: its guard tick, which applies it; the
+    # anytime reset: the guard tick and the ticks after it until the tick that applies alpha*)
+    work_ticks = [k for k in range(n) if rows[k]["sqp_phases"] > 0]
     out = dict(
         enable_reset=int(enable_reset), u_max=[float(v) for v in u_max], ticks=int(n), ticks_in_loop=int(len(tr.t)),
+        reset_budget=None if reset_budget is None else int(reset_budget),
+        reset_budget_arg=budget_arg(s, reset_budget),
         end_reason=tr.end_reason, reps=plan.reps, resets=resets,
         status_counts={str(int(k)): int(v) for k, v in zip(*np.unique(plain.items["status"], return_counts=True))},
         relaxed_ticks=int(np.sum(plain.items["qp_relaxed"])),
@@ -212,6 +226,10 @@ def tick_block(s, robot: str, name: str, enable_reset: int, u_max, plan: Plan, w
                           prof_median_ns=float(np.median(prof.ns[:, k])),
                           phases_median_ns={p: float(np.median(ph[:, k, i])) for i, p in enumerate(cbench.PHASES)},
                           sqp_iter=int(plain.items["sqp_iter"][k])) for k in resets],
+        reset_work_ticks=[dict(tick=k, phases=rows[k]["sqp_phases"], guard=rows[k]["guard"], reset=rows[k]["reset"],
+                               plain_median_ns=float(np.median(plain.ns[:, k])),
+                               reset_phase_median_ns=float(np.median(ph[:, k, cbench.PHASES.index("reset SQP")])))
+                          for k in work_ticks],
     )
     data = dict(t=t, x=x, rows=rows[:n], samples=samples, qp_ns=np.median(ph[:, :, 4], axis=0),
                 lp_ns=np.median(ph[:, :, 2], axis=0), tick_ns=per_tick_med, trace=tr,
@@ -219,13 +237,15 @@ def tick_block(s, robot: str, name: str, enable_reset: int, u_max, plan: Plan, w
     return out, data
 
 
-def icount_block(robot: str, name: str, data: dict, enable_reset: int, u_max, plan: Plan, work: Path) -> dict:
+def icount_block(robot: str, name: str, data: dict, enable_reset: int, u_max, plan: Plan, work: Path,
+                 budget: int | None = None) -> dict:
     samples = data["samples"]
     if plan.icount_ticks:
         samples = work / f"samples_{name}_icount.bin"
         cbench.write_samples(samples, data["t"][:plan.icount_ticks], data["x"][:plan.icount_ticks])
     log(f"{name}: instructions per tick under callgrind")
-    return cbench.callgrind_ticks(cbench.driver(robot, False), samples, work / f"callgrind_{name}", enable_reset, u_max)
+    return cbench.callgrind_ticks(cbench.driver(robot, False), samples, work / f"callgrind_{name}", enable_reset, u_max,
+                                  budget)
 
 
 def reference_block(s, data: dict, enable_reset: int, u_max, plan: Plan) -> dict:
@@ -529,6 +549,18 @@ TARGETS = {  # robot: (tick median us, reset median us); the defaults for any ot
 }
 TICK_OVER_MODEL_IR = 5.0
 
+# The tick runs: (name, enable_reset, reset_budget). "hybrid" is Fig. 1's controller with the immediate reset
+# (the whole SQP on the guard tick, reset_budget 0); "anytime" the same controller with the anytime reset at
+# one SQP phase per tick (reset_budget 1: the reset spread over the ticks after the guard's, its own closed
+# loop recorded); "plain" the CLF-QP without the reset. The targets are judged on each.
+SCENARIO_RUNS = (("hybrid", 1, 0), ("anytime", 1, 1), ("plain", 0, None))
+SCENARIOS = tuple(n for n, _, _ in SCENARIO_RUNS)
+SCENARIO_LABEL = dict(hybrid="hybrid, immediate reset", anytime="hybrid, anytime reset b = 1", plain="plain")
+SCENARIO_TITLE = dict(
+    hybrid="Fig. 1: hybrid feasibility controller (enable_reset = 1), the immediate reset (reset_budget = 0)",
+    anytime="the same with the anytime reset (reset_budget = 1: one SQP phase per tick)",
+    plain="plain CLF-QP (enable_reset = 0)")
+
 
 def targets(robot: str, res: dict) -> list[dict]:
     tick_us, reset_us = TARGETS.get(robot, TARGETS["biped3d"])
@@ -537,8 +569,9 @@ def targets(robot: str, res: dict) -> list[dict]:
     def add(name, value, goal, met, note=""):
         out.append(dict(target=name, value=value, goal=goal, met=bool(met), note=note))
 
-    for sc in ("hybrid", "plain"):
+    for sc in (k for k in SCENARIOS if k in res["tick"]):
         b = res["tick"][sc]
+        sc = SCENARIO_LABEL[sc]
         med = b["plain"]["median"] / 1e3
         add(f"tick median ({sc})", f"{med:.2f} us", f"< {tick_us:g} us", med < tick_us)
         p99 = b["plain"]["p99"] / b["plain"]["median"]
@@ -548,8 +581,9 @@ def targets(robot: str, res: dict) -> list[dict]:
         p99i = ic["ir_p99"] / ic["ir_median"]
         add(f"tick p99 / median, instructions ({sc})", f"{p99i:.2f}", "<= 3", p99i <= 3.0,
             "callgrind, one count per tick: independent of the machine's load")
-        r = b["reference"]["ratio_of_medians"]
-        add(f"reference / C tick, medians ({sc})", f"{r:.0f}x", ">= 300x", r >= 300)
+        if b.get("reference") is not None:
+            r = b["reference"]["ratio_of_medians"]
+            add(f"reference / C tick, medians ({sc})", f"{r:.0f}x", ">= 300x", r >= 300)
         fl = b["plain"]["median"] / res["model"]["ns"]["median"]
         fi = b["icount"]["ir_median"] / res["model"]["ir_per_call"]
         add(f"tick / model evaluation, medians ({sc})", f"{fi:.1f}x in instructions (time: {fl:.1f}x)",
@@ -605,18 +639,25 @@ def run(robot: str, plan: Plan, out_dir: Path) -> dict:
                ny=s.lib.ny, nrows=s.lib.nrows, nalpha=s.lib.nalpha, width_mode=s.robot.spec.width_mode,
                machine=machine(robot), plan=plan.__dict__.copy(), tick={})
     blocks = {}
-    pb = bar(total=7, desc=f"bench {robot}", unit="block")
-    for name, er in (("hybrid", 1), ("plain", 0)):
+    pb = bar(total=5 + len(SCENARIO_RUNS), desc=f"bench {robot}", unit="block")
+    for name, er, budget in SCENARIO_RUNS:
         pb.set_postfix_str(f"tick ({name})")
-        b, d = step(f"tick ({name}): record and replay", lambda: tick_block(s, robot, name, er, u_fig, plan, work))
-        b["scenario"] = ("Fig. 1: hybrid feasibility controller (enable_reset = 1)" if er else
-                         "plain CLF-QP (enable_reset = 0)") + ", the scenario's torque bounds"
+        b, d = step(f"tick ({name}): record and replay",
+                    lambda: tick_block(s, robot, name, er, u_fig, plan, work, budget))
+        b["scenario"] = SCENARIO_TITLE[name] + ", the scenario's torque bounds"
         b["icount"] = step(f"tick ({name}): instructions under callgrind",
-                           lambda: icount_block(robot, name, d, er, u_fig, plan, work))
-        log(f"{name}: the Python reference")
-        b["reference"] = step(f"tick ({name}): the Python reference", lambda: reference_block(s, d, er, u_fig, plan))
+                           lambda: icount_block(robot, name, d, er, u_fig, plan, work, b["reset_budget_arg"]))
+        if name == "anytime":
+            # the per-tick reference replay sets alpha and the last torque tick by tick; an SQP in flight
+            # across ticks is not a per-tick state it can be handed (tests/test_anytime_reset.py checks it)
+            b["reference"] = None
+        else:
+            log(f"{name}: the Python reference")
+            b["reference"] = step(f"tick ({name}): the Python reference",
+                                  lambda: reference_block(s, d, er, u_fig, plan))
         res["tick"][name] = b
-        blocks[name] = d
+        if name != "anytime":   # the QP and LP peers: the immediate reset's and the plain run's ticks, as before
+            blocks[name] = d
         pb.update()
     for key, label, fn in (("model", "the model floor", lambda: model_block(robot, blocks["hybrid"], plan, work)),
                            ("qp", "the QP (19) peers", lambda: qp_block(s, blocks, plan)),
@@ -637,7 +678,9 @@ def run(robot: str, plan: Plan, out_dir: Path) -> dict:
     report.write_markdown(out_dir, robot)
     met = sum(t["met"] for t in res["targets"])
     h, p_ = res["tick"]["hybrid"]["plain"], res["tick"]["plain"]["plain"]
-    print(f"{robot} ({res['mode']}, {res['wall_seconds']:.0f} s): tick median {h['median'] / 1e3:.2f} us (hybrid), "
+    a_ = res["tick"]["anytime"]["plain"]
+    print(f"{robot} ({res['mode']}, {res['wall_seconds']:.0f} s): tick median {h['median'] / 1e3:.2f} us (hybrid, "
+          f"immediate reset), {a_['median'] / 1e3:.2f} us (hybrid, anytime reset b = 1), "
           f"{p_['median'] / 1e3:.2f} us (plain); reset median {res['reset']['c']['ns']['median'] / 1e3:.0f} us; "
           f"targets met {met} of {len(res['targets'])}\n"
           f"wrote {out_dir / (robot + '.json')} and {out_dir / (robot + '.md')}", flush=True)

@@ -108,6 +108,24 @@ def test_tick_replay_is_the_loop_and_is_timed_per_phase(fast):
     assert res["tick"]["plain"]["enable_reset"] == 0 and res["tick"]["plain"]["resets"] == []
 
 
+def test_the_anytime_reset_run_is_measured_beside_the_immediate_one(fast):
+    """The hybrid controller twice: the immediate reset (reset_budget 0, the whole SQP on the guard tick) and the
+    anytime reset at one SQP phase per tick (its own closed loop), each named as such in the report and the
+    targets; the anytime run spreads its SQP over several ticks, at most one phase each."""
+    res, out = fast
+    h, a = res["tick"]["hybrid"], res["tick"]["anytime"]
+    assert h["reset_budget"] == 0 and a["reset_budget"] == 1 and a["enable_reset"] == 1
+    assert a["replay_matches_loop"] and finite_stats(a["plain"]) and a["reference"] is None
+    assert len(h["reset_work_ticks"]) == len(h["resets"]) >= 1        # immediate: the guard tick does it all
+    assert len(a["reset_work_ticks"]) > 1 and all(t["phases"] == 1 for t in a["reset_work_ticks"])
+    assert a["reset_work_ticks"][0]["guard"] == 1
+    names = [t["target"] for t in res["targets"]]
+    assert "tick median (hybrid, immediate reset)" in names and "tick median (hybrid, anytime reset b = 1)" in names
+    assert "tick p99 / median (hybrid, anytime reset b = 1)" in names
+    md = (out / f"{ROBOT}.md").read_text()
+    assert "the immediate reset (reset_budget = 0)" in md and "the anytime reset (reset_budget = 1" in md
+
+
 def test_reference_agrees_with_the_c_tick(fast):
     res, _ = fast
     for name in ("hybrid", "plain"):
