@@ -399,7 +399,12 @@ void feasctrl_qp_unit_dense_tick(const feasctrl_real *L, const feasctrl_real *q,
     for (k = 0; k < UZ; ++k) {
         feasctrl_real d = L[k + k * UZ], vk = v[k], *tk = T + k * UC;
         for (i = 0; i < UC; ++i) tk[i] = A[i * UZ + k];
-        for (j = 0; j < k; ++j) feasctrl_lu_col_update_sized(UC, tk, T + j * UC, L[k + j * UZ]);
+        /* The relaxations' columns k >= NY (delta, zeta: build_qp's 0, 1 or -1 in every row) have L_kj = +0
+         * for j < k (their cost is diagonal): the update would subtract +-0 from entries that are +0 or +-1,
+         * leaving them as they are (C finite), so it is skipped. Not in the mu columns, where an entry -0
+         * would become +0. */
+        for (j = 0; j < k; ++j)
+            if (k < FEASCTRL_NY || L[k + j * UZ] != 0) feasctrl_lu_col_update_sized(UC, tk, T + j * UC, L[k + j * UZ]);
         for (i = 0; i < UC; ++i) {
             tk[i] /= d;
             cv[i] += tk[i] * vk;
