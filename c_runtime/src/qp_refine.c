@@ -60,7 +60,7 @@ static feasctrl_real side_value(int nz, const feasctrl_real *C, int s, const fea
 #endif
 #endif
 
-/* nn2[i]: the squared norm of row i of C, sum_j C_ij C_ij (feasctrl_qp_refine sums it once), which is a normal's
+/* nn2[i]: the squared norm of row i of C, sum_j C_ij C_ij (row_norm sums it once per call), which is a normal's
  * (-C_ij)(-C_ij) summed as well, bit for bit. */
 static int independent(const feasctrl_real *nn2, int nz, const feasctrl_refine_work_t *w) {
     feasctrl_real cmax = 0, rmin = 0;
@@ -173,8 +173,19 @@ static void drop(feasctrl_refine_work_t *w, int k) {
     --w->na;
 }
 
+/* nn2[i]: the squared norm of row i of C (independent()), summed the first time a side of row i is about
+ * to enter the active set (nn2[i] < 0: not yet; a norm is >= 0 or NaN): only the rows that enter are summed,
+ * to the same value. */
+static void row_norm(int nz, const feasctrl_real *C, feasctrl_real *nn2, int i) {
+    int j;
+    feasctrl_real sq = 0;
+    if (!(nn2[i] < 0)) return;
+    for (j = 0; j < nz; ++j) sq += C[i * nz + j] * C[i * nz + j];
+    nn2[i] = sq;
+}
+
 /* OSQP's active sides, kept independent, pruned until their multipliers are >= 0. */
-static int warm_start(int nz, int nc, const feasctrl_real *C, const feasctrl_real *nn2, const feasctrl_real *l,
+static int warm_start(int nz, int nc, const feasctrl_real *C, feasctrl_real *nn2, const feasctrl_real *l,
                       const feasctrl_real *u, const feasctrl_real *z0, const feasctrl_real *y0,
                       feasctrl_refine_work_t *w) {
     int i, a, guard;
@@ -187,6 +198,7 @@ static int warm_start(int nz, int nc, const feasctrl_real *C, const feasctrl_rea
         else if (u[i] - cz < y0[i]) s = 2 * i;
         if (s >= 0 && side_exists(s, l, u) && w->na < nz) {
             w->act[w->na++] = s;
+            row_norm(nz, C, nn2, i);
             if (append_active(nz, C, nn2, w, NULL) != 0) --w->na; /* the others' factor is untouched */
         }
     }
@@ -203,20 +215,11 @@ static int warm_start(int nz, int nc, const feasctrl_real *C, const feasctrl_rea
     return -1;
 }
 
-/* nn2[i]: the squared norm of row i of C (independent()). */
-static void row_norms(int nz, int nc, const feasctrl_real *C, feasctrl_real *nn2) {
-    int i, j;
-    for (i = 0; i < nc; ++i) {
-        feasctrl_real sq = 0;
-        for (j = 0; j < nz; ++j) sq += C[i * nz + j] * C[i * nz + j];
-        nn2[i] = sq;
-    }
-}
 
 /* The method's steps from the active set in w (its QR, multipliers and point current), at most
  * max_iter; FEASCTRL_REFINE_PAUSED (*iters: the steps taken) where a new step would start, at least
  * ``pause`` steps taken (pause >= max_iter: never), so that the same steps can go on from there. */
-static int iterate(int nz, int nc, const feasctrl_real *C, const feasctrl_real *nn2, const feasctrl_real *l,
+static int iterate(int nz, int nc, const feasctrl_real *C, feasctrl_real *nn2, const feasctrl_real *l,
                    const feasctrl_real *u, feasctrl_real *z, feasctrl_real *y, int max_iter, int pause, int *iters,
                    feasctrl_refine_work_t *w) {
     int it = 0, i, j, a, pending = -1;
@@ -260,6 +263,7 @@ static int iterate(int nz, int nc, const feasctrl_real *C, const feasctrl_real *
             }
             pending = best;
             lam_p = 0;
+            row_norm(nz, C, nn2, pending / 2);
         }
         if (it >= max_iter) return FEASCTRL_REFINE_CAP;
         ++it;
@@ -307,9 +311,12 @@ static int iterate(int nz, int nc, const feasctrl_real *C, const feasctrl_real *
 static inline int refine(int nz, int nc, const feasctrl_real *C, const feasctrl_real *l, const feasctrl_real *u,
                          feasctrl_real *z, feasctrl_real *y, int max_iter, int pause, int resume, int *iters,
                          feasctrl_refine_work_t *w) {
-    feasctrl_real nn2[FEASCTRL_REFINE_NC]; /* the rows' squared norms (independent()) */
+    feasctrl_real nn2[FEASCTRL_REFINE_NC]; /* the rows' squared norms (independent()), as they are needed */
+    int i;
     *iters = 0;
-    row_norms(nz, nc, C, nn2);
+    for (i = 0; i < nc; ++i) nn2[i] = -1;
+    if (resume)   /* the paused call's active rows, whose norms its independence tests read */
+        for (i = 0; i < w->na; ++i) row_norm(nz, C, nn2, w->act[i] / 2);
     if (!resume && warm_start(nz, nc, C, nn2, l, u, z, y, w) != 0) return FEASCTRL_REFINE_NUMERICAL;
     return iterate(nz, nc, C, nn2, l, u, z, y, max_iter, pause, iters, w);
 }
