@@ -86,7 +86,14 @@ def main(argv=None) -> int:
         if (ROOT / "bench" / "results" / f"{a.robot}.json").is_file() else {}
     for scen in ([k for k in SCENARIOS if k in have] if a.scenario == "both" else (a.scenario,)):
         samples, args = scenario_args(a.robot, scen)
-        r = interleaved(a.old, new, samples, args, a.rounds, a.reps, a.work)
+        try:
+            r = interleaved(a.old, new, samples, args, a.rounds, a.reps, a.work)
+        except RuntimeError as e:
+            if scen == "anytime" and a.scenario == "both" and "RESET_BUDGET" not in str(e):
+                # a driver from before bench.c took RESET_BUDGET cannot replay the anytime run
+                print(f"{a.robot} {scen}: skipped: a driver refused its RESET_BUDGET argument (built before it existed?)")
+                continue
+            raise
         differ = same_outputs(r["outputs"]["old"], r["outputs"]["new"])
         mo, mn = (float(np.median(r["median_ns"][k])) for k in ("old", "new"))
         print(f"{a.robot} {scen}: {r['outputs']['new'].n} ticks; outputs "
