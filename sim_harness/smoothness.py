@@ -1,7 +1,7 @@
 """Smoothness of the closed loop (docs/feasibility.md: "The width near eta = 0", "No chatter"), the C library on the welded plant.
 
     python -m sim_harness.smoothness ROBOT [fig] [walk] [tight] [probe] [mujoco] [repro] [parts] [divergence] [mujoco_walk]
-                                           [runs] [jumps] [--build DIR]
+                                           [runs] [jumps] [jumps_mujoco] [--build DIR]
 
 fig: the scenario's step (Fig. 1 / Figs. 2-3) with and without the reset; walk / tight: 3 steps of the
 walk with the walk's / the scenario's torque bounds, with and without the reset. Per run: the width's
@@ -16,7 +16,7 @@ largest change per tick within each step; runs: the scenario's step from x0 and 
 (seed 3, tests/test_physical.py's) on both plants (welded only for a point foot) with naive, relaxed and
 hybrid: outcomes, the first guard and reset, V, the width's largest change per tick and the reset's COM drift
 (counts over runs: the loops are chaotic, one run's ticks are not a property); jumps: what makes the width
-jump without the reset (jump_causes). --build DIR: the C library of another build of ROBOT (e.g. a variant
+jump without the reset (jump_causes; jumps_mujoco: the same on MuJoCo). --build DIR: the C library of another build of ROBOT (e.g. a variant
 with [solver].clf_soft_gain = 1, generated and built outside the tree).
 """
 import json
@@ -234,8 +234,8 @@ def clf_torque_width(ref, A: np.ndarray, b: np.ndarray, d: dict) -> tuple[float,
     return min(1.0, (G + g @ u0 + b_s) / (G + k)), g, u0
 
 
-def jump_causes(s, runs: int = 8, eps: float = 1e-6, seed: int = 3, top: int = 5) -> dict:
-    """What makes the width jump without the reset: on the relaxed welded step from x0 and runs - 1 states
+def jump_causes(s, runs: int = 8, eps: float = 1e-6, seed: int = 3, top: int = 5, plant: str = "welded") -> dict:
+    """What makes the width jump without the reset: on the relaxed step (the welded plant, or MuJoCo) from x0 and runs - 1 states
     x0 + eps N(0, I), the `top` largest per-tick changes of the width, each split by swapping rows
     between the two ticks (the reference's scaled rows, HiGHS): the next tick's CLF row on this tick's
     input rows gives the CLF row's share of the change, the rest is the input rows'. Also the CLF row's
@@ -246,8 +246,11 @@ def jump_causes(s, runs: int = 8, eps: float = 1e-6, seed: int = 3, top: int = 5
     (min over the box shrunk by w of g'u_hat is -(1 - w) G); so the width moves with the turn of g, not of a,
     and g turns by what A_io' (cond ~1e4) makes of a's turn. Reported: g's turn, the closed form on both
     ticks against HiGHS on those rows, |u0_hat|_inf, and |g| / (|diag(u_max) A_io'|_2 |a|) (min, median).
-    Typical gain for comparison: the same ratio on every tick of the runs (median)."""
+    Typical gain for comparison: the same ratio on every tick of the runs (median). Also, at each jump, the
+    largest second difference of the state's velocities over its neighbours (rad/s): a flicker of period two
+    ticks in the plant, which a turn of a of a fraction of a degree shows as a turn of g of tens of degrees."""
     from .closed_loop import run_step
+    from .mujoco_loop import run_mujoco
     from .experiments import perturbed
     from .library import CController
     from .reference import ReferenceController, width_of
@@ -267,7 +270,14 @@ def jump_causes(s, runs: int = 8, eps: float = 1e-6, seed: int = 3, top: int = 5
             # |g| against the most A_io' could make of a: small where g passes near zero (its direction swings)
             gain = np.linalg.norm(g) / (np.linalg.norm(um[:, None] * d["A_io"].T, 2) * np.linalg.norm(A[0]))
             ticks.append((float(info.width), As, bs, np.array(u, float), g, closed, float(np.abs(u0).max()), gain))
-        run_step(ctrl, run.robot, run.scenario, run.x0, on_tick=tick)
+            vel.append(np.array(x[len(x) // 2:], float))
+        vel = []
+        if plant == "welded":
+            run_step(ctrl, run.robot, run.scenario, run.x0, on_tick=tick)
+        else:
+            run_mujoco(ctrl, run.robot, run.x0, 1, u_max=um, control_dt=run.scenario.control_dt,
+                       touchdown_after=run.scenario.touchdown_after, on_tick=tick)
+        vel = np.array(vel)
         w = np.array([k[0] for k in ticks])
         all_gain += [k[7] for k in ticks]
         med = abs(float(np.median(w)))
@@ -281,7 +291,11 @@ def jump_causes(s, runs: int = 8, eps: float = 1e-6, seed: int = 3, top: int = 5
             turn_g = np.degrees(np.arccos(np.clip(g0 @ g1 / (np.linalg.norm(g0) * np.linalg.norm(g1)), -1.0, 1.0)))
             n = len(u0)   # the CLF row and the torque rows alone, by HiGHS: what the closed form describes
             wt0, wt1 = width_of(A0[:1 + 2 * n], b0[:1 + 2 * n]), width_of(A1[:1 + 2 * n], b1[:1 + 2 * n])
+            lo, hi = max(i - 1, 0), min(i + 3, len(vel))   # the jump's ticks and one on each side
+            v = vel[lo:hi]
+            flicker = float(np.abs(v[2:] - 2 * v[1:-1] + v[:-2]).max()) if len(v) >= 3 else 0.0
             out.append(dict(change_rel=float((w1 - w0) / med), clf_share=float(clf_only / (w1 - w0)),
+                            change_abs=float(abs(w1 - w0)), velocity_flicker=flicker,
                             clf_turn_deg=float(turn), du_max=float(np.max(np.abs(u1 - u0) / um)),
                             torque_normal_turn_deg=float(turn_g),
                             closed_form_err=float(max(abs(c0 - wt0), abs(c1 - wt1))),
@@ -293,6 +307,7 @@ def jump_causes(s, runs: int = 8, eps: float = 1e-6, seed: int = 3, top: int = 5
                 du_max_at_jumps=span("du_max", 4), change_rel_max=float(np.abs(col["change_rel"]).max()),
                 torque_normal_turn_deg=span("torque_normal_turn_deg", 2),
                 closed_form_err_max=float(col["closed_form_err"].max()), u0_hat_inf=span("u0_hat_inf", 3),
+                change_abs=span("change_abs", 3), velocity_flicker=span("velocity_flicker", 5),
                 normal_gain=[float(col["normal_gain"].min()), float(np.median(col["normal_gain"]))],
                 normal_gain_all_ticks_median=float(np.median(all_gain)))
 
@@ -397,5 +412,7 @@ if __name__ == "__main__":
         out["divergence_welded"] = divergence(s)
     if "jumps" in what:
         out["jump_causes_welded_relaxed"] = jump_causes(s)
+    if "jumps_mujoco" in what:
+        out["jump_causes_mujoco_relaxed"] = jump_causes(s, plant="mujoco")
     for k, v in out.items():
         print(k, json.dumps(v))
