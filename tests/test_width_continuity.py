@@ -6,12 +6,17 @@ Measured (python -m sim_harness.smoothness ROBOT probe, and ROBOT fig):
   83 % (tick 271), after the set has emptied (0.205 s on): in the relaxed QP's regime the CLF row's normal
   in normalised torque is only 1-4 (it was 13 at 0.15 s), so its V-rate margin swings with the
   rate-limited torques.
-* biped2d_flat's step (25 N m): with the reset 3.3 % (not asserted: its one reset, at 0.029 s, is itself
-  the chatter's event and does not survive 1e-6 perturbations, test_physical); without it 74 %: a one-tick dip to 0.168 at
-  0.029 s, where the QP (19) itself (status 0) flips the swing hip from -16.9 to +25 N m and the swing
-  ankle to -19.1 N m (no slew-rate rows on biped2d_flat): the light foot's velocity jumps from -0.96 to
-  -6.65 rad/s and V from 0.34 to 55. The width reports a real loss of authority (the CLF row's normal
-  falls from 1900 to 26 in one tick); the jump is the loop's chatter, not the LP's.
+* biped2d_flat's step (25 N m; re-measured 2026-12-21 on main, which has its slew-rate rows since
+  2026-12-18; the C width and the reference's rows at each tick): no guard fires on this step
+  any more, so with and without the reset the run is the same, its largest change 97 % of its 0.594 median: a one-tick dip 0.584 -> 0.013 -> 0.588 at
+  0.207 s, and 14 % at 0.083 s. Both are the swing sole's pitch: it is the output the torques accelerate most
+  (diag(u_max) A_io' has singular values 7642, 25.8, 22.1, ...: the light foot), so the CLF row's torque-space
+  normal g is ~7642 times a's component along it. At 0.207 s that component crosses zero (|g|_1 2040 -> 43 -> 2030
+  while |a| stays 4.06) and for one tick only the other outputs' authority is left; at 0.045 s and 0.083 s the
+  swing ankle's torque flips by 0.1 u_max (the slew limit) and back, the light foot's pitch rate with it. A
+  torque-rate term does not remove it (variants with torque_rate_weight 10, 100, 1000, 3 runs each: 74-84 %,
+  31-92 %, 23-134 % without the reset). The width reports a real loss of authority; the jump is the CLF row's
+  geometry and the light foot's chatter, not the LP's.
 * biped3d's Figs. 2-3 (90 N m): with the hard row 8.9 % with and without the reset (the loop chaotic); with
   the robot's setting since 2026-12-21 (the soft CLF row and the feedback target) 7.2 % with the reset and
   2.1 % without it (tests/test_clf_feedback.py asserts 10 % on both plants).
@@ -79,8 +84,8 @@ def test_fig1_width_continuous_without_the_reset(biped2d):
     assert max_jump(p.width, p.reset)[0] <= LIMIT
 
 
-@pytest.mark.xfail(strict=True, reason="the QP (19) flips the swing hip and ankle torques at 0.029 s (no "
-                   "slew-rate rows on biped2d_flat): V jumps x160 and the width dips to 0.168 for one tick")
+@pytest.mark.xfail(strict=True, reason="the CLF row's torque-space normal loses its swing-sole-pitch part for one "
+                   "tick at 0.207 s (a's component along it crosses zero): the width dips 0.584 -> 0.013 -> 0.588")
 def test_biped2d_flat_step_width_continuous_without_the_reset(flat):
     p, _ = run_fig(flat, "welded", 0)
     assert max_jump(p.width, p.reset)[0] <= LIMIT
