@@ -32,19 +32,17 @@ import numpy as np
 from .experiments import perturbed
 from .keep_study import setup_with
 from .library import CController
-from .mujoco_loop import run_mujoco
+from .scenario_step import run_scenario_step
 
 CONTROLLERS = {"naive": ("naive", 0), "relaxed": ("relaxed", 0), "hybrid": ("relaxed", 1)}
 AT_LIMIT = 0.099   # |du| / u_max at the slew-rate rows' 0.1 (to rounding)
 
 
 def run_one(s, name: str, physical: bool, own_bounds: bool = False) -> dict:
-    sc = s.scenario
-    u_max = s.robot.u_max if own_bounds else sc.u_max
+    u_max = s.robot.u_max if own_bounds else s.scenario.u_max
     policy, er = CONTROLLERS[name]
     ctrl = CController(s.lib, enable_reset=er, u_max=u_max, infeasible_policy=policy)
-    r = run_mujoco(ctrl, s.robot, s.x0, 1, u_max=u_max, control_dt=sc.control_dt,
-                   touchdown_after=sc.touchdown_after, count_diverged=not physical)
+    r = run_scenario_step(s, "mujoco", ctrl, u_max=u_max, count_diverged=not physical).raw
     tk = r.ticks
     te = tk["tracking_error"][np.isfinite(tk["tracking_error"])]
     resets = np.flatnonzero(tk["reset"])

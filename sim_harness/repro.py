@@ -19,26 +19,16 @@ WITHIN_S = 0.005    # issue 13's tolerance on the guard's time
 def first_resets(s, plant: str, u_max, runs: int = RUNS, eps: float = EPS, seed: int = SEED) -> dict:
     """The hybrid controller's step from x0 and ``runs - 1`` states x0 + eps N(0, I) on ``plant`` ("welded" or
     "mujoco"): each run's first reset time (None: no reset) and whether it completed the step."""
-    from .closed_loop import run_step
     from .experiments import perturbed
     from .library import CController
-    from .mujoco_loop import run_mujoco
-    sc = s.scenario
+    from .scenario_step import PLANTS, run_scenario_step
+    if plant not in PLANTS:
+        raise ValueError(f"plant must be one of {PLANTS}, got {plant!r}")
     first, completed = [], []
     for si in perturbed(s, runs, eps, seed=seed):
-        ctrl = CController(si.lib, enable_reset=1, u_max=u_max)
-        if plant == "welded":
-            tr = run_step(ctrl, si.robot, sc, si.x0)
-            t, reset, done = tr.t, tr.reset, tr.step_completed
-        elif plant == "mujoco":
-            r = run_mujoco(ctrl, si.robot, si.x0, 1, u_max=u_max, control_dt=sc.control_dt,
-                           touchdown_after=sc.touchdown_after)
-            t, reset, done = r.ticks["t"], r.ticks["reset"], r.completed
-        else:
-            raise ValueError(f"plant must be 'welded' or 'mujoco', got {plant!r}")
-        k = np.flatnonzero(reset)
-        first.append(float(t[k[0]]) if len(k) else None)
-        completed.append(bool(done))
+        run = run_scenario_step(si, plant, CController(si.lib, enable_reset=1, u_max=u_max), u_max=u_max)
+        first.append(run.first_reset())
+        completed.append(run.completed)
     got = [v for v in first if v is not None]
     spread = max(got) - min(got) if len(got) == runs else None
     return {"plant": plant, "runs": runs, "eps": eps, "seed": seed, "first_reset_s": first, "completed": completed,

@@ -118,20 +118,16 @@ def first_crossing(t, w, level: float) -> float | None:
 def run_fig(s, plant: str, enable_reset: int, x0=None, policy: str = "relaxed", t_max: float | None = None):
     """The scenario's single step (its torque bounds) on the welded plant ('welded') or MuJoCo ('mujoco'),
     probed; returns (Probe, outcome dict)."""
-    from .closed_loop import run_step
     from .library import CController
-    from .mujoco_loop import run_mujoco
+    from .scenario_step import run_scenario_step
     sc = s.scenario
-    x0 = s.x0 if x0 is None else x0
     ctrl = CController(s.lib, enable_reset=enable_reset, u_max=sc.u_max, infeasible_policy=policy)
     p = Probe(s.robot, ctrl, sc.u_max)
+    run = run_scenario_step(s, plant, ctrl, x0=x0, on_tick=p, t_max=t_max)
     if plant == "welded":
-        tr = run_step(ctrl, s.robot, sc, x0, on_tick=p, t_max=t_max)
-        out = dict(completed=bool(tr.step_completed), end=tr.end_reason, t_end=float(tr.t_end))
+        out = dict(completed=run.completed, end=run.raw.end_reason, t_end=float(run.raw.t_end))
     else:
-        r = run_mujoco(ctrl, s.robot, x0, 1, u_max=sc.u_max, control_dt=sc.control_dt,
-                       touchdown_after=sc.touchdown_after, on_tick=p, t_max=t_max)
-        out = dict(completed=bool(r.completed), end=r.failure or "touchdown", t_end=r.t_failure)
+        out = dict(completed=run.completed, end=run.failure or "touchdown", t_end=run.raw.t_failure)
     return p, out
 
 
@@ -149,8 +145,7 @@ def scenario_runs(s, runs: int = 8, eps: float = 1e-6, seed: int = 3) -> dict:
     """The scenario's step over perturbed initial states, per plant and controller (see the module's "runs")."""
     from .experiments import perturbed
     from .library import CController
-    from .mujoco_loop import run_mujoco
-    from .closed_loop import run_step
+    from .scenario_step import run_scenario_step
     sc = s.scenario
     out = {}
     omega = s.robot.spec.omega_star
@@ -159,16 +154,8 @@ def scenario_runs(s, runs: int = 8, eps: float = 1e-6, seed: int = 3) -> dict:
             rows = []
             for si in perturbed(s, runs, eps, seed):
                 ctrl = CController(si.lib, enable_reset=er, u_max=sc.u_max, infeasible_policy=policy)
-                if plant == "welded":
-                    tr = run_step(ctrl, si.robot, sc, si.x0)
-                    t, w, V, reset = tr.t, tr.width, tr.V, tr.reset
-                    fail = None if tr.step_completed else tr.end_reason
-                else:
-                    r = run_mujoco(ctrl, si.robot, si.x0, 1, u_max=sc.u_max, control_dt=sc.control_dt,
-                                   touchdown_after=sc.touchdown_after)
-                    tk = r.ticks
-                    t, w, V, reset = tk["t"], tk["width"], tk["V"], tk["reset"]
-                    fail = r.failure
+                run = run_scenario_step(si, plant, ctrl)
+                t, w, V, reset, fail = run.t, run.width, run.V, run.reset, run.failure
                 rs = np.flatnonzero(reset)
                 # the guard: the width (after a reset on its tick, as info.width reports it) at or below omega*, or a reset
                 g = [v for v in (first_crossing(t, w, omega), float(t[rs[0]]) if len(rs) else None) if v is not None]
@@ -249,9 +236,8 @@ def jump_causes(s, runs: int = 8, eps: float = 1e-6, seed: int = 3, top: int = 5
     Typical gain for comparison: the same ratio on every tick of the runs (median). Also, at each jump, the
     largest second difference of the state's velocities over its neighbours (rad/s): a flicker of period two
     ticks in the plant, which a turn of a of a fraction of a degree shows as a turn of g of tens of degrees."""
-    from .closed_loop import run_step
-    from .mujoco_loop import run_mujoco
     from .experiments import perturbed
+    from .scenario_step import run_scenario_step
     from .library import CController
     from .reference import ReferenceController, width_of
     um = s.scenario.u_max
@@ -272,11 +258,7 @@ def jump_causes(s, runs: int = 8, eps: float = 1e-6, seed: int = 3, top: int = 5
             ticks.append((float(info.width), As, bs, np.array(u, float), g, closed, float(np.abs(u0).max()), gain))
             vel.append(np.array(x[len(x) // 2:], float))
         vel = []
-        if plant == "welded":
-            run_step(ctrl, run.robot, run.scenario, run.x0, on_tick=tick)
-        else:
-            run_mujoco(ctrl, run.robot, run.x0, 1, u_max=um, control_dt=run.scenario.control_dt,
-                       touchdown_after=run.scenario.touchdown_after, on_tick=tick)
+        run_scenario_step(run, plant, ctrl, on_tick=tick)
         vel = np.array(vel)
         w = np.array([k[0] for k in ticks])
         all_gain += [k[7] for k in ticks]

@@ -106,17 +106,11 @@ def fb3d():
 
 def _one_step(s, plant: str, policy: str, enable_reset: int, x0):
     """(t, u, width, V, reset, failure) of the scenario's step on the welded plant or MuJoCo."""
-    from sim_harness.closed_loop import run_step
     from sim_harness.library import CController
-    from sim_harness.mujoco_loop import run_mujoco
-    sc = s.scenario
-    ctrl = CController(s.lib, enable_reset=enable_reset, u_max=sc.u_max, infeasible_policy=policy)
-    if plant == "welded":
-        tr = run_step(ctrl, s.robot, sc, x0)
-        return tr.t, tr.u, tr.width, tr.V, tr.reset, None if tr.step_completed else tr.end_reason
-    r = run_mujoco(ctrl, s.robot, x0, 1, u_max=sc.u_max, control_dt=sc.control_dt, touchdown_after=sc.touchdown_after)
-    tk = r.ticks
-    return tk["t"], tk["u"], tk["width"], tk["V"], tk["reset"], r.failure
+    from sim_harness.scenario_step import run_scenario_step
+    ctrl = CController(s.lib, enable_reset=enable_reset, u_max=s.scenario.u_max, infeasible_policy=policy)
+    r = run_scenario_step(s, plant, ctrl, x0=x0)
+    return r.t, r.u, r.width, r.V, r.reset, r.failure
 
 
 def test_figs23_with_the_target_the_event_is_physical_and_reproducible_on_both_plants(fb3d):
