@@ -205,6 +205,8 @@ class ReferenceQcqp:
         self.P_eps, self.c3_over_eps = P_eps, c3_over_eps
         self.G, self.M = G, 0.5 * (M + M.T)
         self.reg_derivative = reg_derivative  # 2: the library's choice; 0, 1 for the study in width_study.py
+        # A term added to the cost's Q for studies of the least-change cost (reset_cost_study.py): f(t, tau) -> Q_extra.
+        self.cost_extra = None
         R = lqr_r * np.eye(m)
         S = scipy.linalg.solve_continuous_are(F, G, P_eps, R)
         self.K = np.linalg.solve(R, G.T @ S)
@@ -228,6 +230,8 @@ class ReferenceQcqp:
         b = -A_mu @ K @ base - b_mu
         Gam = np.kron(np.eye(self.m), gram_remaining(t, self.T, self.degree, self.reg_derivative))
         Qc = tau.T @ tau + self.rho * Gam
+        if self.cost_extra is not None:
+            Qc = Qc + self.cost_extra(t, tau)
         # (c3/eps) e' P_eps e with e = base - tau alpha*, for the normalised width's CLF margin.
         P = self.c3_over_eps * self.P_eps
         Hp = tau.T @ P @ tau
@@ -287,6 +291,8 @@ class ReferenceQcqp:
         tau = np.vstack([B, Bd])
         Gam = np.kron(np.eye(self.m), gram_remaining(t, self.T, self.degree, self.reg_derivative))
         Qc = tau.T @ tau + self.rho * Gam
+        if self.cost_extra is not None:
+            Qc = Qc + self.cost_extra(t, tau)
         return PaperQcqpFree(Qc=Qc, alpha=alpha.copy(), base=eta + tau @ alpha, tau=tau, kappa_dd=Bdd, M=self.M,
                          PG=self.P_eps @ self.G, A_mu=A_mu, b_mu=b_mu, s=s, omega=omega, sv=sv,
                          kP=self.c3_over_eps * self.P_eps, kf=self.c3_over_eps * v_floor, P=self.P_eps,
