@@ -109,8 +109,13 @@ def first_reset_times(s, runs: int, seed: int) -> list[float]:
     return first
 
 
-@pytest.mark.xfail(strict=True, reason="the guard event is a one-tick dip of a chattering loop: 1e-6 perturbations "
-                   "move it by 0.1 s or remove it (docs/mujoco.md, 'The physical plant (MuJoCo)')")
+# Until its slew-rate rows (2026-12-18) the guard event was a one-tick dip of a chattering loop, moved by 0.1 s or
+# removed by 1e-6 perturbations (docs/mujoco.md, "The physical plant (MuJoCo)"). Re-measured 2026-12-21 on main
+# from x0: the guard fires once, at 0.207 s, on the one-tick dip to 0.013 of tests/test_width_continuity.py
+# (the CLF row's swing-sole-pitch part crossing zero), and its SQP stops at its iteration cap (sqp_status 1,
+# 15 iterations): no reset, so no first reset to compare.
+@pytest.mark.xfail(strict=True, reason="no reset on the welded 25 N m step: its one guard (0.207 s, a one-tick "
+                   "dip of the width) ends with the SQP at its iteration cap")
 def test_welded_biped2d_flat_guard_tick_is_reproducible(flat):
     first = first_reset_times(flat, runs=4, seed=7)
     assert max(first) - min(first) <= 0.005 + 1e-9, first
