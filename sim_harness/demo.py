@@ -33,7 +33,7 @@ from .experiments import compare_in_loop, run_c, run_reference, setup
 from .library import CController
 from .pin_numerics import PinNumerics
 from .plots import output_unit, plot_outputs, plot_snapshots, plot_torques, plot_width, plot_zmp
-from .reference import WARN_QP_INFEASIBLE, omega_target
+from .reference import WARN_CLF_SOFTENED, WARN_QP_INFEASIBLE, omega_target
 from .repro import first_resets, line as repro_line
 from .walking import contact_history as sole_history
 
@@ -78,6 +78,26 @@ def run_summary(tr, u_max) -> dict:
         "ticks": int(len(tr.t)),
         "status_counts": {str(int(k)): int(v) for k, v in zip(statuses, counts)},
     }
+
+
+def loop_summary(tr, u_max, tracking_error: np.ndarray, window_s: float = 0.05) -> dict:
+    """What the loop did, beyond the solvers' statuses (the brief: V, tracking, torque rate, failure): V's largest
+    and last value and its mean rate over the window after each reset, the tracking error |y - y^d(t, alpha in use)|
+    (its peak and rms), and the torque rate |u_k - u_k-1| / u_max (its largest per tick and the ticks at the
+    slew-rate rows' 0.1, to rounding)."""
+    rate = np.max(np.abs(np.diff(tr.u, axis=0)) / np.asarray(u_max, float), axis=1) if len(tr.u) > 1 else np.zeros(0)
+    after = []
+    for i in np.flatnonzero(tr.reset):
+        j = int(np.searchsorted(tr.t, tr.t[i] + window_s))
+        if j < len(tr.t):
+            after.append(round(float((tr.V[j] - tr.V[i]) / (tr.t[j] - tr.t[i])), 4))
+    return {"V_max": float(np.max(tr.V)), "V_end": float(tr.V[-1]),
+            "V_rate_after_each_reset": after, "V_rate_window_s": window_s,
+            "max_tracking_error": float(np.max(tracking_error)),
+            "rms_tracking_error": float(np.sqrt(np.mean(tracking_error ** 2))),
+            "max_torque_rate": float(rate.max()) if len(rate) else 0.0,
+            "ticks_at_the_slew_limit": int(np.sum(rate >= 0.099)),
+            "ticks_clf_softened": int(np.sum(tr.status == WARN_CLF_SOFTENED))}
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -131,6 +151,9 @@ def main(argv: list[str] | None = None) -> int:
     yd_orig = np.array([ref.desired(tk, alpha0)[0] for tk in tr.t])
     window = tr.t >= (guard_time if guard_time is not None else tr.t[-1] + 1)
     deviation = np.max(np.abs(yd_used - yd_orig), axis=0)
+    y0 = np.array([pn.outputs(x[:n], x[n:]).y for x in tr0.x])   # without the reset alpha stays alpha0
+    err = np.linalg.norm(y - yd_used, axis=1)
+    err0 = np.linalg.norm(y0 - np.array([ref.desired(tk, alpha0)[0] for tk in tr0.t]), axis=1)
 
     z, z0 = contact_history(s, tr), contact_history(s, tr0)
     um = f"u_max {max(u_max):g} N m" if np.ptp(u_max) == 0 else "the scenario's u_max"
@@ -169,6 +192,7 @@ def main(argv: list[str] | None = None) -> int:
         "omega_star": spec.omega_star,
         "omega_target": omega_target(spec, spec.omega_star),
         **run_summary(tr, u_max),
+        "loop": loop_summary(tr, u_max, err),
         "guard_time": guard_time,
         "resets": len(reset_times),
         "reset_times": reset_times,
@@ -178,7 +202,7 @@ def main(argv: list[str] | None = None) -> int:
         "max_deviation_from_original": dict(zip(names, (float(v) for v in deviation))),
         "max_deviation_note": "max over the ticks of |y^d in use - original y^d| (m, or rad for angles)",
         **contact_summary(s, z),
-        "without_reset": {**run_summary(tr0, u_max), **contact_summary(s, z0)},
+        "without_reset": {**run_summary(tr0, u_max), "loop": loop_summary(tr0, u_max, err0), **contact_summary(s, z0)},
         "c_vs_reference_max_du": float(np.max(cmp.du)),
         "c_vs_reference_max_dwidth": float(np.max(cmp.dwidth)),
         "c_vs_reference_same_status": bool(np.array_equal(tr.status, cmp.ref_status)),
@@ -207,8 +231,10 @@ def closing_lines(s: dict, out: Path, written: list[str]) -> str:
     def run(r: dict) -> str:
         end = (f"touchdown at t = {r['t_end']:.3f} s" if r["step_completed"] else f"stopped ({r['end_reason']}) "
                f"at t = {r['t_end']:.3f} s")
+        lp = r["loop"]
         return (f"{end}, min width {r['min_width']:.1f}, {r['infeasible_ticks']} infeasible ticks, "
-                f"max |u|/u_max {r['max_u_ratio']:.2f}")
+                f"max |u|/u_max {r['max_u_ratio']:.2f}; V max {lp['V_max']:.3g}, tracking peak "
+                f"{lp['max_tracking_error']:.3g}, torque rate max {lp['max_torque_rate']:.3f} u_max a tick")
     lines = [f"{s['robot']}: one step under u_max = {max(s['u_max']):g} N m, omega* = {s['omega_star']:g}",
              f"  with reset:    {s['resets']} reset(s)"
              + (f", first at t = {s['guard_time']:.3f} s" if s["guard_time"] is not None else "") + f"; {run(s)}",

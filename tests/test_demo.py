@@ -57,6 +57,17 @@ def test_demo_writes_summary_trace_and_plots(tmp_path, lib2d):
     assert np.count_nonzero(tr["reset"]) == s["resets"]
     tr0 = np.load(tmp_path / "trace_without_reset.npz")
     assert np.isclose(np.min(tr0["width"]), s["without_reset"]["min_width"])
+    # the loop, not only the statuses: V, tracking and torque rate of both runs, as the traces give them
+    um = np.array(s["u_max"])
+    for loop, trace in ((s["loop"], tr), (s["without_reset"]["loop"], tr0)):
+        rate = np.max(np.abs(np.diff(trace["u"], axis=0)) / um, axis=1)
+        assert loop["V_max"] == float(np.max(trace["V"])) and loop["V_end"] == float(trace["V"][-1])
+        assert np.isclose(loop["max_torque_rate"], rate.max()) and loop["ticks_at_the_slew_limit"] == np.sum(rate >= 0.099)
+        assert 0 < loop["rms_tracking_error"] <= loop["max_tracking_error"]
+    # Fig. 1 (measured 2026-12-21): V falls over the 50 ms after its reset; tracking within the MuJoCo runs' bound
+    assert len(s["loop"]["V_rate_after_each_reset"]) == s["resets"] and max(s["loop"]["V_rate_after_each_reset"]) < 0
+    assert s["loop"]["max_tracking_error"] < 0.2
+    assert "V max" in out[1] and "torque rate max" in out[2]
     for png in ("outputs.png", "torques.png", "width.png", "torques_without_reset.png", "snapshots.png"):
         assert (tmp_path / png).stat().st_size > 10_000, png
 
