@@ -99,6 +99,9 @@ def add_to_section(toml: str, section: str, lines: str) -> str:
     return toml.replace(head, head + lines + "\n")
 
 
+VARIANT_OPT = "-O1"
+
+
 def build_variant(folder: Path, tmp: Path, generate: Callable | None = None, jobs: int | None = None):
     """Generate ``folder`` into tmp/generated and build its libraries into tmp/build (make libs); returns the
     loaded library. ``generate`` replaces codegen.pipeline.generate (e.g. one with a check patched out)."""
@@ -109,8 +112,12 @@ def build_variant(folder: Path, tmp: Path, generate: Callable | None = None, job
     gen_root = tmp / "generated"
     generate(folder, gen_root)
     build = tmp / "build"
+    # -O1: a variant's build is mostly the CasADi functions' compile, 2.5x faster than at the Makefile's -O3
+    # (8 s against 20 s for biped2d_flat, measured 2026-12-21), and with -std=c99 (no contraction, no
+    # reassociation) the same arithmetic; the robots' own builds, which the other tests use, stay at -O3.
     r = subprocess.run(["make", "--no-print-directory", f"-j{jobs}", "libs", f"ROBOT={name}", f"GEN={gen_root / name}",
-                        f"ROBOT_DIR={folder}", f"BUILD={build}"], cwd=ROOT, capture_output=True, text=True)
+                        f"ROBOT_DIR={folder}", f"BUILD={build}", f"OPT={VARIANT_OPT}"], cwd=ROOT, capture_output=True,
+                       text=True)
     assert r.returncode == 0, r.stdout[-2000:] + r.stderr[-2000:]
     return load_library(name, build=build)
 
