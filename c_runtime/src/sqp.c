@@ -81,6 +81,19 @@ static feasctrl_real violation_of(const feasctrl_real *g) {
 #define FEASCTRL_SQP_VIOLATION_REL 1e-4
 #endif
 
+/* The convergence test's predicted decrease, relative to |f|: tol in double; in float min(tol,
+ * FEASCTRL_SQP_PRED_REL), since tol there is SQP_TOL's float floor 1e-5, which stopped biped3d's first reset
+ * one iteration early (the step it skipped, 5.4e-5 in alpha, left its torques 2e-4 u_max from double's for
+ * the rest of the step; measured on the host float build, firmware/README.md "Float on biped3d"). */
+#ifndef FEASCTRL_SQP_PRED_REL
+#define FEASCTRL_SQP_PRED_REL 1e-6
+#endif
+#ifdef FEASCTRL_USE_FLOAT
+#define PRED_TOL(tol) ((tol) < R_(FEASCTRL_SQP_PRED_REL) ? (tol) : R_(FEASCTRL_SQP_PRED_REL))
+#else
+#define PRED_TOL(tol) (tol)
+#endif
+
 static int feasible_within(const feasctrl_sqp_work_t *w, feasctrl_real tol) {
 #if FEASCTRL_SQP_RELATIVE_VIOLATION
     const feasctrl_real rel = tol > R_(FEASCTRL_SQP_VIOLATION_REL) ? tol : R_(FEASCTRL_SQP_VIOLATION_REL);
@@ -297,7 +310,7 @@ static int sqp_phase(feasctrl_sqp_work_t *w, feasctrl_qp_sqp_ws_t *qp, feasctrl_
             for (k = 0; k < NZ; ++k) hd += w->Huse[i + k * NZ] * w->d[k];
             pred -= w->grad[i] * w->d[i] + R_(0.5) * w->d[i] * hd;
         }
-        if (feasible_within(w, tol) && (dmax <= tol * (1 + zmax) || pred <= tol * absval(w->f) + R_(1e-15))) {
+        if (feasible_within(w, tol) && (dmax <= tol * (1 + zmax) || pred <= PRED_TOL(tol) * absval(w->f) + R_(1e-15))) {
             for (i = 0; i < NG; ++i) w->lam[i] = w->y[i] > 0 ? w->y[i] : 0;
             return FEASCTRL_RESET_CONVERGED;
         }

@@ -14,6 +14,21 @@
 #define R_(v) ((feasctrl_real)(v))
 #define AUX_SHIFTS 12 /* shifts of the auxiliary block tried: up to 1e3 (1 + dmax) */
 
+/* Float only: the curvature the convexified Hessian gives the margin w (z's last variable), at least
+ * FEASCTRL_SQP_MARGIN_CURV (1 + dmax). Its own is 0 (w enters the rows linearly and the CLF row's (e, w)
+ * cross term is left out), so the shift 1e-8 (1 + dmax) was w's only scale: the unit form's target row
+ * omega - w <= 0 had a norm of 5e3 against ~1 for the others, and the float active-set method left w
+ * 1.1e-5 short of the target at biped3d's first reset (double: to 1e-16), the SQP's own noise 4e-5 in w
+ * (z' - v to float's resolution over L_ww = 1.8e-4). The subproblem's Hessian is any definite one: the
+ * SQP's fixed point does not depend on it, only its path. Off (0) in double: its bits are unchanged. */
+#ifndef FEASCTRL_SQP_MARGIN_CURV
+#ifdef FEASCTRL_USE_FLOAT
+#define FEASCTRL_SQP_MARGIN_CURV 1
+#else
+#define FEASCTRL_SQP_MARGIN_CURV 0
+#endif
+#endif
+
 #ifdef FEASCTRL_USE_FLOAT
 #define SQRT_ sqrtf
 #else
@@ -119,6 +134,8 @@ static int hessian_candidate(feasctrl_sqp_work_t *w, feasctrl_real *Huse, int *t
                 if (absval(w->Hc[i + i * NZ]) > dmax) dmax = absval(w->Hc[i + i * NZ]);
             r->hdmax = dmax;
             r->hshift = 0;
+            if (FEASCTRL_SQP_MARGIN_CURV > 0 && w->Hc[NZ * NZ - 1] < R_(FEASCTRL_SQP_MARGIN_CURV) * (1 + dmax))
+                w->Hc[NZ * NZ - 1] = R_(FEASCTRL_SQP_MARGIN_CURV) * (1 + dmax);
             r->hk = 0;
         }
         if (r->hk < 0 || r->hk >= 20) return -1;
