@@ -61,41 +61,42 @@ M7_ALPHA_TOL = 1e-9      # alpha* at the reset, relative to max(1, |alpha|)
 #   biped3d plain:  max |du|/u_max 4.2e-6, width 1.9e-5 relative, every status the same (the
 #                   float width LP on the rows in normalised torque, width_scale.h; no OSQP
 #                   after tick 0, qp_refine.c's independence test)
-# (re-measured on the current library: within these bounds by 5x or more, so they stand).
+#   biped3d hybrid: (the soft CLF row with the feedback target and the torque-rate term, since
+#                   2026-12-21; since the float SQP's margin curvature and predicted-decrease
+#                   test, sqp_hessian.c / sqp.c, branch float3d) max |du|/u_max 3.0e-5, width
+#                   2.2e-4 relative, every status, guard and reset tick the host's (195, 328,
+#                   423, 506); alpha* 2.7e-6, 3.8e-4, 4.1e-3, 4.5e-2 at the four resets (the
+#                   alpha* bound not met: M4F_BIPED3D_ALPHA below)
+# (re-measured on the current library: within these bounds by 5x or more, so they stand;
+# biped3d hybrid's torques by 6.7x and widths by 4.5x).
 M4F_TOL = {
     ("biped2d", "plain"): dict(u=5e-6, width=5e-5, alpha=None),
     ("biped2d", "hybrid"): dict(u=5e-4, width=2e-4, alpha=2e-4),
     ("biped3d", "plain"): dict(u=2e-4, width=1e-3, alpha=None),
-    # not met, see M4F_BIPED3D_HYBRID below: the bounds a working float build should meet
+    # alpha* not met, see M4F_BIPED3D_ALPHA below: the bound a working float build should meet
     ("biped3d", "hybrid"): dict(u=2e-4, width=1e-3, alpha=1e-3),
 }
 
-# Float is not good enough for biped3d's hybrid run (firmware/README.md, "Float on biped3d"):
-# the state rounded to float alone, everything else in double, moves its torques by 7e-4 u_max
-# before the first reset (tick 115: the CLF row active with a multiplier of 7e3, and the slew-rate
-# rows carry the difference from tick to tick). Since the float SQP's feasibility test is relative
-# to each row's size (sqp.c, FEASCTRL_SQP_RELATIVE_VIOLATION) its resets converge on the host's
-# ticks (239, 524) and every status agrees; the torques still differ by 2e-2 u_max (tick 399) and
-# alpha* at 524 by 4e-2. Kept as a strict xfail so that a float build that meets the bounds is noticed.
-M4F_BIPED3D_HYBRID = pytest.mark.xfail(strict=True, reason="float is not accurate enough for biped3d's hybrid run: "
-                                       "the float state alone moves u by 7e-4 u_max (firmware/README.md)")
-
-# The same run against the host double library fed the samples rounded to float (what an exact
-# library with a float state gives): measured 2.1e-2 u_max (tick 399; 2.1e-3 at tick 115 before
-# the first reset), alpha* at tick 524 4.1e-2, width 1.3e-4, every status, guard and reset tick
-# the same. The error is the library's float arithmetic, chiefly the CLF row (a, b from
-# eta = y - y^d, a difference of float model outputs).
-M4F_BIPED3D_HYBRID_FLOAT_INPUTS = pytest.mark.xfail(
-    strict=True, reason="biped3d hybrid, float inputs on both sides: u 2.1e-2 u_max (bound 2e-4), alpha* 4.1e-2 "
-                        "(bound 1e-3): the CLF row in float (firmware/README.md)")
+# biped3d's hybrid run in float (firmware/README.md, "Float on biped3d"; measured 2026-12-21, make
+# firmware ROBOT=biped3d): the torques, widths, statuses, guard and reset ticks now meet the bounds (the
+# tests below), alpha* does not at the last two resets: 4.1e-3 (423) and 4.5e-2 (506) against 1e-3 (195:
+# 2.7e-6, 328: 3.8e-4). The differences lie along directions of alpha the reset's cost barely prices: the
+# trajectories the two alpha* give differ by at most 1.6e-6 (423) and 1.1e-5 (506) in y^d over the rest of
+# the step (host float build), and double's own last SQP step there (0.0055 in alpha at 423) lowers its
+# objective by 6.6e-8 of it, float's resolution; the errors also carry from reset to reset (each QCQP
+# prices alpha* - alpha from the tick's own alpha). Kept as a strict xfail (alpha* only), so that a float
+# build that meets the bound is noticed.
+M4F_BIPED3D_ALPHA = pytest.mark.xfail(
+    strict=True, reason="biped3d hybrid in float: alpha* 4.1e-3 and 4.5e-2 from the host's at the third and fourth "
+                        "resets (bound 1e-3), along directions the reset's cost barely prices (firmware/README.md)")
 
 
-def m4f_marks(robot, scen):
-    return [M4F_BIPED3D_HYBRID] if (robot, scen) == ("biped3d", "hybrid") else []
+def skip_alpha(robot, scen):
+    """biped3d hybrid's alpha* has its own strict xfail (M4F_BIPED3D_ALPHA); the other bounds are tested."""
+    return (robot, scen) == ("biped3d", "hybrid")
 
 
 ALL = [pytest.param(r, s, id=f"{r}-{s}") for r in ROBOTS for s in SCENARIOS]
-ALL_M4F = [pytest.param(r, s, marks=m4f_marks(r, s), id=f"{r}-{s}") for r in ROBOTS for s in SCENARIOS]
 
 
 @pytest.fixture(scope="module")
@@ -298,7 +299,7 @@ def test_m7_double_matches_the_host(get, robot, scen):
         assert len(h.alphas) >= 1   # biped3d from x0: 3 resets (0.246, 0.392, 0.502 s, measured 2026-12-18)
 
 
-@pytest.mark.parametrize("robot,scen", ALL_M4F)
+@pytest.mark.parametrize("robot,scen", ALL)
 def test_m4f_float_matches_the_host_within_the_measured_bound(get, robot, scen):
     _, _, cfg = get.recorded(robot, scen)
     h, run = get.host(robot, scen), get.qemu(robot, scen, "m4f")
@@ -313,10 +314,21 @@ def test_m4f_float_matches_the_host_within_the_measured_bound(get, robot, scen):
     assert c["width_finite_agree"]
     # the same guard ticks fire and the reset happens on the same tick
     assert c["guard_ticks"] == c["ref_guard_ticks"] and c["reset_ticks"] == c["ref_reset_ticks"], c
-    if tol["alpha"] is not None:
+    if tol["alpha"] is not None and not skip_alpha(robot, scen):
         assert c["max_dalpha_rel"] is not None and c["max_dalpha_rel"] <= tol["alpha"], c
     # float is not double: the comparison measures something
     assert c["max_du_rel"] > 0
+
+
+@M4F_BIPED3D_ALPHA
+def test_m4f_float_alpha_star_matches_the_host_biped3d_hybrid(get):
+    """biped3d hybrid: alpha* at every reset within M4F_TOL's 1e-3 of the host's (relative to max(1, |alpha|))."""
+    robot, scen = "biped3d", "hybrid"
+    _, _, cfg = get.recorded(robot, scen)
+    h, run = get.host(robot, scen), get.qemu(robot, scen, "m4f")
+    c = fw.compare(run, h, bounds(robot, cfg))
+    assert c["reset_ticks"] == c["ref_reset_ticks"] and c["ref_reset_ticks"], c
+    assert c["max_dalpha_rel"] <= M4F_TOL[(robot, scen)]["alpha"], c
 
 
 def host_float_inputs(robot, scen, tmp_path_factory):
@@ -332,11 +344,12 @@ def host_float_inputs(robot, scen, tmp_path_factory):
     return cached(("host-float-inputs", robot, scen), make)
 
 
-@pytest.mark.parametrize("robot,scen", [pytest.param("biped3d", "hybrid", marks=[M4F_BIPED3D_HYBRID_FLOAT_INPUTS],
-                                                     id="biped3d-hybrid")])
-def test_m4f_float_matches_the_host_on_the_same_float_inputs(get, robot, scen, tmp_path_factory):
-    """The float build against what an exact library given the same float (t, x) computes: the input's
-    rounding alone exceeds the bounds against the double-input host on this run (7e-4 u_max)."""
+def test_m4f_float_matches_the_host_on_the_same_float_inputs(get, tmp_path_factory):
+    """biped3d hybrid: the float build against what an exact library given the same float (t, x) computes
+    (measured 2026-12-21: torques 3.0e-5 u_max, widths 1.7e-4, every status, guard and reset tick the same;
+    the host double on the float inputs against the host itself: 5.5e-7 u_max, widths 6.1e-5). alpha*:
+    test_m4f_float_alpha_star_matches_the_host_on_the_same_float_inputs."""
+    robot, scen = "biped3d", "hybrid"
     _, _, cfg = get.recorded(robot, scen)
     ref, run = host_float_inputs(robot, scen, tmp_path_factory), get.qemu(robot, scen, "m4f")
     assert run.header["real"] == "float" and len(run.u) == len(ref.u)
@@ -346,11 +359,22 @@ def test_m4f_float_matches_the_host_on_the_same_float_inputs(get, robot, scen, t
     assert c["status_agree"] == c["ticks"], c
     assert c["width_finite_agree"]
     assert c["guard_ticks"] == c["ref_guard_ticks"] and c["reset_ticks"] == c["ref_reset_ticks"], c
-    assert c["ref_reset_ticks"], c          # the run resets: alpha* is compared
+    assert c["ref_reset_ticks"], c          # the run resets
     assert c["max_dwidth_rel"] <= tol["width"], c
-    assert c["max_dalpha_rel"] is not None and c["max_dalpha_rel"] <= tol["alpha"], c
     assert c["max_du_rel"] <= tol["u"], c
     assert c["max_du_rel"] > 0
+
+
+@M4F_BIPED3D_ALPHA
+def test_m4f_float_alpha_star_matches_the_host_on_the_same_float_inputs(get, tmp_path_factory):
+    """biped3d hybrid, alpha* against the host on the float inputs (measured 2026-12-21: 2.7e-6, 3.8e-4,
+    4.1e-3, 4.5e-2 at the four resets; bound 1e-3)."""
+    robot, scen = "biped3d", "hybrid"
+    get.recorded(robot, scen)
+    ref, run = host_float_inputs(robot, scen, tmp_path_factory), get.qemu(robot, scen, "m4f")
+    c = fw.compare(run, ref, bounds(robot, get.recorded(robot, scen)[2]))
+    assert c["reset_ticks"] == c["ref_reset_ticks"] and c["ref_reset_ticks"], c
+    assert c["max_dalpha_rel"] is not None and c["max_dalpha_rel"] <= M4F_TOL[(robot, scen)]["alpha"], c
 
 
 @pytest.mark.parametrize("robot,scen", ALL)
