@@ -56,8 +56,9 @@ endif
 # (codegen/templates/casadi_prelude.c.in); FLOAT_WIDE_ETA=1 sums eta's J qdot in double (tick_rows.c).
 # Ignored at FLOAT=0. Off by default: a single-precision FPU does that double in software (biped3d on
 # the M4F, measured: "model traj clf" + FLOAT_WIDE_ETA 152 k -> 970 k instructions a median tick; "qcqp_eval
-# qcqp_hess" only the reset ticks, 7.5-8.0 M -> 14.9-33.1 M), and no choice of them brings biped3d's
-# hybrid run within the firmware tests' torque bound of 2e-4 u_max.
+# qcqp_hess" only the reset ticks, 7.5-8.0 M -> 14.9-33.1 M; the hard row's runs). biped3d's hybrid run meets
+# the firmware tests' torque bound of 2e-4 u_max without them since branch float3d (firmware/README.md,
+# "Float on biped3d"); its alpha* at the last two resets not even with "qcqp_eval qcqp_hess" (host float build).
 FLOAT_DOUBLE_FNS ?=
 FLOAT_WIDE_ETA ?= 0
 MIXED := $(if $(REAL_DEF),$(strip $(FLOAT_DOUBLE_FNS) $(if $(filter 1,$(FLOAT_WIDE_ETA)),wide_eta)))
