@@ -108,6 +108,10 @@ def _cdef(include: Path, cc: str = "cc") -> str:
 
 
 _loaded: dict[Path, Library] = {}
+# The build each robot's library was first loaded from in this process. Two builds of one robot share the shared
+# object's soname (libfeasctrl-<robot>.so.0), and the dynamic loader binds the second cffi module to the first
+# library it loaded under that name: the second build's calls would silently run the first's code.
+_soname_build: dict[str, Path] = {}
 
 
 def load_library(robot: str = "biped2d", build: Path | None = None) -> Library:
@@ -116,6 +120,10 @@ def load_library(robot: str = "biped2d", build: Path | None = None) -> Library:
     build = build.resolve()
     if build in _loaded:
         return _loaded[build]
+    if _soname_build.get(robot, build) != build:
+        raise RuntimeError(f"{robot}'s library is already loaded from {_soname_build[robot]} in this process; "
+                           f"{build} shares its soname, so the loader would run the first one's code: load it in a "
+                           f"process of its own (or give the variant its own robot name)")
     include, libdir = build / "include", build / "lib"
     so = libdir / "libfeasctrl.so"
     if not (include / "feasctrl.h").is_file() or not so.is_file():
@@ -140,6 +148,7 @@ def load_library(robot: str = "biped2d", build: Path | None = None) -> Library:
     real = "float" if mod.ffi.sizeof("feasctrl_real") == 4 else "double"
     lib = Library(robot=robot, build=build, ffi=mod.ffi, lib=mod.lib, real=real)
     _loaded[build] = lib
+    _soname_build[robot] = build
     return lib
 
 
