@@ -215,7 +215,6 @@ static int warm_start(int nz, int nc, const feasctrl_real *C, feasctrl_real *nn2
     return -1;
 }
 
-
 /* The method's steps from the active set in w (its QR, multipliers and point current), at most
  * max_iter; FEASCTRL_REFINE_PAUSED (*iters: the steps taken) where a new step would start, at least
  * ``pause`` steps taken (pause >= max_iter: never), so that the same steps can go on from there. */
